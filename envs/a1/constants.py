@@ -1,0 +1,68 @@
+"""Named constants of the Unitree A1 model (envs/a1/xmls/a1.xml) and its PD loop.
+
+Joint order everywhere: FR, FL, RR, RL x (hip, thigh, calf).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+# Legs in joint order (legged_gym A1 / Unitree naming).
+LEG_NAMES = ("FR", "FL", "RR", "RL")
+# The 12 actuated joints, in the order of qpos[7:19], qvel[6:18] and the 12 motors.
+JOINT_NAMES = tuple(f"{leg}_{part}_joint" for leg in LEG_NAMES for part in ("hip", "thigh", "calf"))
+# Leg index of each joint, [12].
+JOINT_LEG = np.repeat(np.arange(4), 3)
+# Foot sphere geoms (radius 0.02 m at the calf end, URDF FR_foot etc.); the only colliding geoms.
+FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEG_NAMES)
+# Calf bodies; their origin is the knee joint (used for knee height in fall detection).
+CALF_BODIES = tuple(f"{leg}_calf" for leg in LEG_NAMES)
+TRUNK_BODY = "trunk"
+FLOOR_GEOM = "floor"
+IMU_SITE = "imu"
+HOME_KEYFRAME = "home"
+
+# Default joint angles [12], rad: legged_gym A1 default_joint_angles (a1_config.py).
+Q_DEFAULT = np.array(
+    [-0.1, 0.8, -1.5,  # FR
+     0.1, 0.8, -1.5,   # FL
+     -0.1, 1.0, -1.5,  # RR
+     0.1, 1.0, -1.5],  # RL
+    dtype=np.float64,
+)
+# Joint ranges, rad: Unitree A1 URDF (legged_gym resources/robots/a1/urdf/a1.urdf).
+HIP_RANGE = (-0.802851455917, 0.802851455917)
+THIGH_RANGE = (-1.0471975512, 4.18879020479)
+CALF_RANGE = (-2.69653369433, -0.916297857297)
+
+# Motor torque limit, Nm, every joint: Unitree's own A1 MJCF (ctrlrange -33.5 33.5).
+TORQUE_LIMIT = 33.5
+# PD gains: legged_gym A1 config (control.stiffness {'joint': 20.}, damping {'joint': 0.5}).
+KP = 20.0
+KD = 0.5
+# Action scale: legged_gym A1 config (control.action_scale = 0.25), q_des = Q_DEFAULT + 0.25 a.
+ACTION_SCALE = 0.25
+
+# Link masses, kg: A1 URDF (legged_gym); the URDF's 1 g imu_link is left out of the MJCF.
+MASS_TRUNK = 4.713
+MASS_HIP = 0.696
+MASS_THIGH = 1.013
+MASS_CALF = 0.166
+MASS_FOOT = 0.06
+# Total mass, kg: 4.713 + 4 * (0.696 + 1.013 + 0.166 + 0.06) = 12.453.
+MASS_TOTAL = MASS_TRUNK + 4 * (MASS_HIP + MASS_THIGH + MASS_CALF + MASS_FOOT)
+# Foot sphere radius, m: A1 URDF foot collision sphere.
+FOOT_RADIUS = 0.02
+# Trunk height of the "home" keyframe, m: lowest (front) feet just touch the floor at Q_DEFAULT
+# with the trunk level (rear feet are 8.7 mm up and settle within ~0.1 s).
+HOME_HEIGHT = 0.3024
+# Simulation step, s (a1.xml <option timestep>), and substeps per 50 Hz policy step (DESIGN.md).
+SIM_DT = 0.001
+N_SUBSTEPS = 20
+
+XML_PATH = Path(__file__).resolve().parent / "xmls" / "a1.xml"
+
+
+def xml_path() -> Path:
+    """Absolute path of the A1 MJCF."""
+    return XML_PATH
