@@ -1,0 +1,485 @@
+"""The A1 locomotion env on MJX: one policy step = the policy acts once, then 20 substeps at 1 kHz.
+
+    policy action (50 Hz) ─► a = q_default + 0.25 clip(action) ─┐
+                                                                 ▼   jax.lax.scan, 20 x 1 ms
+                               controller.step (PD or RL2AC) ─► actuator ─► mjx.step
+
+A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`), registered as "rl2ac_a1":
+`brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. `State.pipeline_state` is the
+`mjx.Data` (so `pipeline_state.qpos[2]` is the trunk height).
+
+Action layout (documented side input for q_ref):
+- controller "pd": action [12]; joint targets a = q_default + 0.25 * clip(action, +-10).
+- controller "rl2ac": action [24] = [policy action (12), q_r - q_default (12)], where q_r is the
+  CENet's estimate of q_{t+1} (radians, relative to the default pose; rl2ac_jax.policy returns it).
+
+Observations (Section V-A), `state.obs` is a dict:
+- "state" [45]: o_t = [omega * 0.25, projected gravity, command * (2, 2, 0.25), q - q_default,
+  qd * 0.05, a_{t-1}], with legged_gym's uniform noise (scales below) times EnvConfig.obs_noise;
+- "history" [225]: o_t, o_{t-1}, ..., o_{t-4} flattened, newest first (H = 5, for the CENet);
+- "privileged" [3 + 3 + 187]: true body-frame base velocity v_t, the disturbance force on the
+  body d_t (N, world frame), the height scan h_t (terrain height at 17 x 11 points around the
+  base relative to the ground under the base: zeros on flat ground);
+- "velocity" [3]: v_t, the CENet's velocity target;
+- "q" [12]: true q - q_default, the CENet's q_r target (use the NEXT observation's, masked where
+  done: the env auto-resets, so after a done step the observation is the new episode's).
+
+Episodes end on a fall (terminated: trunk below EnvConfig.fall_height above the ground, a knee
+below knee_height, or the trunk tilted past tilt_limit) or at episode_length steps (truncated:
+`info["truncation"] = 1`, kept apart from a fall). The env resets itself on done, with a fresh
+command and fresh Table II actuator factors, keeping the robot's disturbance and controller
+settings (EnvConfig.auto_reset=False turns this off for evaluation).
+
+Fall detection is geometric, not by contact: only the feet collide (cheap MJX contacts), and a
+trunk or thigh touching the ground implies one of the three conditions above.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from envs.a1 import actuator
+from envs.a1 import constants as c
+from envs.a1 import disturbance as dist_lib
+from envs.a1 import model as a1_model
+from envs.a1 import randomize
+from envs.a1 import rewards
+from rl2ac_jax import controller as ctrl_lib
+
+OBS_SIZE = 45
+HISTORY = 5  # H, Section V-A / DreamWaQ
+# legged_gym's observation scales and noise (noise in the unscaled unit, times the scale).
+OBS_SCALE_ANG_VEL = 0.25
+OBS_SCALE_DOF_VEL = 0.05
+COMMAND_SCALE = (2.0, 2.0, 0.25)
+NOISE_ANG_VEL = 0.2
+NOISE_GRAVITY = 0.05
+NOISE_DOF_POS = 0.01
+NOISE_DOF_VEL = 1.5
+# The critic's height scan: legged_gym's 17 x 11 = 187 points.
+SCAN_X = np.linspace(-0.8, 0.8, 17)
+SCAN_Y = np.linspace(-0.5, 0.5, 11)
+NUM_SCAN = SCAN_X.size * SCAN_Y.size
+PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Env settings; defaults are legged_gym's A1 and the paper's."""
+
+    controller: str = "pd"  # "pd" (Eq. 2, training) or "rl2ac" (Eq. 9-15, deployment)
+    variant: str = "diagonal"  # rl2ac_jax.controller variant
+    episode_length: int = 1000  # policy steps (20 s), legged_gym
+    n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
+    action_clip: float = 10.0
+    command_x: tuple[float, float] = (-1.0, 1.0)  # m/s, sampled per episode
+    command_y: tuple[float, float] = (-0.5, 0.5)  # m/s
+    command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
+    command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
+    randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
+    obs_noise: float = 1.0  # legged_gym noise_level
+    push_force_max: float = 0.0  # N, uniform per episode on x, y (d_t); 0: no pushes
+    init_joint_noise: float = 0.1  # rad, uniform around the default pose at reset
+    base_height_target: float = 0.30  # m, h^des of Table I (the A1 stands at about 0.30 m)
+    foot_clearance_target: float = 0.08  # m, p^des_f,z of Table I
+    fall_height: float = 0.12  # m, trunk origin above the ground
+    knee_height: float = 0.02  # m, knee joint above the ground (thigh contact)
+    tilt_limit: float = 1.0  # rad from upright
+    measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
+    auto_reset: bool = True
+
+    def __post_init__(self):
+        def bad(field, rule):
+            raise ValueError(f"EnvConfig.{field}={getattr(self, field)!r}: {rule}")
+
+        if self.controller not in ("pd", "rl2ac"):
+            bad("controller", "must be 'pd' or 'rl2ac'")
+        if self.variant not in ctrl_lib.VARIANTS:
+            bad("variant", f"must be one of {ctrl_lib.VARIANTS}")
+        for f in ("episode_length", "n_substeps", "command_resample_steps"):
+            if int(getattr(self, f)) <= 0:
+                bad(f, "must be a positive integer")
+        for f in ("action_clip", "fall_height", "tilt_limit"):
+            if not getattr(self, f) > 0:
+                bad(f, "must be > 0")
+        for f in ("obs_noise", "push_force_max", "init_joint_noise", "knee_height"):
+            if getattr(self, f) < 0:
+                bad(f, "must be >= 0")
+        for f in ("command_x", "command_y", "command_yaw"):
+            lo, hi = getattr(self, f)
+            if lo > hi:
+                bad(f, "must be (low, high) with low <= high")
+
+
+def default_config() -> EnvConfig:
+    return EnvConfig()
+
+
+def _quat_rotate_inv(quat, v):
+    """R(quat)^T v for a (w, x, y, z) unit quaternion."""
+    w, xyz = quat[0], quat[1:]
+    t = 2.0 * jnp.cross(xyz, v)
+    return v - w * t + jnp.cross(xyz, t)
+
+
+def _yaw(quat):
+    w, x, y, z = quat
+    return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+class A1Env(Env):
+    """Unitree A1 walking on flat ground with a pluggable 1 kHz controller (PD or RL2AC)."""
+
+    def __init__(self, config: Optional[EnvConfig] = None, ctrl_params: Optional[ctrl_lib.Params] = None, **overrides):
+        config = config or EnvConfig()
+        if overrides:
+            fields = {f.name for f in dataclasses.fields(EnvConfig)}
+            unknown = sorted(set(overrides) - fields)
+            if unknown:
+                raise ValueError(f"rl2ac_a1: unknown config field(s) {unknown}; valid: {sorted(fields)}")
+            overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
+            config = dataclasses.replace(config, **overrides)
+        self.config = config
+        self.mj_model = a1_model.load_mj_model()
+        self.mjx_model = a1_model.load_mjx_model(self.mj_model)
+        self.ids = a1_model.model_ids(self.mj_model)
+        self.ctrl_params = ctrl_params or ctrl_lib.Params(
+            kp=c.KP, kd=c.KD, tau_limit=c.TORQUE_LIMIT, variant=config.variant
+        )
+        if self.ctrl_params.variant != config.variant:
+            raise ValueError(
+                f"ctrl_params.variant={self.ctrl_params.variant!r} differs from EnvConfig.variant={config.variant!r}"
+            )
+        self.q_default = jnp.asarray(c.Q_DEFAULT, jnp.float32)
+        self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
+        self._data0 = jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(self.mjx_model)
+        self._data0 = self._data0.replace(qpos=self._home_qpos)
+        self._noise = jnp.concatenate(
+            [
+                jnp.full(3, NOISE_ANG_VEL * OBS_SCALE_ANG_VEL),
+                jnp.full(3, NOISE_GRAVITY),
+                jnp.zeros(3),
+                jnp.full(12, NOISE_DOF_POS),
+                jnp.full(12, NOISE_DOF_VEL * OBS_SCALE_DOF_VEL),
+                jnp.zeros(12),
+            ]
+        )
+
+    # ---- sizes ----------------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return c.SIM_DT * self.config.n_substeps
+
+    @property
+    def action_size(self) -> int:
+        return 24 if self.config.controller == "rl2ac" else 12
+
+    @property
+    def observation_size(self):
+        obs = jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs
+        return jax.tree_util.tree_map(lambda x: x.shape, obs)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    # ---- reset ----------------------------------------------------------------------------
+    def reset(self, rng: jax.Array) -> State:
+        return self.reset_with_model(self.mjx_model, rng)
+
+    def reset_with(self, rng, disturbance=None, ctrl_params=None, command=None) -> State:
+        return self.reset_with_model(self.mjx_model, rng, disturbance, ctrl_params, command)
+
+    def reset_with_model(
+        self,
+        model: mjx.Model,
+        rng: jax.Array,
+        disturbance: Optional[dist_lib.Disturbance] = None,
+        ctrl_params: Optional[ctrl_lib.Params] = None,
+        command: Optional[jax.Array] = None,
+    ) -> State:
+        """A new episode. `model` may carry this robot's payload / Table II fields.
+
+        disturbance: step-level disturbance of this robot (default: none); its payload must
+          already be in `model` (disturbance.batch_model). ctrl_params: RL2AC settings (default:
+          the env's). command: a fixed [3] (vx, vy, yaw rate) command, else sampled per episode
+          from the config ranges (and resampled every command_resample_steps).
+        """
+        disturbance = dist_lib.none() if disturbance is None else disturbance
+        ctrl_params = self.ctrl_params if ctrl_params is None else ctrl_params
+        fixed = jnp.float32(0.0) if command is None else jnp.float32(1.0)
+        command = jnp.zeros(3) if command is None else jnp.asarray(command, jnp.float32)
+        info = {
+            "disturbance": disturbance,
+            "ctrl_params": ctrl_params,
+            "fixed_command": fixed,
+            "command": command,
+        }
+        return self._new_episode(model, rng, info)
+
+    def _new_episode(self, model, rng, keep: dict) -> State:
+        cfg = self.config
+        rng, k_q, k_cmd, k_act, k_push, k_yaw = jax.random.split(rng, 6)
+        q = self.q_default + jax.random.uniform(k_q, (12,), minval=-1.0, maxval=1.0) * cfg.init_joint_noise
+        yaw = jax.random.uniform(k_yaw, (), minval=-np.pi, maxval=np.pi)
+        qpos = self._home_qpos.at[3:7].set(jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
+        qpos = qpos.at[7:19].set(q)
+        qvel = jnp.zeros(self.mj_model.nv, jnp.float32)
+        command = jnp.where(keep["fixed_command"] > 0, keep["command"], self._sample_command(k_cmd))
+        act = randomize.sample_actuator(k_act) if cfg.randomize_actuator else actuator.nominal()
+        dist = keep["disturbance"]
+        push = jax.random.uniform(k_push, (3,), minval=-1.0, maxval=1.0) * jnp.array([1.0, 1.0, 0.0]) * cfg.push_force_max
+        dist = dist.replace(push_force=jnp.where(cfg.push_force_max > 0, push, dist.push_force))
+        data = self._data0.replace(
+            qpos=qpos,
+            qvel=qvel,
+            ctrl=jnp.zeros(12),
+            qfrc_applied=jnp.zeros(self.mj_model.nv).at[6:18].set(dist.joint_torque),
+            xfrc_applied=jnp.zeros((self.mj_model.nbody, 6)).at[self.ids.trunk_body, :3].set(dist.push_force),
+        )
+        zeros12 = jnp.zeros(12)
+        obs_now = self._policy_obs(qpos, qvel, command, zeros12)
+        history = jnp.tile(obs_now, (HISTORY, 1))
+        info = {
+            "rng": rng,
+            "command": command,
+            "fixed_command": keep["fixed_command"],
+            "step": jnp.int32(0),
+            "last_act": zeros12,
+            "last_last_act": zeros12,
+            "last_qd": zeros12,
+            "history": history,
+            "foot_xy": self._foot_pos(qpos)[:, :2],
+            "ctrl": ctrl_lib.init(keep["ctrl_params"], 12),
+            "ctrl_params": keep["ctrl_params"],
+            "actuator": act,
+            "disturbance": dist,
+            "tau_meas": zeros12,
+            "q_ref": q,
+            "truncation": jnp.float32(0.0),
+        }
+        obs = self._obs(qpos, qvel, history, dist)
+        metrics = {f"reward/{k}": jnp.float32(0.0) for k in rewards.WEIGHTS}
+        metrics.update(vx=jnp.float32(0.0), fall=jnp.float32(0.0))
+        return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
+
+    def _sample_command(self, key):
+        cfg = self.config
+        lo = jnp.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
+        hi = jnp.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
+        return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+
+    def _foot_pos(self, qpos):
+        """Feet from the home pose for a reset (data is recomputed by the first mjx.step)."""
+        # Use the template's kinematics shifted by the base position; exact after the first step.
+        return self._data0.geom_xpos[self.ids.foot_geoms] - self._data0.qpos[:3] + qpos[:3]
+
+    # ---- observations ---------------------------------------------------------------------
+    def _policy_obs(self, qpos, qvel, command, last_act):
+        quat = qpos[3:7]
+        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
+        return jnp.concatenate(
+            [
+                qvel[3:6] * OBS_SCALE_ANG_VEL,  # free joint: body-frame angular velocity
+                gravity,
+                command * jnp.asarray(COMMAND_SCALE),
+                qpos[7:19] - self.q_default,
+                qvel[6:18] * OBS_SCALE_DOF_VEL,
+                last_act,
+            ]
+        )
+
+    def _obs(self, qpos, qvel, history, dist):
+        v_body = _quat_rotate_inv(qpos[3:7], qvel[0:3])
+        privileged = jnp.concatenate([v_body, dist.push_force, self.height_scan(qpos)])
+        return {
+            "state": history[0],
+            "history": history.reshape(-1),
+            "privileged": privileged,
+            "velocity": v_body,
+            "q": qpos[7:19] - self.q_default,
+        }
+
+    def height_scan(self, qpos):
+        """h_t [187]: terrain height around the base relative to the ground under it (flat: 0)."""
+        del qpos
+        return jnp.zeros(NUM_SCAN)
+
+    def ground_height(self, xy):
+        """Terrain height at world points xy [..., 2] (flat ground: 0)."""
+        return jnp.zeros(xy.shape[:-1])
+
+    # ---- step -----------------------------------------------------------------------------
+    def step(self, state: State, action: jax.Array) -> State:
+        return self.step_with_model(self.mjx_model, state, action)
+
+    def step_with_model(self, model: mjx.Model, state: State, action: jax.Array) -> State:
+        cfg, info = self.config, state.info
+        raw = jnp.clip(action[:12], -cfg.action_clip, cfg.action_clip)
+        a = self.q_default + c.ACTION_SCALE * raw
+        q_ref = self.q_default + action[12:24] if cfg.controller == "rl2ac" else a
+        act, dist = info["actuator"], info["disturbance"]
+        kp, kd = c.KP * act.kp_factor, c.KD * act.kd_factor
+        params = info["ctrl_params"].replace(kp=kp, kd=kd)
+        strength = act.motor_strength * dist.motor_strength
+        external = dist.joint_torque if cfg.measured_torque_includes_external else 0.0
+
+        def substep(carry, _):
+            data, ctrl, tau_meas = carry
+            q, qd = data.qpos[7:19], data.qvel[6:18]
+            if cfg.controller == "pd":
+                tau = ctrl_lib.pd_torque(kp, kd, a, q, qd)  # Eq. (2)
+            else:
+                stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3)
+                ctrl, tau = ctrl_lib.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)
+            tau = actuator.deliver(tau, qd, strength, dist.joint_friction, dist.joint_damping, c.TORQUE_LIMIT)
+            data = mjx.step(model, data.replace(ctrl=tau))
+            return (data, ctrl, tau + external), None
+
+        carry = (state.pipeline_state, info["ctrl"], info["tau_meas"])
+        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
+
+        # ---- after the policy step: observation, reward, termination ----
+        qpos, qvel = data.qpos, data.qvel
+        quat = qpos[3:7]
+        v_body = _quat_rotate_inv(quat, qvel[0:3])
+        w_body = qvel[3:6]
+        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
+        qd = qvel[6:18]
+        feet = a1_model.foot_positions(data, self.ids)  # [4, 3], one substep behind
+        foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
+        foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
+        height = qpos[2] - self.ground_height(qpos[:2])
+        tau_last = tau_meas - external
+        cmd = info["command"]
+        terms = {
+            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2]),
+            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2]),
+            "lin_vel_z": rewards.lin_vel_z(v_body[2]),
+            "ang_vel_xy": rewards.ang_vel_xy(w_body[:2]),
+            "orientation": rewards.orientation(gravity[:2]),
+            "dof_acc": rewards.dof_acc((qd - info["last_qd"]) / self.dt),
+            "joint_power": rewards.joint_power(tau_last, qd),
+            "base_height": rewards.base_height(height, cfg.base_height_target),
+            "foot_clearance": rewards.foot_clearance(foot_z, foot_v, cfg.foot_clearance_target),
+            "action_rate": rewards.action_rate(raw, info["last_act"]),
+            "action_smoothness": rewards.action_smoothness(raw, info["last_act"], info["last_last_act"]),
+            "power_distribution": rewards.power_distribution(tau_last, qd),
+        }
+        weighted = {k: rewards.WEIGHTS[k] * v * self.dt for k, v in terms.items()}
+        reward = sum(weighted.values())
+
+        knees = a1_model.knee_positions(data, self.ids)
+        knee_z = knees[:, 2] - self.ground_height(knees[:, :2])
+        fell = (
+            (height < cfg.fall_height)
+            | (jnp.min(knee_z) < cfg.knee_height)
+            | (gravity[2] > -jnp.cos(cfg.tilt_limit))
+            | ~jnp.all(jnp.isfinite(qpos))
+        )
+        step_count = info["step"] + 1
+        truncated = (step_count >= cfg.episode_length) & ~fell
+        done = (fell | truncated).astype(jnp.float32)
+
+        rng, k_noise, k_cmd, k_reset = jax.random.split(info["rng"], 4)
+        resample = (step_count % cfg.command_resample_steps == 0) & (info["fixed_command"] == 0)
+        cmd = jnp.where(resample, self._sample_command(k_cmd), cmd)
+        obs_now = self._policy_obs(qpos, qvel, cmd, raw)
+        obs_now = obs_now + cfg.obs_noise * self._noise * jax.random.uniform(k_noise, (OBS_SIZE,), minval=-1.0, maxval=1.0)
+        history = jnp.concatenate([obs_now[None], info["history"][:-1]], axis=0)
+
+        new_info = dict(info)
+        new_info.update(
+            rng=rng,
+            command=cmd,
+            step=step_count,
+            last_act=raw,
+            last_last_act=info["last_act"],
+            last_qd=qd,
+            history=history,
+            foot_xy=feet[:, :2],
+            ctrl=ctrl,
+            tau_meas=tau_meas,
+            q_ref=q_ref,
+            truncation=truncated.astype(jnp.float32),
+        )
+        metrics = {f"reward/{k}": v for k, v in weighted.items()}
+        metrics.update(vx=v_body[0], fall=fell.astype(jnp.float32))
+        out = State(data, self._obs(qpos, qvel, history, dist), reward, done, metrics, new_info)
+        if not cfg.auto_reset:
+            return out
+        fresh = self._new_episode(model, k_reset, info)
+        fresh_info = dict(fresh.info)
+        fresh_info["truncation"] = new_info["truncation"]  # the finished transition's flag
+        fresh = fresh.replace(info=fresh_info)
+        pick = lambda x, y: jnp.where(done > 0, x, y)  # noqa: E731
+        return State(
+            jax.tree_util.tree_map(pick, fresh.pipeline_state, data),
+            jax.tree_util.tree_map(pick, fresh.obs, out.obs),
+            reward,
+            done,
+            metrics,
+            jax.tree_util.tree_map(pick, fresh_info, new_info),
+        )
+
+
+class VmapEnv:
+    """A batch of robots with per-robot model fields: `jax.vmap(step, in_axes=(in_axes, 0, 0))`.
+
+    model/in_axes: a batched mjx.Model and its in_axes (randomize.randomize_model,
+    disturbance.batch_model); None: the env's nominal model for every robot.
+    """
+
+    def __init__(self, env: A1Env, model=None, in_axes=None):
+        self.env = env
+        self.model = env.mjx_model if model is None else model
+        self.in_axes = None if model is None else in_axes
+        self._step = jax.vmap(env.step_with_model, in_axes=(self.in_axes, 0, 0))
+
+    @property
+    def unwrapped(self):
+        return self.env
+
+    @property
+    def action_size(self):
+        return self.env.action_size
+
+    @property
+    def observation_size(self):
+        return self.env.observation_size
+
+    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None) -> State:
+        """A batch of new episodes.
+
+        rng [B, 2]; disturbance: None or batched [B] (disturbance.stack; its payloads must be in
+        this VmapEnv's model); ctrl_params: RL2AC settings, shared by every robot unless
+        ctrl_axes (controller.vmap_axes) marks fields batched [B]; command: a fixed [3] for all
+        robots, [B, 3] per robot, or None (sampled per episode).
+        """
+        B = rng.shape[0]
+        ctrl_params = self.env.ctrl_params if ctrl_params is None else ctrl_params
+        dist_axes = None if disturbance is None else 0
+        fixed = command is not None
+        cmd = jnp.broadcast_to(jnp.asarray(command if fixed else jnp.zeros(3), jnp.float32), (B, 3))
+        reset = jax.vmap(
+            lambda m, k, d, p, c: self.env.reset_with_model(m, k, d, p, c if fixed else None),
+            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0),
+        )
+        return reset(self.model, rng, disturbance, ctrl_params, cmd)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._step(self.model, state, action)
+
+
+def training_env(env: A1Env, num_envs: int, rng: jax.Array) -> VmapEnv:
+    """`num_envs` robots with Table II model randomization, fixed per env slot (legged_gym)."""
+    model, in_axes = randomize.randomize_model(env.mjx_model, jax.random.split(rng, num_envs))
+    return VmapEnv(env, model, in_axes)

@@ -1,0 +1,272 @@
+"""Tests of the A1 MJX env (envs/a1/env.py): CPU, 1-4 robots, a few seconds of simulated time.
+
+Jitted functions are built once per module (MJX compiles slowly on the CPU, PITFALLS.md).
+"""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax import envs as brax_envs
+from mujoco import mjx
+
+import envs  # noqa: F401  (registers rl2ac_a1)
+from envs.a1 import constants as c
+from envs.a1 import disturbance as D
+from envs.a1 import randomize, rewards
+from envs.a1.env import A1Env, EnvConfig, VmapEnv, training_env
+from rl2ac_jax import controller as C
+
+QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0, auto_reset=False)
+# Robots of the disturbance tests: nominal, a payload, the paper's RF-leg torque (our FR).
+# The payload is 5 kg, not 10: without a policy there is no balance feedback, and at 10 kg the
+# open-loop standing action tips over in pitch within 2 s under PD and RL2AC alike (the rear legs
+# buckle); at 5 kg it stands, sags measurably under PD, and RL2AC has a steady state to recover.
+PAYLOAD = 5.0
+DISTS = D.stack([D.none(), D.payload(PAYLOAD), D.leg_torque("FR")])
+STEPS = 100  # policy steps of every rollout here (2 s): one compiled scan for all tests
+
+
+def _rollout_fn(venv):
+    """Jitted: n policy steps with a fixed action per robot; returns final state and heights."""
+
+    @functools.partial(jax.jit, static_argnums=2)
+    def run(state, action, n):
+        def body(s, _):
+            s = venv.step(s, action)
+            return s, (s.pipeline_state.qpos[:, 2], s.done)
+
+        return jax.lax.scan(body, state, None, n)
+
+    return run
+
+
+@pytest.fixture(scope="module")
+def pd_batch():
+    env = A1Env(controller="pd", **QUIET)
+    model, axes = D.batch_model(env.mjx_model, DISTS)
+    venv = VmapEnv(env, model, axes)
+    reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3)))
+    return env, venv, reset, _rollout_fn(venv)
+
+
+@pytest.fixture(scope="module")
+def rl2ac_batch():
+    params = C.Params(kp=c.KP, kd=c.KD, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=5.0, tau_limit=c.TORQUE_LIMIT)
+    env = A1Env(controller="rl2ac", ctrl_params=params, **QUIET)
+    model, axes = D.batch_model(env.mjx_model, DISTS)
+    venv = VmapEnv(env, model, axes)
+    reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3)))
+    return env, venv, reset, _rollout_fn(venv)
+
+
+def _keys(n, seed=0):
+    return jax.random.split(jax.random.PRNGKey(seed), n)
+
+
+@pytest.fixture(scope="module")
+def standing_action(pd_batch):
+    """The action a trained policy would hold to stand at q_default (nominal robot).
+
+    Under PD toward q_default the robot sags to q_ss; a <- a + (q_default - q_ss) converges to the
+    a whose PD torque holds the weight at q_default (the feed-forward 'term m' of Eq. 5).
+    """
+    env, venv, reset, run = pd_batch
+    a = jnp.zeros(12)
+    for _ in range(8):  # damped: the legs couple through the ground, the raw iteration overshoots
+        s, _ = run(reset(_keys(3)), jnp.broadcast_to(a, (3, 12)), STEPS)
+        q_ss = s.pipeline_state.qpos[0, 7:19]
+        a = a + 0.4 * (env.q_default - q_ss) / c.ACTION_SCALE
+    assert float(jnp.abs(env.q_default - q_ss).max()) < 0.02
+    return a
+
+
+# ---- registration, shapes ------------------------------------------------------------------
+
+
+def test_registered_with_brax_and_pipeline_state_is_mjx_data():
+    env = brax_envs.get_environment("rl2ac_a1", controller="rl2ac")
+    assert isinstance(env, A1Env) and env.action_size == 24
+    assert brax_envs.get_environment("rl2ac_a1").action_size == 12
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    assert isinstance(state.pipeline_state, mjx.Data)
+    assert float(state.pipeline_state.qpos[2]) == pytest.approx(c.HOME_HEIGHT, abs=1e-4)
+    sizes = env.observation_size
+    assert sizes["state"] == (45,) and sizes["history"] == (225,)
+    assert sizes["velocity"] == (3,) and sizes["q"] == (12,) and sizes["privileged"] == (3 + 3 + 187,)
+
+
+def test_training_batch_shapes_no_nan_and_randomized_per_robot():
+    env = A1Env()
+    venv = training_env(env, 4, jax.random.PRNGKey(1))
+    state = jax.jit(venv.reset)(_keys(4))
+    step = jax.jit(venv.step)
+    for i in range(3):
+        state = step(state, 0.5 * jax.random.normal(jax.random.PRNGKey(i), (4, 12)))
+    for name, x in state.obs.items():
+        assert x.shape[0] == 4 and bool(jnp.all(jnp.isfinite(x))), name
+    assert state.reward.shape == (4,) and state.done.shape == (4,)
+    assert bool(jnp.all(jnp.isfinite(state.reward)))
+    assert set(f"reward/{k}" for k in rewards.WEIGHTS) <= set(state.metrics)
+    # Table II: the actuator factors differ between robots and lie in their ranges.
+    act = state.info["actuator"]
+    for x, (lo, hi) in ((act.kp_factor, randomize.KP_FACTOR_RANGE), (act.kd_factor, randomize.KD_FACTOR_RANGE),
+                        (act.motor_strength, randomize.MOTOR_STRENGTH_RANGE)):
+        x = np.asarray(x)
+        assert x.min() >= lo and x.max() <= hi and np.unique(x.round(6)).size > 1
+    # The history is o_t, o_{t-1}, ... newest first.
+    np.testing.assert_array_equal(np.asarray(state.obs["history"][:, :45]), np.asarray(state.obs["state"]))
+
+
+def test_table2_model_fields_in_range_and_differ():
+    env = A1Env()
+    model, axes = randomize.randomize_model(env.mjx_model, _keys(8, seed=3))
+    b = env.ids.trunk_body
+    m0, c0 = float(env.mjx_model.body_mass[b]), np.asarray(env.mjx_model.body_ipos[b])
+    mass = np.asarray(model.body_mass[:, b])
+    payload = mass - m0
+    assert payload.min() >= -1.0 - 1e-5 and payload.max() <= 2.0 + 1e-5 and np.ptp(payload) > 0.1
+    # CoM = payload-combined CoM (payload at the trunk origin) + a shift within +-0.05 per axis.
+    shift = np.asarray(model.body_ipos[:, b]) - (m0 * c0)[None] / mass[:, None]
+    assert np.abs(shift).max() <= 0.05 + 1e-5 and np.ptp(shift[:, 0]) > 0.01
+    mu = np.asarray(model.geom_friction[:, :, 0])
+    assert mu.min() >= 0.2 and mu.max() <= 1.25 and np.ptp(mu[:, 0]) > 0.05
+    assert np.all(mu == mu[:, :1])  # one coefficient per robot, on every geom
+    assert axes.body_mass == 0 and axes.geom_friction == 0 and axes.dof_damping is None
+
+
+# ---- standing, payload, torque disturbance --------------------------------------------------
+
+
+def test_stands_two_seconds_under_pd_at_default_pose(pd_batch):
+    env, venv, reset, run = pd_batch
+    state, (h, done) = run(reset(_keys(3)), jnp.zeros((3, 12)), STEPS)
+    h0, done0 = np.asarray(h[:, 0]), np.asarray(done[:, 0])
+    assert done0.max() == 0.0
+    assert 0.24 < h0[-25:].mean() < 0.31  # the A1 stands at about 0.27 m under Kp = 20
+    g = np.asarray(state.obs["state"][0, 3:6])
+    assert g[2] < -0.99  # upright
+
+
+def test_payload_lowers_height_and_rl2ac_recovers_most_of_it(pd_batch, rl2ac_batch, standing_action):
+    _, _, reset_pd, run_pd = pd_batch
+    _, _, reset_ac, run_ac = rl2ac_batch
+    a = jnp.broadcast_to(standing_action, (3, 12))
+    # RL2AC gets q_ref = the default pose: the configuration the policy reaches without payload.
+    _, (h_pd, done_pd) = run_pd(reset_pd(_keys(3)), a, STEPS)
+    _, (h_ac, done_ac) = run_ac(reset_ac(_keys(3)), jnp.concatenate([a, jnp.zeros((3, 12))], -1), STEPS)
+    nominal = np.asarray(h_pd[-25:, 0]).mean()
+    loaded_pd = np.asarray(h_pd[-25:, 1]).mean()
+    loaded_ac = np.asarray(h_ac[-25:, 1]).mean()
+    assert float(done_pd[:, :2].max()) == 0.0 and float(done_ac[:, :2].max()) == 0.0
+    assert nominal - loaded_pd > 0.01, (nominal, loaded_pd)  # measurably lower
+    assert (nominal - loaded_ac) < 0.4 * (nominal - loaded_pd), (nominal, loaded_pd, loaded_ac)
+
+
+def test_rf_leg_torque_moves_those_joints_its_way(pd_batch):
+    _, _, reset, run = pd_batch
+    state, _ = run(reset(_keys(3)), jnp.zeros((3, 12)), STEPS)
+    q = np.asarray(state.pipeline_state.qpos[:, 7:19])
+    dq = q[2, 0:3] - q[0, 0:3]  # FR leg: disturbed minus nominal
+    assert np.all(np.sign(dq) == np.sign(D.RF_LEG_TORQUE)), dq
+    assert np.abs(dq).min() > 0.02
+
+
+# ---- reward terms, termination, auto-reset --------------------------------------------------
+
+
+def test_reward_terms_by_hand():
+    # tracking: exp(-|(0.4, 0.1) - (0.5, 0)|^2 / 0.25) = exp(-0.02 / 0.25) = exp(-0.08)
+    np.testing.assert_allclose(rewards.tracking_lin_vel(jnp.array([0.4, 0.1]), jnp.array([0.5, 0.0])), np.exp(-0.08), rtol=1e-6)
+    np.testing.assert_allclose(rewards.tracking_ang_vel(0.3, 0.0), np.exp(-0.09 / 0.25), rtol=1e-6)
+    assert float(rewards.lin_vel_z(0.5)) == pytest.approx(0.25)
+    assert float(rewards.ang_vel_xy(jnp.array([1.0, 2.0]))) == pytest.approx(5.0)
+    assert float(rewards.orientation(jnp.array([0.1, -0.2]))) == pytest.approx(0.05)
+    assert float(rewards.dof_acc(jnp.full(12, 10.0))) == pytest.approx(1200.0)
+    tau, qd = jnp.arange(12.0) - 5.0, jnp.ones(12) * 2.0
+    assert float(rewards.joint_power(tau, qd)) == pytest.approx(2.0 * float(jnp.abs(tau).sum()))
+    assert float(rewards.power_distribution(tau, qd)) == pytest.approx(np.var(2.0 * np.asarray(tau)), rel=1e-5)
+    assert float(rewards.base_height(0.25, 0.30)) == pytest.approx(0.0025)
+    # foot clearance: one foot 0.02 m high moving at 0.5 m/s: (0.08 - 0.02)^2 * 0.5 = 0.0018
+    z = jnp.array([0.02, 0.08, 0.0, 0.0])
+    v = jnp.array([[0.3, 0.4], [1.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    assert float(rewards.foot_clearance(z, v, 0.08)) == pytest.approx(0.0018)
+    a, a1, a2 = jnp.ones(12), jnp.zeros(12), jnp.ones(12)
+    assert float(rewards.action_rate(a, a1)) == pytest.approx(12.0)
+    assert float(rewards.action_smoothness(a, a1, a2)) == pytest.approx(48.0)  # (1 - 0 + 1)^2 * 12
+
+
+def test_env_reward_wiring_matches_terms_of_its_own_state():
+    env = A1Env(**QUIET)
+    state = jax.jit(env.reset_with)(jax.random.PRNGKey(0), command=jnp.array([0.5, 0.0, 0.2]))
+    action = 0.3 * jnp.ones(12)
+    new = jax.jit(env.step)(state, action)
+    dt = env.dt
+    v = np.asarray(new.obs["velocity"])
+    w_z = float(new.pipeline_state.qvel[5])
+    expect = {
+        "tracking_lin_vel": np.exp(-np.sum((v[:2] - [0.5, 0.0]) ** 2) / 0.25),
+        "tracking_ang_vel": np.exp(-((w_z - 0.2) ** 2) / 0.25),
+        "lin_vel_z": v[2] ** 2,
+        "action_rate": 12 * 0.3**2,
+        "action_smoothness": 12 * 0.3**2,
+        "base_height": (float(new.pipeline_state.qpos[2]) - 0.30) ** 2,
+    }
+    for name, value in expect.items():
+        np.testing.assert_allclose(float(new.metrics[f"reward/{name}"]), rewards.WEIGHTS[name] * dt * value, rtol=2e-4, err_msg=name)
+    total = sum(float(new.metrics[f"reward/{k}"]) for k in rewards.WEIGHTS)
+    assert float(new.reward) == pytest.approx(total, rel=1e-5)
+
+
+def test_fall_terminates_and_auto_resets_apart_from_truncation():
+    env = A1Env(randomize_actuator=False, episode_length=3)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.PRNGKey(0))
+    # A fall: the trunk put 0.08 m above the ground.
+    fallen = state.replace(pipeline_state=state.pipeline_state.replace(qpos=state.pipeline_state.qpos.at[2].set(0.08)))
+    after = step(fallen, jnp.zeros(12))
+    assert float(after.done) == 1.0 and float(after.info["truncation"]) == 0.0 and float(after.metrics["fall"]) == 1.0
+    assert int(after.info["step"]) == 0  # a new episode
+    assert float(after.pipeline_state.qpos[2]) == pytest.approx(c.HOME_HEIGHT, abs=1e-4)
+    np.testing.assert_allclose(np.asarray(after.obs["q"]), np.asarray(after.pipeline_state.qpos[7:19] - env.q_default), atol=1e-6)
+    # A time-out: done with truncation set, not a fall.
+    s = state
+    dones = []
+    for _ in range(3):
+        s = step(s, jnp.zeros(12))
+        dones.append((float(s.done), float(s.info["truncation"])))
+    assert dones == [(0.0, 0.0), (0.0, 0.0), (1.0, 1.0)]
+
+
+def test_controller_state_resets_with_the_episode():
+    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=2)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
+    action = jnp.concatenate([jnp.ones(12), jnp.zeros(12)])  # phi = 0.25 rad on every joint
+    s1 = step(state, action)
+    assert float(jnp.abs(s1.info["ctrl"].k_hat).max()) > 0  # adapting in stance
+    s2 = step(s1, action)  # time-out: new episode
+    assert float(s2.done) == 1.0
+    np.testing.assert_array_equal(np.asarray(s2.info["ctrl"].k_hat), 0.0)
+
+
+# ---- bad input --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(controller="mpc"), "controller"),
+        (dict(episode_length=0), "episode_length"),
+        (dict(command_x=(1.0, -1.0)), "command_x"),
+        (dict(obs_noise=-1.0), "obs_noise"),
+        (dict(no_such_field=1), "unknown config field"),
+    ],
+)
+def test_bad_config_is_a_one_line_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match) as err:
+        A1Env(**kwargs)
+    assert "\n" not in str(err.value)
