@@ -1,0 +1,182 @@
+"""CENet (Eq. 6) and the actor/critic networks: shapes, the loss, its mask."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from rl2ac_jax.cenet import CENet, CENetConfig, CENetTargets, cenet_loss, reparameterize
+from rl2ac_jax.networks import (
+    ActorCriticConfig,
+    action_distribution,
+    make_actor,
+    make_critic,
+)
+
+B = 8
+HISTORY, OBS, LATENT = 225, 45, 16
+
+
+@pytest.fixture(scope="module")
+def cenet():
+    return CENet(CENetConfig(), obs_size=OBS)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    k = jax.random.split(jax.random.PRNGKey(0), 5)
+    history = jax.random.normal(k[0], (B, HISTORY))
+    # Learnable targets: fixed linear maps of the history.
+    targets = CENetTargets(
+        velocity=history[:, :3] * 0.5,
+        q_next=history[:, 9:21] + 0.1,
+        obs_next=history[:, :OBS] * 0.8,
+    )
+    noise = jax.random.normal(k[1], (B, LATENT))
+    mask = jnp.array([1, 1, 0, 1, 0, 1, 1, 1], jnp.float32)
+    return history, noise, targets, mask
+
+
+@pytest.fixture(scope="module")
+def params(cenet, batch):
+    history, noise, _, _ = batch
+    return cenet.init(jax.random.PRNGKey(1), history, noise)
+
+
+@pytest.fixture(scope="module")
+def loss_fn(cenet):
+    return jax.jit(lambda p, h, n, t, m: cenet_loss(cenet, p, h, n, t, m))
+
+
+def test_cenet_output_shapes(cenet, params, batch):
+    history, noise, _, _ = batch
+    out = cenet.apply(params, history, noise)
+    assert out.z.shape == out.z_mean.shape == out.z_log_var.shape == (B, LATENT)
+    assert out.v_hat.shape == (B, 3)
+    assert out.q_r.shape == (B, 12)
+    assert out.obs_next_hat.shape == (B, OBS)
+    single = cenet.apply(params, history[0], noise[0])  # no batch axis
+    np.testing.assert_allclose(single.q_r, out.q_r[0], rtol=1e-5, atol=1e-6)
+
+
+def test_encoder_layer_sizes_follow_config(params):
+    enc = params["params"]["encoder"]
+    # (128, 64) hidden, then 16 + 16 + 3 + 12 = 47 outputs.
+    assert [enc[f"Dense_{i}"]["kernel"].shape for i in range(3)] == [
+        (HISTORY, 128), (128, 64), (64, 47)
+    ]
+    dec = params["params"]["decoder"]
+    assert [dec[f"Dense_{i}"]["kernel"].shape for i in range(3)] == [
+        (LATENT + 3, 64), (64, 128), (128, OBS)
+    ]
+
+
+def test_zero_noise_gives_the_mean(cenet, params, batch):
+    history, noise, _, _ = batch
+    out = cenet.apply(params, history, jnp.zeros_like(noise))
+    np.testing.assert_array_equal(out.z, out.z_mean)
+    np.testing.assert_allclose(
+        reparameterize(jnp.ones(2), jnp.log(jnp.full(2, 4.0)), jnp.array([1.0, -0.5])),
+        [3.0, 0.0],  # 1 + 2·1, 1 + 2·(-0.5)
+        rtol=1e-6,
+    )
+
+
+def test_loss_decreases_with_adam(loss_fn, params, batch):
+    history, noise, targets, mask = batch
+    optimizer = optax.adam(1e-3)
+    grad_fn = jax.jit(jax.value_and_grad(lambda p: loss_fn(p, history, noise, targets, mask)[0]))
+
+    p, opt_state = params, optimizer.init(params)
+    first = None
+    for _ in range(50):
+        value, grads = grad_fn(p)
+        first = value if first is None else first
+        updates, opt_state = optimizer.update(grads, opt_state)
+        p = optax.apply_updates(p, updates)
+    last = grad_fn(p)[0]
+    assert last < 0.5 * first, (first, last)
+
+
+def test_masked_targets_are_ignored(loss_fn, params, batch):
+    history, noise, targets, mask = batch
+    base, terms = loss_fn(params, history, noise, targets, mask)
+    masked = mask == 0
+    changed = targets.replace(
+        q_next=jnp.where(masked[:, None], 1e3, targets.q_next),
+        obs_next=jnp.where(masked[:, None], -1e3, targets.obs_next),
+    )
+    again, terms_again = loss_fn(params, history, noise, changed, mask)
+    np.testing.assert_array_equal(base, again)
+    # v_t is the current velocity: valid on every sample, never masked.
+    moved = targets.replace(velocity=jnp.where(masked[:, None], 1e3, targets.velocity))
+    assert loss_fn(params, history, noise, moved, mask)[0] > base + 1.0
+    assert set(terms) == {"velocity", "q_next", "recon", "kl"}
+    assert terms_again["q_next"] == terms["q_next"]
+
+
+def test_masked_mean_by_hand(cenet, params, batch):
+    history, noise, targets, mask = batch
+    out = cenet.apply(params, history, noise)
+    per_sample = np.mean((np.asarray(out.q_r) - np.asarray(targets.q_next)) ** 2, axis=-1)
+    expected = per_sample[np.asarray(mask) == 1].mean()
+    _, terms = cenet_loss(cenet, params, history, noise, targets, mask)
+    np.testing.assert_allclose(terms["q_next"], expected, rtol=1e-5)
+    _, all_masked = cenet_loss(cenet, params, history, noise, targets, jnp.zeros(B))
+    assert all_masked["q_next"] == 0.0 and all_masked["recon"] == 0.0
+
+
+def test_beta_weights_the_kl(params, batch):
+    history, noise, targets, mask = batch
+    loss1, terms = cenet_loss(CENet(CENetConfig(beta=1.0)), params, history, noise, targets, mask)
+    loss3, _ = cenet_loss(CENet(CENetConfig(beta=3.0)), params, history, noise, targets, mask)
+    np.testing.assert_allclose(loss3 - loss1, 2.0 * terms["kl"], rtol=1e-4)
+    assert terms["kl"] >= 0.0
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("latent_size", 0), ("encoder_hidden", (128, 0)), ("decoder_hidden", ()), ("beta", -1.0)],
+)
+def test_cenet_config_rejects_bad_sizes(field, value):
+    with pytest.raises(ValueError, match=field):
+        CENetConfig(**{field: value})
+
+
+def test_actor_critic_shapes():
+    config = ActorCriticConfig()
+    actor, critic = make_actor(config), make_critic(config)
+    obs, v_hat, z, privileged = (jnp.zeros((B, n)) for n in (OBS, 3, LATENT, 23))
+    actor_params = actor.init(jax.random.PRNGKey(0), obs, v_hat, z)
+    critic_params = critic.init(jax.random.PRNGKey(1), obs, privileged)
+
+    kernels = [actor_params["params"]["MLP_0"][f"Dense_{i}"]["kernel"].shape for i in range(4)]
+    assert kernels == [(OBS + 3 + LATENT, 512), (512, 256), (256, 128), (128, 12)]
+    loc, scale = actor.apply(actor_params, obs, v_hat, z)
+    assert loc.shape == scale.shape == (B, 12)
+    np.testing.assert_allclose(scale, 1.0)  # init std 1.0, state-independent
+
+    value = critic.apply(critic_params, obs, privileged)
+    assert value.shape == (B,)
+    kernel0 = critic_params["params"]["MLP_0"]["Dense_0"]["kernel"]
+    assert kernel0.shape == (OBS + 23, 512)
+
+
+def test_action_distribution_is_an_unsquashed_normal():
+    dist = action_distribution(12)
+    loc, scale = jnp.zeros(12), jnp.full(12, 2.0)
+    x = jnp.full(12, 20.0)  # far outside tanh's range: no squashing
+    # log N(20; 0, 2) summed over 12 dims.
+    expected = 12 * (-0.5 * (20.0 / 2.0) ** 2 - np.log(2.0) - 0.5 * np.log(2 * np.pi))
+    np.testing.assert_allclose(dist.log_prob((loc, scale), x), expected, rtol=1e-5)
+    assert dist.postprocess(x)[0] == 20.0
+
+
+def test_network_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="actor_hidden"):
+        ActorCriticConfig(actor_hidden=(512, -1))
+    with pytest.raises(ValueError, match="init_std"):
+        dataclasses.replace(ActorCriticConfig(), init_std=0.0)

@@ -1,0 +1,286 @@
+"""The PPO + CENet trainer on the fake env: one iteration, checkpoints, the CLI and --resume."""
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from fake_env import FakeA1Env
+
+import train.__main__ as cli
+from rl2ac_jax import checkpoint_io
+from train import checkpoint, environment, loop, rollout, update
+from train.config import ConfigError, PPOConfig, TrainConfig
+
+NUM_ENVS, UNROLL = 4, 4
+STEPS = NUM_ENVS * UNROLL  # env steps per iteration
+EPISODE = 6  # policy steps: episodes end (truncate) inside the unrolls
+
+
+def fake_env(**kwargs) -> FakeA1Env:
+    return FakeA1Env(episode_length=EPISODE, **kwargs)
+
+
+def small_config(**overrides) -> TrainConfig:
+    config = TrainConfig(
+        env_name="fake",
+        num_envs=NUM_ENVS,
+        num_timesteps=STEPS,
+        episode_length=EPISODE,
+        output_dir="unused",
+        checkpoint_interval=1,
+        log_interval=1,
+        ppo=PPOConfig(unroll_length=UNROLL, num_minibatches=2, num_epochs=2),
+    )
+    return dataclasses.replace(config, **overrides)
+
+
+def cli_args(output_dir, iterations: int, *extra: str) -> list[str]:
+    return [
+        "--num-envs", str(NUM_ENVS), "--ppo.unroll-length", str(UNROLL),
+        "--ppo.num-minibatches", "2", "--ppo.num-epochs", "2", "--episode-length", str(EPISODE),
+        "--num-timesteps", str(iterations * STEPS), "--output-dir", str(output_dir),
+        "--checkpoint-interval", "1", "--log-interval", "1", *extra,
+    ]
+
+
+def leaves_equal(a, b) -> bool:
+    a_leaves, b_leaves = jax.tree.leaves(a), jax.tree.leaves(b)
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    return all(
+        np.asarray(x).dtype == np.asarray(y).dtype and np.array_equal(np.asarray(x), np.asarray(y))
+        for x, y in zip(a_leaves, b_leaves)
+    )
+
+
+@pytest.fixture(scope="module")
+def trainer():
+    return loop.make_trainer(small_config(), fake_env())  # "auto": the env's training_env
+
+
+@pytest.fixture(scope="module")
+def trained(trainer):
+    """(initial params on the host, Progress after one iteration)."""
+    start = loop.fresh_start(trainer)
+    initial = loop.host_copy(start.state.params)
+    progress = next(loop.run(trainer, start))
+    return initial, progress
+
+
+def test_one_iteration_runs_and_changes_parameters(trained):
+    initial, progress = trained
+    assert progress.iteration == 1 and progress.env_steps == STEPS
+    for name in ("cenet", "actor", "critic"):
+        before, after = getattr(initial, name), getattr(progress.state.params, name)
+        changed = jax.tree.map(lambda x, y: not np.array_equal(x, np.asarray(y)), before, after)
+        assert all(jax.tree.leaves(changed)), name
+    metrics = progress.metrics
+    assert all(np.isfinite(v) for v in metrics.values()), metrics
+    for name in ("loss/policy", "loss/value", "loss/cenet", "cenet/q_next", "ppo/learning_rate",
+                 "episode/reward", "reward/tracking", "reward/action_rate"):
+        assert name in metrics
+
+
+def test_first_minibatch_is_on_policy():
+    """With the collection-time params, the PPO ratio is exactly 1 and the KL 0.
+
+    Also the other batching path: brax's EpisodeWrapper + AutoResetWrapper around a plain env.
+    """
+    trainer = loop.make_trainer(small_config(wrapper="brax"), fake_env(auto_reset=False))
+    state = loop.fresh_start(trainer).state
+    networks, ppo = trainer.networks, trainer.config.ppo
+    unroll = 8  # past the 6-step episode limit, so some steps are `done`
+
+    @jax.jit
+    def first_step_metrics(state, key):
+        env_state = trainer.env.reset(jax.random.split(key, NUM_ENVS))
+        policy = rollout.make_behaviour_policy(networks, state.params, state.normalizer, ppo)
+        _, data = rollout.collect(trainer.env, env_state, policy, key, unroll)
+        batch = update.make_batch(state, data, networks, ppo)
+        _, metrics = update.losses.loss(state.params, batch, networks, ppo)
+        return metrics, batch, data
+
+    metrics, batch, data = first_step_metrics(state, jax.random.PRNGKey(5))
+    np.testing.assert_allclose(metrics["ppo/approx_kl"], 0.0, atol=2e-4)  # brax adds 1e-5 / dim
+    assert metrics["ppo/clip_fraction"] == 0.0
+    # The CENet mask is 1 - done, [T, B] flattened: the episode-ending steps are masked.
+    done = np.asarray(1.0 - data.discount)
+    np.testing.assert_array_equal(batch.mask, 1.0 - done.reshape(-1))
+    assert done[5].all() and done.sum() == NUM_ENVS  # step 6 of every episode
+
+
+def test_checkpoint_round_trip_is_exact(trainer, trained, tmp_path):
+    _, progress = trained
+    state = progress.state
+    meta = checkpoint.make_meta(trainer, progress.iteration, progress.env_steps, 1.5)
+    checkpoint.save(tmp_path, progress.iteration, state, meta)
+
+    target = loop.fresh_start(trainer).state
+    start, meta_back = checkpoint.restore(tmp_path, target)
+    assert leaves_equal(start.state, state)  # params, Adam moments, lr, normaliser, key
+    assert leaves_equal(start.state.opt_state, state.opt_state)
+    np.testing.assert_array_equal(start.state.key, state.key)
+    assert (start.iteration, start.env_steps) == (1, STEPS)
+    assert meta_back["config"]["num_envs"] == NUM_ENVS and meta_back["seed"] == 0
+    assert meta_back["wall_time_s"] == 1.5 and meta_back["device"]
+
+
+def test_missing_and_corrupt_checkpoints_give_one_line_errors(trainer, trained, tmp_path):
+    target = loop.abstract_state(trainer)
+    with pytest.raises(checkpoint.CheckpointError, match="no checkpoint"):
+        checkpoint.restore(tmp_path / "nothing", target)
+    tmp_path.joinpath("empty").mkdir()
+    with pytest.raises(checkpoint.CheckpointError, match="no checkpoint in"):
+        checkpoint.restore(tmp_path / "empty", target)
+
+    _, progress = trained
+    meta = checkpoint.make_meta(trainer, 1, STEPS, 0.0)
+    step_dir = checkpoint.save(tmp_path / "run", 1, progress.state, meta)
+    for f in (step_dir / checkpoint_io.STATE_ITEM).rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    with pytest.raises(checkpoint.CheckpointError) as error:
+        checkpoint.restore(tmp_path / "run", target)
+    assert "\n" not in str(error.value) and "cannot restore" in str(error.value)
+    (step_dir / checkpoint_io.META_ITEM / checkpoint_io.META_FILE).write_text("{not json")
+    with pytest.raises(checkpoint.CheckpointError, match="metadata"):
+        checkpoint_io.read_meta(step_dir)
+
+
+def test_checkpoint_of_other_networks_is_refused(trainer, trained, tmp_path):
+    _, progress = trained
+    checkpoint.save(tmp_path, 1, progress.state, checkpoint.make_meta(trainer, 1, STEPS, 0.0))
+    other = loop.make_trainer(
+        small_config(networks=dataclasses.replace(small_config().networks, actor_hidden=(8,))),
+        fake_env(),
+    )
+    with pytest.raises(checkpoint.CheckpointError, match="cannot restore"):
+        checkpoint.restore(tmp_path, loop.abstract_state(other))
+
+
+def test_cli_trains_then_resumes_the_step_count(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+    assert cli.main(cli_args(out, 2), env=fake_env()) == 0
+    root = out / checkpoint_io.CHECKPOINTS_SUBDIR
+    assert sorted(checkpoint_io.step_folders(root)) == [1, 2]
+    assert json.loads((out / "config.json").read_text())["num_envs"] == NUM_ENVS
+    assert list((out / cli.TENSORBOARD_SUBDIR).glob("events.out.tfevents.*"))
+    saved, meta = checkpoint_io.restore(root / "2")
+    assert (meta["iteration"], meta["env_steps"]) == (2, 2 * STEPS)
+    assert meta["policy"]["q_default"] == pytest.approx(np.asarray(FakeA1Env().q_default).tolist())
+
+    starts = []
+    real_run = loop.run
+
+    def spy(trainer, start):
+        starts.append((start.iteration, start.env_steps, loop.host_copy(start.state)))
+        return real_run(trainer, start)
+
+    monkeypatch.setattr(loop, "run", spy)
+    assert cli.main(cli_args(out, 3, "--resume"), env=fake_env()) == 0
+    ((iteration, env_steps, state),) = starts
+    assert (iteration, env_steps) == (2, 2 * STEPS)
+    # The resumed run starts from exactly the newest checkpoint's parameters.
+    assert leaves_equal(saved["params"], _params_dict(state))
+    _, meta3 = checkpoint_io.restore(root)
+    assert (meta3["iteration"], meta3["env_steps"]) == (3, 3 * STEPS)
+    assert meta3["wall_time_s"] > meta["wall_time_s"]
+
+    # Training again into a folder that holds checkpoints needs --resume.
+    assert cli.main(cli_args(out, 3), env=fake_env()) == 2
+    assert "pass --resume" in capsys.readouterr().err
+
+
+def _params_dict(state) -> dict:
+    params = state.params
+    return {"actor": params.actor, "cenet": params.cenet, "critic": params.critic}
+
+
+def test_cli_reports_a_corrupt_checkpoint_on_one_line(tmp_path, capsys):
+    step_dir = tmp_path / checkpoint_io.CHECKPOINTS_SUBDIR / "4" / checkpoint_io.STATE_ITEM
+    step_dir.mkdir(parents=True)
+    (step_dir / "_METADATA").write_text("garbage")
+    (step_dir.parent / checkpoint_io.META_ITEM).mkdir()
+    (step_dir.parent / checkpoint_io.META_ITEM / checkpoint_io.META_FILE).write_text(
+        json.dumps({"iteration": 4, "env_steps": 64})
+    )
+    code = cli.main(cli_args(tmp_path, 5, "--resume"), env=fake_env())
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("error: cannot restore checkpoint") and "\n" not in err
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["--num-envs", "0"], "num_envs must be positive"),
+        (["--num-envs", "x"], "--num-envs"),
+        (["--no-such-flag", "1"], "Unrecognized"),
+        (["--ppo.discount", "1.5"], "discount"),
+        (["--resume"], "no checkpoint"),
+    ],
+)
+def test_cli_bad_arguments_exit_2_with_one_line(argv, expected, tmp_path, capsys):
+    code = cli.main([*argv, "--output-dir", str(tmp_path / "o")], env=FakeA1Env())
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("error: ") and "\n" not in err and expected in err, err
+
+
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda: TrainConfig(num_envs=0), "num_envs"),
+        (lambda: TrainConfig(num_timesteps=-1), "num_timesteps"),
+        (lambda: TrainConfig(checkpoint_interval=0), "checkpoint_interval"),
+        (lambda: PPOConfig(num_minibatches=0), "num_minibatches"),
+        (lambda: PPOConfig(learning_rate=0.0), "learning_rate"),
+        (lambda: PPOConfig(gae_lambda=1.5), "gae_lambda"),
+        (lambda: TrainConfig(num_envs=3, ppo=PPOConfig(unroll_length=1)), "num_minibatches"),
+    ],
+)
+def test_bad_config_values_raise(make, field):
+    with pytest.raises(ValueError, match=field) as error:
+        make()
+    assert "\n" not in str(error.value)
+    assert isinstance(error.value, ConfigError)
+
+
+def test_env_contract_is_checked():
+    class NoPrivileged(FakeA1Env):
+        @property
+        def observation_size(self):
+            return {k: v for k, v in super().observation_size.items() if k != "privileged"}
+
+    with pytest.raises(ConfigError, match="privileged"):
+        loop.make_trainer(small_config(), NoPrivileged(episode_length=EPISODE))
+    with pytest.raises(ConfigError, match="episode_length"):
+        loop.make_trainer(small_config(), FakeA1Env(episode_length=EPISODE + 1))
+
+
+def test_unknown_env_name(monkeypatch):
+    monkeypatch.setattr(environment.importlib, "import_module", lambda name: None)
+    with pytest.raises(ConfigError, match="unknown environment"):
+        environment.make_env(small_config(env_name="no_such_env"))
+
+
+def test_episode_stats_of_a_self_resetting_env():
+    env = environment.env_wrap(fake_env(), small_config(), jax.random.PRNGKey(0))
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(1), 2))
+    step = jax.jit(env.step)
+    lengths, done = [], []
+    for _ in range(EPISODE + 2):
+        state = step(state, jnp.zeros((2, 12)))
+        lengths.append(np.asarray(state.info["episode_metrics"]["length"]))
+        done.append(np.asarray(state.info["episode_done"]))
+    np.testing.assert_array_equal(np.stack(lengths)[:, 0], [1, 2, 3, 4, 5, 6, 1, 2])
+    np.testing.assert_array_equal(np.stack(done)[:, 0], [0, 0, 0, 0, 0, 1, 0, 0])
+    assert "reward/tracking" in state.info["episode_metrics"]
+
+
+def test_steps_and_iterations():
+    config = small_config(num_timesteps=STEPS * 2 + 1)
+    assert config.steps_per_iteration == STEPS
+    assert config.num_iterations == 3  # rounded up

@@ -1,0 +1,166 @@
+"""`python -m train`: train the RL2AC policy (PPO + CENet) on a brax env.
+
+    python -m train --num-envs 4096 --output-dir runs/a1 --ppo.learning-rate 1e-3
+    python -m train --output-dir runs/a1 --resume            # continue from the newest checkpoint
+
+Writes <output-dir>/config.json, checkpoints/<iteration>/ and tensorboard/. Bad arguments,
+an unusable checkpoint or env contract violations end with one `error: ...` line and exit 2.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import pathlib
+import re
+import sys
+from typing import Optional, Sequence
+
+import numpy as np
+import tqdm
+import tyro
+from brax import envs
+from tensorboardX import SummaryWriter
+
+from train import checkpoint, environment, evaluate, loop
+from train.checkpoint import CheckpointError
+from train.config import ConfigError, TrainConfig
+
+PROG = "python -m train"
+TENSORBOARD_SUBDIR = "tensorboard"
+_BOX = re.compile(r"[│╭╮╰╯─┃━┏┓┗┛]+")
+
+
+class UsageError(ConfigError):
+    """A bad command line; the message is one line."""
+
+
+def parse_args(argv: Optional[Sequence[str]]) -> TrainConfig:
+    """tyro over TrainConfig; its boxed error message is turned into one line."""
+    captured = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(captured):
+            return tyro.cli(TrainConfig, args=argv, prog=PROG)
+    except SystemExit as e:
+        if e.code in (0, None):  # --help
+            raise
+        raise UsageError(_first_message(captured.getvalue())) from None
+
+
+def _first_message(text: str) -> str:
+    """The text of the first box section of a tyro error, on one line."""
+    lines = [_BOX.sub(" ", line).strip() for line in text.splitlines()]
+    body: list[str] = []
+    for line in lines[1:]:  # lines[0] is the box title
+        if not line:
+            if body:
+                break
+            continue
+        body.append(line)
+    message = " ".join(body) or (lines[0] if lines else "") or "invalid arguments"
+    return f"{message} (see {PROG} --help)"
+
+
+def q_default_of(env: envs.Env) -> Optional[list[float]]:
+    """The env's default joint angles [12] (attribute `q_default`), when it has them."""
+    q_default = getattr(env.unwrapped, "q_default", None)
+    return None if q_default is None else np.asarray(q_default, dtype=float).ravel().tolist()
+
+
+def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
+    """(Start, wall seconds already spent) for a fresh run or for --resume."""
+    config = trainer.config
+    root = checkpoint.checkpoint_root(config.output_dir)
+    if config.resume:
+        checkpoint.checkpoint_io.find_checkpoint(root)  # fail before building the target
+        start, meta = checkpoint.restore(root, loop.abstract_state(trainer))
+        return start, float(meta.get("wall_time_s", 0.0))
+    if checkpoint.checkpoint_io.step_folders(root):
+        raise UsageError(f"{root} already holds checkpoints: pass --resume or another --output-dir")
+    return loop.fresh_start(trainer), 0.0
+
+
+def _log(writer: SummaryWriter, metrics: dict[str, float], env_steps: int) -> None:
+    for name, value in metrics.items():
+        writer.add_scalar(name, value, env_steps)
+
+
+def setup(
+    config: TrainConfig,
+    env: Optional[envs.Env] = None,
+    wrap_fn: Optional[environment.WrapFn] = None,
+) -> tuple[loop.Trainer, loop.Start, float]:
+    """Trainer, Start and wall seconds spent so far; raises ConfigError/CheckpointError."""
+    trainer = loop.make_trainer(config, env, wrap_fn)
+    start, wall_time = prepare_start(trainer)
+    return trainer, start, wall_time
+
+
+def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> loop.Progress | None:
+    """Runs training with progress bar, TensorBoard and checkpoints; returns the last Progress."""
+    config = trainer.config
+    output_dir = pathlib.Path(config.output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    q_default = q_default_of(trainer.base_env)
+    evaluator = None
+    if config.eval_interval:
+        evaluator = evaluate.make_evaluator(trainer, start.state.key)
+
+    last, reward = None, float("nan")
+    bar = tqdm.tqdm(
+        total=config.num_iterations * config.steps_per_iteration,
+        initial=start.env_steps,
+        unit="step",
+        unit_scale=True,
+        dynamic_ncols=True,
+    )
+    with SummaryWriter(str(output_dir / TENSORBOARD_SUBDIR)) as writer, \
+            checkpoint.Checkpointer(output_dir, config.keep_checkpoints) as checkpointer, bar:
+        for progress in loop.run(trainer, start):
+            last, metrics = progress, dict(progress.metrics)
+            wall_time += progress.seconds
+            steps_per_s = config.steps_per_iteration / max(progress.seconds, 1e-9)
+            metrics["perf/steps_per_s"] = steps_per_s
+            if metrics["episode/count"] > 0:
+                reward = metrics["episode/reward"]
+            bar.update(config.steps_per_iteration)
+            bar.set_postfix(reward=f"{reward:.3g}", sps=f"{steps_per_s:.3g}", refresh=False)
+
+            done = progress.env_steps >= config.num_timesteps
+            if evaluator is not None and progress.iteration % config.eval_interval == 0:
+                metrics.update(evaluate.evaluate(evaluator, progress.state))
+            if progress.iteration % config.log_interval == 0 or done:
+                _log(writer, metrics, progress.env_steps)
+            if progress.iteration % config.checkpoint_interval == 0 or done:
+                meta = checkpoint.make_meta(
+                    trainer, progress.iteration, progress.env_steps, wall_time, q_default
+                )
+                checkpointer.save(progress.iteration, progress.state, meta)
+    return last
+
+
+def main(
+    argv: Optional[Sequence[str]] = None,
+    env: Optional[envs.Env] = None,
+    wrap_fn: Optional[environment.WrapFn] = None,
+) -> int:
+    """The CLI; `env` and `wrap_fn` let tests and scripts pass an env instance."""
+    try:
+        config = parse_args(argv)
+        trainer, start, wall_time = setup(config, env, wrap_fn)
+    except (UsageError, ConfigError, CheckpointError) as e:
+        message = str(e).strip().splitlines()
+        print(f"error: {message[0] if message else type(e).__name__}", file=sys.stderr)
+        return 2
+    try:
+        train(trainer, start, wall_time)
+    except KeyboardInterrupt:
+        print("interrupted; the newest checkpoint is the last one written", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

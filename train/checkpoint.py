@@ -1,0 +1,157 @@
+"""Saving and restoring the FULL training state (brax's checkpoints drop the optimiser state,
+brax issue 655): parameters, Adam state and learning rate, normaliser statistics, PRNG key,
+plus env steps and iteration in the JSON beside it. Layout: rl2ac_jax/checkpoint_io.py.
+
+orbax writes each checkpoint into a temporary folder and renames it when complete, and deletes
+old ones only after that, so a crash mid-save leaves the previous checkpoint as the newest.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import pathlib
+import platform
+import shutil
+from typing import Any, Optional
+
+import jax
+import orbax.checkpoint as ocp
+
+from rl2ac_jax import checkpoint_io
+from rl2ac_jax.checkpoint_io import CheckpointError
+from rl2ac_jax.policy import META_KEY, policy_meta
+from train.loop import Start, Trainer
+from train.state import TrainingState
+
+__all__ = [
+    "CheckpointError", "Checkpointer", "checkpoint_root", "export_policy", "make_meta", "restore",
+    "save",
+]
+
+
+def checkpoint_root(output_dir: str | pathlib.Path) -> pathlib.Path:
+    return pathlib.Path(output_dir).expanduser().absolute() / checkpoint_io.CHECKPOINTS_SUBDIR
+
+
+def device_description() -> str:
+    device = jax.devices()[0]
+    return f"{jax.device_count()} x {device.platform}:{device.device_kind}"
+
+
+def make_meta(
+    trainer: Trainer, iteration: int, env_steps: int, wall_time_s: float,
+    q_default: Optional[Any] = None,
+) -> dict[str, Any]:
+    """The checkpoint's JSON: how it was trained, and what `load_policy` needs."""
+    config = trainer.config
+    return {
+        "config": config.to_dict(),
+        "seed": config.seed,
+        "iteration": int(iteration),
+        "env_steps": int(env_steps),
+        "wall_time_s": float(wall_time_s),
+        "device": device_description(),
+        "jax_version": jax.__version__,
+        "python_version": platform.python_version(),
+        "saved_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "observation_size": dict(trainer.sizes),
+        META_KEY: policy_meta(
+            config.cenet,
+            config.networks,
+            obs_size=trainer.sizes["state"],
+            action_size=trainer.action_size,
+            q_default=q_default,
+            obs_clip=config.ppo.obs_clip,
+        ),
+    }
+
+
+class Checkpointer:
+    """Writes <output_dir>/checkpoints/<iteration>/{state,meta}, keeping the newest `keep`."""
+
+    def __init__(self, output_dir: str | pathlib.Path, keep: int):
+        options = ocp.CheckpointManagerOptions(
+            max_to_keep=keep,
+            create=True,
+            cleanup_tmp_directories=True,  # leftovers of a crashed save
+            enable_async_checkpointing=False,
+        )
+        self.root = checkpoint_root(output_dir)
+        self._manager = ocp.CheckpointManager(
+            self.root,
+            options=options,
+            item_names=(checkpoint_io.STATE_ITEM, checkpoint_io.META_ITEM),
+        )
+
+    def save(self, iteration: int, state: TrainingState, meta: dict[str, Any]) -> pathlib.Path:
+        """Writes the checkpoint of `iteration`; returns its folder."""
+        self._manager.save(
+            iteration,
+            args=ocp.args.Composite(
+                **{
+                    checkpoint_io.STATE_ITEM: ocp.args.StandardSave(state),
+                    checkpoint_io.META_ITEM: ocp.args.JsonSave(meta),
+                }
+            ),
+            force=True,
+        )
+        self._manager.wait_until_finished()
+        return self.root / str(iteration)
+
+    def close(self) -> None:
+        self._manager.close()
+
+    def __enter__(self) -> "Checkpointer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def save(output_dir: str | pathlib.Path, iteration: int, state: TrainingState,
+         meta: dict[str, Any], keep: int = 5) -> pathlib.Path:
+    """One-shot save (opens and closes a Checkpointer)."""
+    with Checkpointer(output_dir, keep) as checkpointer:
+        return checkpointer.save(iteration, state, meta)
+
+
+def restore(path: str | pathlib.Path, target: TrainingState) -> tuple[Start, dict[str, Any]]:
+    """The newest checkpoint under `path` as a Start, and its JSON.
+
+    Args:
+      path: a training output folder, a checkpoint root or a step folder.
+      target: a TrainingState of the run's structure (e.g. a fresh one); gives dtypes/shardings.
+
+    Raises:
+      CheckpointError: missing, corrupt, or of another structure (one-line message).
+    """
+    state, meta = checkpoint_io.restore(path, target)
+    try:
+        iteration, env_steps = int(meta["iteration"]), int(meta["env_steps"])
+    except (KeyError, TypeError, ValueError) as e:
+        step_dir = checkpoint_io.find_checkpoint(path)
+        raise CheckpointError(f"checkpoint {step_dir} lacks iteration/env_steps: {e}") from e
+    return Start(state=state, iteration=iteration, env_steps=env_steps), meta
+
+
+def export_policy(src: str | pathlib.Path, dst: str | pathlib.Path) -> pathlib.Path:
+    """Copies the policy part (CENet, actor, normaliser statistics + JSON) of a checkpoint to
+    `dst` (a step folder), small enough to ship in checkpoints/ (no critic, no Adam state)."""
+    tree, meta = checkpoint_io.restore(src)
+    small = {
+        "params": {"cenet": tree["params"]["cenet"], "actor": tree["params"]["actor"]},
+        "normalizer": {"mean": tree["normalizer"]["mean"], "std": tree["normalizer"]["std"]},
+    }
+    dst = pathlib.Path(dst).expanduser().absolute()
+    if dst.exists():
+        raise ValueError(f"{dst} already exists")
+    tmp = dst.with_name(dst.name + ".tmp-export")
+    shutil.rmtree(tmp, ignore_errors=True)
+    with ocp.StandardCheckpointer() as checkpointer:
+        checkpointer.save(tmp / checkpoint_io.STATE_ITEM, small)
+    (tmp / checkpoint_io.META_ITEM).mkdir(parents=True)
+    with open(tmp / checkpoint_io.META_ITEM / checkpoint_io.META_FILE, "w") as f:
+        json.dump(meta, f, indent=2)
+    tmp.rename(dst)  # complete or absent
+    return dst

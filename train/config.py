@@ -1,0 +1,142 @@
+"""Training configuration: frozen dataclasses, validated at construction, read by tyro.
+
+Defaults: the paper (Sec. VI: Adam, lr 1e-3) and, where it defers to DreamWaQ [6], the
+legged_gym/rsl_rl PPO settings for the A1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, Union
+
+from rl2ac_jax.cenet import CENetConfig
+from rl2ac_jax.networks import ActorCriticConfig
+
+EnvKwargValue = Union[bool, int, float, str]
+
+
+class ConfigError(ValueError):
+    """A configuration the run cannot use (also: the env breaks the observation contract)."""
+
+
+def _check_positive(owner: str, **sizes: int) -> None:
+    for name, value in sizes.items():
+        if not value > 0:
+            raise ConfigError(f"{owner}.{name} must be positive, got {value!r}")
+
+
+def _check_range(owner: str, name: str, value: float, low: float, high: float, *,
+                 low_open: bool = False) -> None:
+    ok = (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ConfigError(f"{owner}.{name} must be in {bracket}{low}, {high}], got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO + CENet optimisation (rsl_rl/legged_gym defaults for the A1, lr from the paper)."""
+
+    learning_rate: float = 1e-3  # Adam step size (paper Sec. VI); the adaptive schedule's start
+    lr_schedule: Literal["adaptive", "fixed"] = "adaptive"  # rsl_rl: lr follows the KL
+    desired_kl: float = 0.01  # target of the adaptive schedule
+    clip_epsilon: float = 0.2  # ratio clip of the surrogate (and of the value loss)
+    discount: float = 0.99  # γ
+    gae_lambda: float = 0.95  # λ of GAE
+    entropy_coef: float = 0.01
+    value_loss_coef: float = 1.0
+    clip_value_loss: bool = True  # rsl_rl's clipped value loss
+    cenet_loss_coef: float = 1.0  # weight of L_CE (Eq. 6) in the joint loss
+    num_epochs: int = 5  # passes over each rollout
+    num_minibatches: int = 4  # per epoch
+    unroll_length: int = 24  # policy steps per env per iteration
+    max_grad_norm: float = 1.0  # global-norm gradient clip
+    normalize_advantage: bool = True  # over the whole rollout
+    normalize_observations: bool = True  # running mean/std of the network inputs
+    obs_clip: float = 10.0  # clip of the normalised inputs
+    sample_latent: bool = True  # actor sees z = μ + σ·ε in training (DreamWaQ); μ when deployed
+
+    def __post_init__(self):
+        _check_positive(
+            "ppo",
+            num_epochs=self.num_epochs,
+            num_minibatches=self.num_minibatches,
+            unroll_length=self.unroll_length,
+        )
+        for name in ("learning_rate", "desired_kl", "clip_epsilon", "max_grad_norm", "obs_clip"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"ppo.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("entropy_coef", "value_loss_coef", "cenet_loss_coef"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"ppo.{name} must be >= 0, got {getattr(self, name)!r}")
+        _check_range("ppo", "discount", self.discount, 0.0, 1.0, low_open=True)
+        _check_range("ppo", "gae_lambda", self.gae_lambda, 0.0, 1.0)
+        if self.lr_schedule not in ("adaptive", "fixed"):
+            raise ConfigError(
+                f"ppo.lr_schedule must be 'adaptive' or 'fixed', got {self.lr_schedule!r}"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run of the RL2AC policy (`python -m train`)."""
+
+    env_name: str = "rl2ac_a1"  # a brax-registered env (`import envs` registers rl2ac_a1)
+    terrain: str = "flat"  # passed to the env as terrain=...
+    env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # more env args
+    wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
+    episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)
+    num_envs: int = 4096  # robots simulated in parallel
+    num_timesteps: int = 786_432_000  # env steps; 8000 iterations (paper) of 4096 x 24
+    seed: int = 0
+    output_dir: str = "runs/rl2ac_a1"  # checkpoints/, tensorboard/ and config.json go here
+    checkpoint_interval: int = 100  # iterations between checkpoints (and one at the end)
+    keep_checkpoints: int = 5  # newest checkpoints kept on disk
+    log_interval: int = 10  # iterations between TensorBoard writes
+    eval_interval: int = 0  # iterations between deterministic evaluations; 0: none
+    num_eval_envs: int = 128
+    resume: bool = False  # continue from the newest checkpoint in output_dir
+    ppo: PPOConfig = PPOConfig()
+    cenet: CENetConfig = CENetConfig()
+    networks: ActorCriticConfig = ActorCriticConfig()
+
+    def __post_init__(self):
+        _check_positive(
+            "config",
+            episode_length=self.episode_length,
+            num_envs=self.num_envs,
+            num_timesteps=self.num_timesteps,
+            checkpoint_interval=self.checkpoint_interval,
+            keep_checkpoints=self.keep_checkpoints,
+            log_interval=self.log_interval,
+            num_eval_envs=self.num_eval_envs,
+        )
+        if self.eval_interval < 0:
+            raise ConfigError(f"config.eval_interval must be >= 0, got {self.eval_interval!r}")
+        if self.wrapper not in ("auto", "brax", "env"):
+            raise ConfigError(
+                f"config.wrapper must be 'auto', 'brax' or 'env', got {self.wrapper!r}"
+            )
+        if not self.env_name:
+            raise ConfigError("config.env_name must not be empty")
+        if not self.output_dir:
+            raise ConfigError("config.output_dir must not be empty")
+        batch = self.num_envs * self.ppo.unroll_length
+        if batch % self.ppo.num_minibatches:
+            raise ConfigError(
+                f"config.num_envs * ppo.unroll_length ({batch}) must be divisible by "
+                f"ppo.num_minibatches ({self.ppo.num_minibatches})"
+            )
+
+    @property
+    def steps_per_iteration(self) -> int:
+        """Env steps collected per iteration: num_envs x unroll_length."""
+        return self.num_envs * self.ppo.unroll_length
+
+    @property
+    def num_iterations(self) -> int:
+        """Iterations that reach num_timesteps (rounded up)."""
+        return -(-self.num_timesteps // self.steps_per_iteration)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

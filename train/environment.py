@@ -1,0 +1,116 @@
+"""Building and batching the training env.
+
+Two ways to get a batched, auto-resetting env whose state.info carries "truncation",
+"episode_metrics" and "episode_done" (what the rollout reads):
+
+- "brax": brax's training wrapper (vmap, EpisodeWrapper, AutoResetWrapper) around a plain env.
+- "env": the env's own `training_env(env, num_envs, rng)` (rl2ac_a1: Table II model
+  randomization per env slot; the env resets itself on done and sets info["truncation"]),
+  plus `EpisodeStatsWrapper` for the per-episode sums. brax's AutoResetWrapper must not go on
+  top of a self-resetting env: it would swap in its stale first state and keep the new info.
+
+"auto" picks "env" when the env's module defines `training_env`, else "brax".
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+from brax import envs
+from brax.envs.wrappers import training as brax_training
+
+from train.config import ConfigError, TrainConfig
+
+# (unbatched env, config, PRNG key for per-slot randomization) -> batched env
+WrapFn = Callable[[envs.Env, TrainConfig, jax.Array], envs.Env]
+
+
+def make_env(config: TrainConfig) -> envs.Env:
+    """The registered env `config.env_name` with env_kwargs (and terrain= unless "flat")."""
+    kwargs = dict(config.env_kwargs)
+    if config.terrain != "flat":
+        kwargs["terrain"] = config.terrain
+    registry = getattr(envs, "_envs", {})  # brax's name -> class table
+    if config.env_name not in registry:
+        importlib.import_module("envs")  # registers the project's envs (rl2ac_a1)
+    if config.env_name not in registry:
+        raise ConfigError(f"unknown environment {config.env_name!r}")
+    try:
+        return envs.get_environment(config.env_name, **kwargs)
+    except (TypeError, ValueError) as e:  # bad env kwargs
+        message = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise ConfigError(f"env {config.env_name!r}: {message}") from e
+
+
+def brax_wrap(env: envs.Env, config: TrainConfig, key: jax.Array) -> envs.Env:
+    """vmap + EpisodeWrapper(config.episode_length) + AutoResetWrapper."""
+    del key
+    return brax_training.wrap(env, episode_length=config.episode_length, action_repeat=1)
+
+
+def _training_env_of(env: envs.Env):
+    return getattr(sys.modules.get(type(env.unwrapped).__module__), "training_env", None)
+
+
+def env_wrap(env: envs.Env, config: TrainConfig, key: jax.Array) -> envs.Env:
+    """The env's own `training_env(env, num_envs, key)` + EpisodeStatsWrapper."""
+    training_env = _training_env_of(env)
+    if training_env is None:
+        raise ConfigError(f"{type(env.unwrapped).__name__}'s module defines no training_env")
+    env_config = getattr(env.unwrapped, "config", None)
+    length = getattr(env_config, "episode_length", config.episode_length)
+    if length != config.episode_length:
+        raise ConfigError(
+            f"the env's episode_length is {length} but config.episode_length is "
+            f"{config.episode_length}: pass --env-kwargs episode_length {config.episode_length}"
+        )
+    return EpisodeStatsWrapper(training_env(env, config.num_envs, key))
+
+
+def choose_wrap(env: envs.Env, config: TrainConfig) -> WrapFn:
+    if config.wrapper == "brax":
+        return brax_wrap
+    if config.wrapper == "env" or _training_env_of(env) is not None:
+        return env_wrap
+    return brax_wrap
+
+
+class EpisodeStatsWrapper:
+    """Per-episode sums (reward, length, each metric) for a batched env that resets itself.
+
+    Adds info["episode_metrics"] ({"sum_reward", "length", <metric>: [B]}) and
+    info["episode_done"] [B] as brax's EpisodeWrapper does; they are taken out of info before
+    the inner step (the env rebuilds its info on reset) and put back after it.
+    """
+
+    def __init__(self, env):
+        self.env = env
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def reset(self, rng: jax.Array) -> envs.State:
+        state = self.env.reset(rng)
+        zeros = jnp.zeros_like(state.reward)
+        stats = {"sum_reward": zeros, "length": zeros, **{k: zeros for k in state.metrics}}
+        return state.replace(info={**state.info, "episode_metrics": stats, "episode_done": zeros})
+
+    def step(self, state: envs.State, action: jax.Array) -> envs.State:
+        info = dict(state.info)
+        stats, prev_done = info.pop("episode_metrics"), info.pop("episode_done")
+        nstate = self.env.step(state.replace(info=info), action)
+        keep = 1.0 - prev_done
+        values = {"sum_reward": nstate.reward, "length": jnp.ones_like(nstate.reward),
+                  **nstate.metrics}
+        stats = {k: stats[k] * keep + values[k] for k in stats}
+        return nstate.replace(
+            info={**nstate.info, "episode_metrics": stats, "episode_done": nstate.done}
+        )

@@ -1,0 +1,164 @@
+"""The training loop: collect → update, jitted as one iteration, repeated.
+
+`run` is a generator: it yields a `Progress` after every iteration and leaves logging,
+checkpoints and progress bars to its caller (`python -m train`, benchmarks/train.py, tests).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from typing import Any, Callable, Iterator, Optional
+
+import jax
+import numpy as np
+import optax
+from brax import envs
+
+from train import environment, rollout, update
+from train.config import ConfigError, TrainConfig
+from train.state import (
+    Networks,
+    TrainingState,
+    check_observation_size,
+    init_training_state,
+    make_networks,
+    make_optimizer,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+    """The pieces of a run that do not change between iterations."""
+
+    config: TrainConfig
+    env: envs.Env  # batched, auto-resetting
+    base_env: envs.Env  # the unbatched env
+    wrap_fn: environment.WrapFn
+    networks: Networks
+    optimizer: optax.GradientTransformation
+    sizes: dict[str, int]  # observation entry -> size
+    action_size: int
+    iteration: Callable[..., Any]  # jitted (TrainingState, env State) -> (.., .., metrics)
+    reset: Callable[[jax.Array], envs.State]  # jitted [num_envs, 2] keys -> env State
+    init: Callable[[jax.Array], TrainingState]  # jitted PRNG key -> fresh TrainingState
+
+
+@dataclasses.dataclass(frozen=True)
+class Start:
+    """Where a run begins: a fresh state or one restored from a checkpoint."""
+
+    state: TrainingState
+    iteration: int = 0
+    env_steps: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Progress:
+    """Yielded after each iteration; `state` is donated to the next one (copy it to keep it)."""
+
+    iteration: int  # iterations completed
+    env_steps: int
+    state: TrainingState
+    metrics: dict[str, float]
+    seconds: float  # wall time of this iteration (the first one includes compilation)
+
+
+def make_iteration(
+    env: envs.Env, networks: Networks, optimizer: optax.GradientTransformation,
+    config: TrainConfig,
+) -> Callable[[TrainingState, envs.State], tuple[TrainingState, envs.State, dict]]:
+    """collect (unroll_length steps of every env) then update; pure, to be jitted."""
+    ppo = config.ppo
+
+    def iteration(state: TrainingState, env_state: envs.State):
+        key, k_collect = jax.random.split(state.key)
+        policy = rollout.make_behaviour_policy(networks, state.params, state.normalizer, ppo)
+        env_state, data = rollout.collect(env, env_state, policy, k_collect, ppo.unroll_length)
+        state, metrics = update.update(state.replace(key=key), data, networks, optimizer, ppo)
+        return state, env_state, {**metrics, **rollout.rollout_metrics(data)}
+
+    return iteration
+
+
+def make_trainer(
+    config: TrainConfig,
+    env: Optional[envs.Env] = None,
+    wrap_fn: Optional[environment.WrapFn] = None,
+) -> Trainer:
+    """Builds env, networks, optimiser and the jitted iteration (compiled on first call).
+
+    Args:
+      config: the run.
+      env: an unbatched brax Env (tests pass a fake one); None builds `config.env_name`.
+      wrap_fn: batches and auto-resets the env; None: `environment.choose_wrap`.
+    """
+    devices = jax.local_device_count()
+    if config.num_envs % devices:
+        raise ConfigError(
+            f"num_envs ({config.num_envs}) must be divisible by the {devices} devices"
+        )
+    env = environment.make_env(config) if env is None else env
+    sizes = check_observation_size(config, env.observation_size)
+    action_size = int(env.action_size)
+    wrap_fn = wrap_fn or environment.choose_wrap(env, config)
+    wrapped = wrap_fn(env, config, wrap_key(config))
+    networks = make_networks(config, sizes, action_size)
+    optimizer = make_optimizer(config.ppo)
+    iteration = make_iteration(wrapped, networks, optimizer, config)
+    init = functools.partial(init_training_state, networks, optimizer, sizes)
+    return Trainer(
+        config=config,
+        env=wrapped,
+        base_env=env,
+        wrap_fn=wrap_fn,
+        networks=networks,
+        optimizer=optimizer,
+        sizes=sizes,
+        action_size=action_size,
+        iteration=jax.jit(iteration, donate_argnums=(0, 1)),
+        reset=jax.jit(wrapped.reset),
+        init=jax.jit(init),
+    )
+
+
+def wrap_key(config: TrainConfig) -> jax.Array:
+    """Seeds the wrapper's per-slot randomization; the same on resume."""
+    return jax.random.fold_in(jax.random.PRNGKey(config.seed), 1)
+
+
+def fresh_start(trainer: Trainer) -> Start:
+    """Initial parameters from config.seed."""
+    return Start(state=trainer.init(jax.random.PRNGKey(trainer.config.seed)))
+
+
+def abstract_state(trainer: Trainer) -> TrainingState:
+    """Shapes, dtypes and shardings of a TrainingState (a restore target; nothing computed)."""
+    sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    shapes = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
+
+
+def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
+    """Iterates from `start` until config.num_timesteps env steps; yields after each iteration.
+
+    The envs are reset at the start (also when resuming: env states are not checkpointed).
+    """
+    config = trainer.config
+    key, k_reset = jax.random.split(start.state.key)
+    state = start.state.replace(key=key)
+    env_state = trainer.reset(jax.random.split(k_reset, config.num_envs))
+    iteration, env_steps = start.iteration, start.env_steps
+    while env_steps < config.num_timesteps:
+        tic = time.perf_counter()
+        state, env_state, metrics = trainer.iteration(state, env_state)
+        metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+        iteration += 1
+        env_steps += config.steps_per_iteration
+        yield Progress(iteration, env_steps, state, metrics, time.perf_counter() - tic)
+
+
+def host_copy(tree: Any) -> Any:
+    """A host (numpy) copy of a pytree, safe from buffer donation."""
+    return jax.tree.map(np.asarray, jax.device_get(tree))

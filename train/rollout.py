@@ -1,0 +1,93 @@
+"""Collecting experience: the stochastic behaviour policy and brax's unroll."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax import envs
+from brax.training import acting, types
+from brax.training.acme import running_statistics
+
+from rl2ac_jax import policy as rl2ac_policy
+from train.config import PPOConfig
+from train.state import Networks, Params
+
+# state.info entries kept per step (from brax's EpisodeWrapper).
+EXTRA_FIELDS = ("truncation", "episode_metrics", "episode_done")
+
+
+def make_behaviour_policy(
+    networks: Networks,
+    params: Params,
+    normalizer: running_statistics.RunningStatisticsState,
+    ppo: PPOConfig,
+) -> types.Policy:
+    """(obs [B, ...], key) -> (a [B, 12] ~ π(· | o_t, v̂_t, z_t), extras).
+
+    extras (all [B, ...]) are what PPO needs later: the latent noise ε [B, 16] (the update
+    recomputes z = μ + σ·ε with the same ε, so the first ratio is exactly 1), log π(a) [B],
+    and the Normal's loc and scale [B, 12] (for the KL of the adaptive learning rate).
+    """
+    latent_size = networks.cenet.config.latent_size
+
+    def policy(obs, key):
+        k_latent, k_action = jax.random.split(key)
+        nobs = rl2ac_policy.normalize(obs, normalizer.mean, normalizer.std, ppo.obs_clip)
+        noise = jax.random.normal(k_latent, nobs["history"].shape[:-1] + (latent_size,))
+        actor_noise = noise if ppo.sample_latent else jnp.zeros_like(noise)
+        (loc, scale), _ = rl2ac_policy.forward(
+            networks.cenet,
+            networks.actor,
+            params.cenet,
+            params.actor,
+            nobs["state"],
+            nobs["history"],
+            actor_noise,
+        )
+        action = loc + scale * jax.random.normal(k_action, loc.shape)
+        log_prob = networks.action_dist.log_prob((loc, scale), action)
+        extras = {"latent_noise": noise, "log_prob": log_prob, "loc": loc, "scale": scale}
+        return action, extras
+
+    return policy
+
+
+def collect(
+    env: envs.Env,
+    env_state: envs.State,
+    policy: types.Policy,
+    key: jax.Array,
+    unroll_length: int,
+) -> tuple[envs.State, types.Transition]:
+    """Runs `unroll_length` steps of the batched env; the Transition's leaves are [T, B, ...]."""
+    return acting.generate_unroll(
+        env, env_state, policy, key, unroll_length, extra_fields=EXTRA_FIELDS
+    )
+
+
+def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
+    """Per-iteration statistics of the episodes that ended in this unroll.
+
+    episode/reward, episode/length and reward/<name> are per-episode sums averaged over the
+    finished episodes (0 when none finished: see episode/count); step/reward is the mean
+    per-step reward of the whole unroll.
+    """
+    extras = data.extras["state_extras"]
+    finished = extras["episode_done"]  # [T, B]
+    count = jnp.sum(finished)
+
+    def over_finished(x: jax.Array) -> jax.Array:
+        return jnp.sum(x * finished) / jnp.maximum(count, 1.0)
+
+    episode = extras["episode_metrics"]
+    metrics = {
+        "episode/count": count,
+        "episode/reward": over_finished(episode["sum_reward"]),
+        "episode/length": over_finished(episode["length"]),
+        "step/reward": jnp.mean(data.reward),
+    }
+    for name, value in episode.items():
+        if name.startswith("reward/"):
+            metrics[name] = over_finished(value)
+    return metrics
+
