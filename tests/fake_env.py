@@ -90,7 +90,11 @@ class FakeA1Env(base.Env):
             obs=self._obs(new_phys, state.obs["history"]),
             reward=tracking + action_rate,
             done=done,
-            metrics={"reward/tracking": tracking, "reward/action_rate": action_rate},
+            metrics={
+                **state.metrics,  # keep wrappers' entries (brax's EvalWrapper adds "reward")
+                "reward/tracking": tracking,
+                "reward/action_rate": action_rate,
+            },
             info={**state.info, "rng": rng, "step": steps,
                   "truncation": truncated.astype(jnp.float32)},
         )

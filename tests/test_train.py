@@ -162,7 +162,7 @@ def test_checkpoint_of_other_networks_is_refused(trainer, trained, tmp_path):
 
 def test_cli_trains_then_resumes_the_step_count(tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
-    assert cli.main(cli_args(out, 2), env=fake_env()) == 0
+    assert cli.main(cli_args(out, 2, "--eval-interval", "2"), env=fake_env()) == 0
     root = out / checkpoint_io.CHECKPOINTS_SUBDIR
     assert sorted(checkpoint_io.step_folders(root)) == [1, 2]
     assert json.loads((out / "config.json").read_text())["num_envs"] == NUM_ENVS

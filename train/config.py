@@ -82,7 +82,7 @@ class TrainConfig:
     """One training run of the RL2AC policy (`python -m train`)."""
 
     env_name: str = "rl2ac_a1"  # a brax-registered env (`import envs` registers rl2ac_a1)
-    terrain: str = "flat"  # passed to the env as terrain=...
+    terrain: str = "flat"  # passed to the env as terrain=... (unless "flat")
     env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # more env args
     wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
     episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)

@@ -82,10 +82,13 @@ def choose_wrap(env: envs.Env, config: TrainConfig) -> WrapFn:
 class EpisodeStatsWrapper:
     """Per-episode sums (reward, length, each metric) for a batched env that resets itself.
 
-    Adds info["episode_metrics"] ({"sum_reward", "length", <metric>: [B]}) and
-    info["episode_done"] [B] as brax's EpisodeWrapper does; they are taken out of info before
-    the inner step (the env rebuilds its info on reset) and put back after it.
+    Adds, as brax's EpisodeWrapper does, info["episode_metrics"] ({"sum_reward", "length",
+    <metric>: [B]}), info["episode_done"] [B] and info["steps"] [B] (steps into the episode,
+    read by brax's EvalWrapper). They are taken out of info before the inner step (the env
+    rebuilds its info on reset) and put back after it.
     """
+
+    KEYS = ("episode_metrics", "episode_done", "steps")
 
     def __init__(self, env):
         self.env = env
@@ -101,16 +104,17 @@ class EpisodeStatsWrapper:
         state = self.env.reset(rng)
         zeros = jnp.zeros_like(state.reward)
         stats = {"sum_reward": zeros, "length": zeros, **{k: zeros for k in state.metrics}}
-        return state.replace(info={**state.info, "episode_metrics": stats, "episode_done": zeros})
+        info = {**state.info, "episode_metrics": stats, "episode_done": zeros, "steps": zeros}
+        return state.replace(info=info)
 
     def step(self, state: envs.State, action: jax.Array) -> envs.State:
         info = dict(state.info)
-        stats, prev_done = info.pop("episode_metrics"), info.pop("episode_done")
+        stats, prev_done, _ = (info.pop(k) for k in self.KEYS)
         nstate = self.env.step(state.replace(info=info), action)
         keep = 1.0 - prev_done
         values = {"sum_reward": nstate.reward, "length": jnp.ones_like(nstate.reward),
                   **nstate.metrics}
         stats = {k: stats[k] * keep + values[k] for k in stats}
-        return nstate.replace(
-            info={**nstate.info, "episode_metrics": stats, "episode_done": nstate.done}
-        )
+        info = {**nstate.info, "episode_metrics": stats, "episode_done": nstate.done,
+                "steps": stats["length"]}
+        return nstate.replace(info=info)
