@@ -1,15 +1,19 @@
-"""`python -m eval`: run the named experiments and write results, CSVs, plots and a table.
+"""`python -m eval`: run the paper's experiments as batched sweeps; write results, CSVs, plots, tables.
 
     python -m eval --list
-    python -m eval --experiment plant --out results/plant
+    python -m eval --experiment heavy_load --num-robots 256 --out results
+    python -m eval --experiment all --checkpoint checkpoints/rl2ac_a1
 """
 
 from __future__ import annotations
 
 import dataclasses
 import sys
+from typing import Optional
 
+import jax
 import tyro
+from tqdm.auto import tqdm
 
 from eval import experiments
 
@@ -17,32 +21,65 @@ from eval import experiments
 @dataclasses.dataclass(frozen=True)
 class Args:
     experiment: str = "plant"
-    """Experiment name (see --list) or 'all'."""
+    """Experiment name (see --list), a comma-separated list, or 'all'."""
     list: bool = False
     """List the experiments and exit."""
     out: str = "results"
-    """Output directory; each experiment writes into OUT/NAME/."""
-    seconds: float = 5.0
-    """Simulated seconds per rollout."""
+    """Output directory; each experiment writes OUT/NAME/."""
+    num_robots: Optional[int] = None
+    """Robots per (condition, mode); default 256 on a GPU, 8 on the CPU."""
+    seconds: Optional[float] = None
+    """Simulated seconds per rollout; default: the experiment's (10 s)."""
+    checkpoint: Optional[str] = None
+    """Policy checkpoint; default the shipped one; 'untrained' for random weights (smoke runs)."""
+    seed: int = 0
+    variant: str = "diagonal"
+    """RL2AC variant: diagonal or full."""
+
+
+def _error(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
 
 
 def main(argv=None) -> int:
     args = tyro.cli(Args, args=argv)
-    names = sorted(experiments.REGISTRY)
+    names = list(experiments.REGISTRY)
     if args.list:
         for name in names:
             print(f"{name:16s} {experiments.REGISTRY[name].description}")
         return 0
-    if args.seconds <= 0:
-        print(f"error: --seconds must be > 0 (got {args.seconds})", file=sys.stderr)
-        return 2
-    todo = names if args.experiment == "all" else [args.experiment]
+    todo = names if args.experiment == "all" else [n.strip() for n in args.experiment.split(",")]
     unknown = [n for n in todo if n not in experiments.REGISTRY]
     if unknown:
-        print(f"error: unknown experiment {unknown[0]!r}; choose one of: {', '.join(names)}, all", file=sys.stderr)
-        return 2
-    for name in todo:
-        experiments.REGISTRY[name].run(args)
+        return _error(f"unknown experiment {unknown[0]!r}; choose from: {', '.join(names)}, all")
+    if args.seconds is not None and not args.seconds > 0:
+        return _error(f"--seconds must be > 0 (got {args.seconds})")
+    if args.num_robots is not None and args.num_robots < 1:
+        return _error(f"--num-robots must be >= 1 (got {args.num_robots})")
+    if args.variant not in ("diagonal", "full"):
+        return _error(f"--variant must be 'diagonal' or 'full' (got {args.variant!r})")
+    gpu = jax.default_backend() != "cpu"
+    args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
+    sweeps = [n for n in todo if experiments.REGISTRY[n].run is None]
+    policy = label = None
+    if sweeps:
+        from eval import policies
+        from rl2ac_jax.checkpoint_io import CheckpointError
+
+        try:
+            policy, label = policies.resolve(args.checkpoint)
+        except (CheckpointError, FileNotFoundError, ValueError) as e:
+            return _error(f"{str(e).splitlines()[0] if str(e) else type(e).__name__} "
+                          "(pass --checkpoint PATH, or --checkpoint untrained for a smoke run)")
+    for name in tqdm(todo, desc="experiments", disable=len(todo) == 1):
+        exp = experiments.REGISTRY[name]
+        if exp.run is not None:
+            exp.run(args)
+            continue
+        payload = experiments.run_experiment(exp, policy, label, args)
+        print("\n".join(experiments.table(payload["rows"])))
+        print(f"wrote {args.out}/{name}/ (results.json, CSVs, PNGs, table.md)")
     return 0
 
 

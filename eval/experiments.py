@@ -1,65 +1,255 @@
-"""The registry of named experiments that `python -m eval` runs."""
+"""The paper's experiments (Sections VI-VII) as named sweeps, and the registry `python -m eval` runs.
+
+Each experiment lists its Conditions (disturbance, command, RL2AC settings from the paper) and
+the figures it draws; `run_experiment` runs them as one batched sweep and writes
+OUT/NAME/results.json, a CSV per figure, PNG plots and table.md with the paper's numbers beside
+ours.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Optional
 
 import numpy as np
 
-from eval import io
+from envs.a1 import disturbance as D
+from eval import io, plots, sweeps
+from rl2ac_jax.controller import PAPER_SETTINGS
+
+DT = 0.02  # policy step
 
 
 @dataclasses.dataclass(frozen=True)
 class Experiment:
     name: str
     description: str
-    run: Callable
+    conditions: Optional[Callable] = None  # () -> list[Condition]
+    report: Optional[Callable] = None  # (groups, rows, out) -> list of markdown lines
+    paper: str = ""  # what the paper reports, for the table
+    default_seconds: float = 10.0
+    run: Optional[Callable] = None  # a custom runner (args) -> dict, for non-sweep experiments
+
+
+def _nominal(command=(0.5, 0.0, 0.0), name="nominal"):
+    return sweeps.Condition(name, D.none(), command=command, modes=("original",))
+
+
+# ---- the experiments ---------------------------------------------------------------------------
+
+
+def heavy_load():
+    s = PAPER_SETTINGS["heavy_load"]
+    return [_nominal(), sweeps.Condition("payload_19kg", D.payload(19.0), settings=s, value=19.0)]
+
+
+def _report_heavy(groups, rows, out):
+    plots.velocity_vs_time(groups, DT, out / "velocity.png", "Heavy load 19 kg (Fig. 6b)", command=0.5)
+    plots.gait_diagram(groups, DT, out / "gait.png", "Gait with heavy load (Fig. 7)")
+    plots.joint_traces([g for g in groups if g.mode == "proposed"], "k_hat", DT, out / "gains_FR.png",
+                       "Gain change of the FR leg (Fig. 8)", "K_hat", joints=range(3))
+    _csv_traces(groups, out / "velocity.csv", "vx")
+    return []
+
+
+def payload_sweep():
+    s = PAPER_SETTINGS["heavy_load"]
+    # The paper sweeps -5..15 kg; our trunk is 4.713 kg, so -5 kg would leave it a negative mass:
+    # the sweep starts at -4 kg.
+    return [_nominal()] + [
+        sweeps.Condition(f"payload_{m:+d}kg", D.payload(float(m)), settings=s, value=float(m)) for m in range(-4, 16)
+    ]
+
+
+def _report_payload(groups, rows, out):
+    plots.series(rows, "payload (kg)", out / "vx_vs_payload.png", "Actual v_x with payloads (Fig. 10)")
+    _csv_rows(rows, out / "vx_vs_payload.csv")
+    return []
+
+
+def leg_torque():
+    s = PAPER_SETTINGS["leg_torque"]
+    return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s)]
+
+
+def _report_leg(groups, rows, out):
+    plots.velocity_vs_time(groups, DT, out / "velocity.png", "Torque disturbance on the RF leg (Fig. 11b)", command=0.5)
+    plots.gravity_projection(groups, DT, out / "gravity.png", "Gravity projection (Fig. 12)")
+    prop = [g for g in groups if g.mode == "proposed"]
+    plots.joint_traces(prop, "tau_comp", DT, out / "compensation_FR.png", "Torque estimation, RF leg (Fig. 13)", "Nm", joints=range(3))
+    plots.joint_traces(prop, "k_hat", DT, out / "gains.png", "Gain change, all joints (Fig. 14)", "K_hat")
+    _csv_traces(groups, out / "velocity.csv", "vx")
+    return []
+
+
+def lateral_torque():
+    s = PAPER_SETTINGS["lateral_torque"]
+    # "a 3 kg dumbbell on the right side of the shelf about 0.3 m away from its base origin".
+    return [_nominal(), sweeps.Condition("dumbbell_3kg_right", D.payload(3.0, (0.0, -0.3, 0.0)), settings=s)]
+
+
+def _report_lateral(groups, rows, out):
+    plots.paths(groups, out / "path.png", "Robot path with a lateral torque (Fig. 15)")
+    prop = [g for g in groups if g.mode == "proposed"]
+    plots.joint_traces(prop, "k_hat", DT, out / "gains.png", "Gain change with lateral torque (Fig. 16)", "K_hat")
+    plots.joint_traces(groups, "q_minus_qr", DT, out / "q_minus_qr.png", "q - q_r tracking (Fig. 17)", "rad")
+    _csv_rows(rows, out / "gait.csv", extra=("lateral_deviation", "yaw_drift", "gait_frequency", "joint_amplitude"))
+    return [
+        "",
+        "Gait of the RF (our FR) leg (Fig. 18): touch-downs per second and joint amplitude (rad).",
+        "",
+        "| mode | FR gait frequency (Hz) | FR hip / thigh / calf amplitude | lateral deviation (m) |",
+        "|---|---|---|---|",
+    ] + [
+        f"| {r['mode']} | {r['gait_frequency'][0]:.2f} | {' / '.join(f'{x:.3f}' for x in r['joint_amplitude'][:3])} "
+        f"| {r['lateral_deviation']:+.3f} |"
+        for r in rows
+    ]
+
+
+SLOW_COMMANDS = np.round(np.arange(0.10, 0.30 + 1e-9, 0.02), 2)
+
+
+def slow_motion():
+    s = PAPER_SETTINGS["slow_motion"]
+    gap = D.sim_to_real()
+    conds = []
+    for v in SLOW_COMMANDS:
+        cmd = (float(v), 0.0, 0.0)
+        conds.append(sweeps.Condition(f"cmd_{v:.2f}", gap, command=cmd, settings=s, value=float(v),
+                                      modes=("original", "baseline", "proposed")))
+    return conds
+
+
+def _report_slow(groups, rows, out):
+    ref = (list(SLOW_COMMANDS), list(SLOW_COMMANDS))
+    plots.series([r for r in rows if r["mode"] != "original"], "command v_x (m/s)", out / "slow_motion.png",
+                 "Slow motion under a sim-to-real gap (Fig. 21)", reference=ref)
+    at02 = [g for g in groups if g.condition.name == "cmd_0.20"]
+    plots.velocity_vs_time(at02, DT, out / "velocity_0.20.png", "Command 0.2 m/s (Fig. 19)", command=0.2)
+    _csv_rows(rows, out / "slow_motion.csv")
+    return []
+
+
+def gain_sweep():
+    """A kappa x lambda0 x k0 grid, vmapped in one call, under a mix of the paper's disturbances."""
+    disturbances = {
+        "payload_15kg": D.payload(15.0),
+        "rf_torque": D.leg_torque("FR"),
+        "dumbbell_3kg_right": D.payload(3.0, (0.0, -0.3, 0.0)),
+    }
+    conds = []
+    for name, d in disturbances.items():
+        conds.append(sweeps.Condition(f"{name}|pd", d, modes=("baseline",)))
+        for kappa, lam, k0 in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0):
+            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}", d,
+                                          settings=dict(kappa=kappa, lambda0=lam, k0=k0), modes=("proposed",)))
+    return conds
+
+
+GRID_KAPPA = (0.0, 1.2, 4.5, 10.0, 25.0)
+GRID_LAMBDA0 = (0.3, 1.0, 3.0)
+GRID_K0 = (5.0, 20.0, 50.0)
+
+
+def _report_gains(groups, rows, out):
+    """Score per setting: mean over disturbances of tracking error (falls count as full error)."""
+    base = {r["condition"].split("|")[0]: r for r in rows if r["mode"] == "baseline"}
+    score = {}
+    for r in rows:
+        if r["mode"] != "proposed":
+            continue
+        s = r["settings"]
+        score.setdefault((s["kappa"], s["lambda0"], s["k0"]), []).append(r["tracking_error"])
+    mean_score = {k: float(np.mean(v)) for k, v in score.items()}
+    best = min(mean_score, key=mean_score.get)
+    for k0 in GRID_K0:
+        m = np.array([[mean_score[(kp, lam, k0)] for kp in GRID_KAPPA] for lam in GRID_LAMBDA0])
+        plots.heatmap(m, [f"κ={k}" for k in GRID_KAPPA], [f"λ0={lam}" for lam in GRID_LAMBDA0],
+                      out / f"tracking_error_k0_{k0:g}.png", f"mean tracking error (m/s), k0 = {k0:g}", "m/s")
+    _csv_rows(rows, out / "gain_sweep.csv")
+    pd_err = float(np.mean([r["tracking_error"] for r in base.values()]))
+    return [
+        "",
+        f"Mean tracking error over the three disturbances: PD {pd_err:.4f} m/s; best RL2AC setting "
+        f"κ = {best[0]:g}, λ0 = {best[1]:g}, k0 = {best[2]:g}: {mean_score[best]:.4f} m/s "
+        f"(proposed robust default).",
+    ]
+
+
+# ---- running -----------------------------------------------------------------------------------
+
+
+def _csv_traces(groups, path, key):
+    T = groups[0].mean_trace[key].shape[0]
+    header = ["t"] + [f"{g.mode}:{g.condition.name}" for g in groups]
+    rows = np.column_stack([np.arange(T) * DT] + [g.mean_trace[key] for g in groups])
+    io.write_csv(path, header, rows.round(5).tolist())
+
+
+def _csv_rows(rows, path, extra=()):
+    keys = ["condition", "mode", "value", "num_robots", "mean_vx", "vx_ci95", "fall_rate", "tracking_error"] + list(extra)
+    io.write_csv(path, keys, [[r[k] for k in keys] for r in rows])
+
+
+def _fmt(x, digits=3):
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def table(rows) -> list[str]:
+    lines = ["| condition | mode | robots | mean v_x (m/s) [95% CI] | fall rate | time to fall (s) | tracking error (m/s) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['condition']} | {r['mode']} | {r['num_robots']} | {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
+            f"{r['vx_ci95'][1]:.3f}] | {r['fall_rate']:.2f} | {_fmt(r['time_to_fall'], 2)} | {r['tracking_error']:.3f} |"
+        )
+    return lines
+
+
+def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
+    out = Path(args.out) / exp.name
+    seconds = args.seconds if args.seconds is not None else exp.default_seconds
+    t0 = time.perf_counter()
+    groups = sweeps.run(exp.conditions(), policy, num_robots=args.num_robots, seconds=seconds,
+                        seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
+    rows = [sweeps.summary_row(g) for g in groups]
+    wall = time.perf_counter() - t0
+    extra = exp.report(groups, rows, out) or []
+    settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
+                "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
+    payload = {"experiment": exp.name, "rows": rows, "settings": settings}
+    io.write_json(out / "results.json", payload)
+    md = [f"# {exp.name}: {exp.description}", "", f"Policy: {policy_label}. {args.num_robots} robots per row, "
+          f"{seconds:g} s each, seed {args.seed}.", "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra
+    io.write_text(out / "table.md", "\n".join(md) + "\n")
+    return payload
 
 
 def _plant(args) -> dict:
-    """Toy plant (eval/plant.py): PD vs RL2AC over a batch of random disturbances."""
-    import matplotlib
+    from eval import plant_demo
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from eval import plant
-
-    out = Path(args.out) / "plant"
-    rng = np.random.default_rng(0)
-    d = rng.uniform(-5.0, 5.0, size=(64, 3))  # Nm, per joint
-    rows, table = [], ["| variant | mode | steady error hip / thigh / calf (rad, mean over 64) |", "|---|---|---|"]
-    traces = {}
-    for variant in ("diagonal", "full"):
-        res = plant.run(d, seconds=args.seconds, variant=variant)
-        traces[variant] = res
-        for mode in ("baseline", "proposed"):
-            e = res[mode]["steady_err"].mean(0)
-            rows.append({"condition": f"plant_{variant}", "mode": mode, "num_robots": len(d), "steady_err": e.tolist()})
-            table.append(f"| {variant} | {mode} | {' / '.join(f'{x:.4f}' for x in e)} |")
-    io.write_json(out / "results.json", {"experiment": "plant", "rows": rows, "settings": {"seconds": args.seconds}})
-    t = np.arange(traces["diagonal"]["baseline"]["err"].shape[1]) * 1e-3
-    io.write_csv(out / "plant_errors.csv", ["t"] + [f"{v}_{m}_joint{j}" for v in traces for m in ("baseline", "proposed") for j in range(3)],
-                 np.column_stack([t] + [traces[v][m]["err"][0, :, j] for v in traces for m in ("baseline", "proposed") for j in range(3)]).tolist())
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.2), sharex=True)
-    for j, name in enumerate(("hip", "thigh", "calf")):
-        axes[j].plot(t, traces["diagonal"]["baseline"]["err"][0, :, j], label="baseline (PD)")
-        axes[j].plot(t, traces["diagonal"]["proposed"]["err"][0, :, j], label="proposed (RL2AC, diagonal)")
-        axes[j].plot(t, traces["full"]["proposed"]["err"][0, :, j], "--", label="proposed (RL2AC, full)")
-        axes[j].set_title(f"{name}: q - q_r, d = {d[0, j]:+.2f} Nm")
-        axes[j].set_xlabel("t (s)")
-    axes[0].set_ylabel("rad")
-    axes[0].legend(fontsize=8)
-    io.save_figure(fig, out / "plant.png")
-    md = "\n".join(table) + "\n"
-    io.write_text(out / "table.md", md)
-    print(md)
-    print(f"wrote {out}/results.json, plant_errors.csv, plant.png, table.md")
-    return {"rows": rows}
+    return plant_demo.run_demo(args)
 
 
 REGISTRY: dict[str, Experiment] = {
-    "plant": Experiment("plant", "Controller on a toy disturbed plant (no robot, no policy)", _plant),
+    e.name: e
+    for e in [
+        Experiment("plant", "Controller on a toy disturbed plant (no robot, no policy)", run=_plant),
+        Experiment("heavy_load", "19 kg payload at [0.5, 0, 0] (Fig. 6-8)", heavy_load, _report_heavy,
+                   "qualitative: with RL2AC the robot keeps its height and tracks 0.5 m/s much better (Fig. 6b)"),
+        Experiment("payload_sweep", "payload -4..15 kg in 1 kg steps at [0.5, 0, 0] (Fig. 10)", payload_sweep,
+                   _report_payload, "baseline degrades quickly above 5 kg; RL2AC visibly better (Fig. 10)"),
+        Experiment("leg_torque", "[-10.3, 4.82, 5.88] Nm on the RF leg (Fig. 11-14)", leg_torque, _report_leg,
+                   "baseline falls after 3.7 s; RL2AC walks at about 0.405 m/s"),
+        Experiment("lateral_torque", "3 kg held 0.3 m right of the base (Fig. 15-18)", lateral_torque,
+                   _report_lateral, "baseline drifts right; RL2AC walks straight, gait close to original"),
+        Experiment("slow_motion", "commands 0.1-0.3 m/s under a sim-to-real gap (Fig. 19-21)", slow_motion,
+                   _report_slow, "hardware, command 0.2 m/s: 0.040 (baseline) vs 0.127 m/s (RL2AC)"),
+        Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
+                   gain_sweep, _report_gains, "not in the paper"),
+    ]
 }

@@ -205,13 +205,16 @@ class A1Env(Env):
         disturbance: Optional[dist_lib.Disturbance] = None,
         ctrl_params: Optional[ctrl_lib.Params] = None,
         command: Optional[jax.Array] = None,
+        adapt: Optional[jax.Array] = None,
     ) -> State:
         """A new episode. `model` may carry this robot's payload / Table II fields.
 
         disturbance: step-level disturbance of this robot (default: none); its payload must
           already be in `model` (disturbance.batch_model). ctrl_params: RL2AC settings (default:
           the env's). command: a fixed [3] (vx, vy, yaw rate) command, else sampled per episode
-          from the config ranges (and resampled every command_resample_steps).
+          from the config ranges (and resampled every command_resample_steps). adapt: 1 (default)
+          or 0; 0 gates RL2AC's compensation off (K_hat stays 0, tau is exactly PD), so one
+          batch can hold Baseline and Proposed robots in one jitted program.
         """
         disturbance = dist_lib.none() if disturbance is None else disturbance
         ctrl_params = self.ctrl_params if ctrl_params is None else ctrl_params
@@ -222,6 +225,7 @@ class A1Env(Env):
             "ctrl_params": ctrl_params,
             "fixed_command": fixed,
             "command": command,
+            "adapt": jnp.float32(1.0) if adapt is None else jnp.asarray(adapt, jnp.float32),
         }
         return self._new_episode(model, rng, info)
 
@@ -252,6 +256,7 @@ class A1Env(Env):
             "rng": rng,
             "command": command,
             "fixed_command": keep["fixed_command"],
+            "adapt": keep["adapt"],
             "step": jnp.int32(0),
             "last_act": zeros12,
             "last_last_act": zeros12,
@@ -338,7 +343,7 @@ class A1Env(Env):
             if cfg.controller == "pd":
                 tau = ctrl_lib.pd_torque(kp, kd, a, q, qd)  # Eq. (2)
             else:
-                stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3)
+                stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3) * info["adapt"]
                 ctrl, tau = ctrl_lib.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)
             tau = actuator.deliver(tau, qd, strength, dist.joint_friction, dist.joint_damping, c.TORQUE_LIMIT)
             data = mjx.step(model, data.replace(ctrl=tau))
@@ -456,24 +461,26 @@ class VmapEnv:
     def observation_size(self):
         return self.env.observation_size
 
-    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None) -> State:
+    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None, adapt=None) -> State:
         """A batch of new episodes.
 
         rng [B, 2]; disturbance: None or batched [B] (disturbance.stack; its payloads must be in
         this VmapEnv's model); ctrl_params: RL2AC settings, shared by every robot unless
         ctrl_axes (controller.vmap_axes) marks fields batched [B]; command: a fixed [3] for all
-        robots, [B, 3] per robot, or None (sampled per episode).
+        robots, [B, 3] per robot, or None (sampled per episode); adapt: None or [B] 0/1
+        (0: RL2AC's compensation off for that robot).
         """
         B = rng.shape[0]
         ctrl_params = self.env.ctrl_params if ctrl_params is None else ctrl_params
         dist_axes = None if disturbance is None else 0
         fixed = command is not None
         cmd = jnp.broadcast_to(jnp.asarray(command if fixed else jnp.zeros(3), jnp.float32), (B, 3))
+        adapt = jnp.ones(B) if adapt is None else jnp.asarray(adapt, jnp.float32)
         reset = jax.vmap(
-            lambda m, k, d, p, c: self.env.reset_with_model(m, k, d, p, c if fixed else None),
-            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0),
+            lambda m, k, d, p, c, g: self.env.reset_with_model(m, k, d, p, c if fixed else None, g),
+            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0, 0),
         )
-        return reset(self.model, rng, disturbance, ctrl_params, cmd)
+        return reset(self.model, rng, disturbance, ctrl_params, cmd, adapt)
 
     def step(self, state: State, action: jax.Array) -> State:
         return self._step(self.model, state, action)

@@ -1,0 +1,90 @@
+"""Benchmark: the A1 env step (20 x 1 ms substeps) with PD and with RL2AC, against raw mjx.step.
+
+    python -m benchmarks.env_step --num-robots 4096 16384 --out benchmarks/out/env_step.json
+
+For each N: a jitted, vmapped policy step of the env (controller -> actuator -> mjx.step, 20
+substeps, then observation, reward, termination, auto-reset) with Table II randomization, for
+the PD controller (training) and RL2AC (deployment, diagonal), and the ceiling: a jitted
+lax.scan of 20 raw mjx.step calls on the same randomized model batch. Each timed call runs
+`--steps` policy steps inside one lax.scan, so Python dispatch is not in the figure.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import tyro
+from mujoco import mjx
+
+from benchmarks._common import device_info, write_json
+from envs.a1.env import A1Env, training_env
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    num_robots: tuple[int, ...] = (4096, 16384)
+    steps: int = 25  # policy steps per timed call
+    repeats: int = 3
+    variant: str = "diagonal"
+    out: str = "benchmarks/out/env_step.json"
+
+
+def _time(fn, x, repeats):
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(x))
+    compile_s = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(x))
+        best = min(best, time.perf_counter() - t0)
+    return compile_s, best
+
+
+def bench(n: int, args: Args) -> dict:
+    out = {}
+    key = jax.random.PRNGKey(0)
+    for name in ("pd", "rl2ac"):
+        env = A1Env(controller=name, variant=args.variant)
+        venv = training_env(env, n, key)
+        state = jax.jit(venv.reset)(jax.random.split(key, n))
+        action = jnp.zeros((n, env.action_size))
+
+        @jax.jit
+        def run(s, venv=venv, action=action):
+            return jax.lax.scan(lambda s, _: (venv.step(s, action), None), s, None, args.steps)[0].reward
+
+        compile_s, best = _time(run, state, args.repeats)
+        out[name] = dict(compile_s=round(compile_s, 2), policy_steps_per_s=round(n * args.steps / best),
+                         physics_steps_per_s=round(n * args.steps * env.config.n_substeps / best))
+        del state
+    # Ceiling: raw mjx.step on the same randomized batch, constant ctrl.
+    env = A1Env()
+    venv = training_env(env, n, key)
+    data = jax.jit(venv.reset)(jax.random.split(key, n)).pipeline_state
+
+    def raw_one(m, d):
+        return jax.lax.scan(lambda d, _: (mjx.step(m, d), None), d, None, args.steps * env.config.n_substeps)[0]
+
+    raw = jax.jit(lambda d: jax.vmap(raw_one, in_axes=(venv.in_axes, 0))(venv.model, d).qpos)
+    compile_s, best = _time(raw, data, args.repeats)
+    out["raw_mjx_step"] = dict(compile_s=round(compile_s, 2), physics_steps_per_s=round(n * args.steps * env.config.n_substeps / best))
+    raw_rate = out["raw_mjx_step"]["physics_steps_per_s"]
+    out["rl2ac_vs_pd"] = round(out["rl2ac"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
+    out["rl2ac_vs_raw"] = round(out["rl2ac"]["physics_steps_per_s"] / raw_rate, 4)
+    out["pd_vs_raw"] = round(out["pd"]["physics_steps_per_s"] / raw_rate, 4)
+    return out
+
+
+def main(args: Args) -> dict:
+    results = {str(n): bench(n, args) for n in args.num_robots}
+    payload = {"benchmark": "env_step", "args": dataclasses.asdict(args), "device": device_info(), "results": results}
+    write_json(args.out, payload)
+    return payload
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

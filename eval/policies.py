@@ -1,0 +1,49 @@
+"""Which policy an evaluation runs: the shipped checkpoint, another one, or an untrained one.
+
+The untrained policy (random initial weights, identity normaliser) exists so that the sweeps
+can be exercised where no trained checkpoint is at hand (tests, a fresh clone before training);
+results from it mean nothing about locomotion and are labelled as such.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import jax
+import jax.numpy as jnp
+
+from envs.a1 import constants as c
+from rl2ac_jax import policy as policy_lib
+from rl2ac_jax.cenet import CENet, CENetConfig
+from rl2ac_jax.networks import ActorCriticConfig, make_actor
+
+
+def untrained_policy(key: jax.Array) -> policy_lib.Policy:
+    """A policy with freshly initialised CENet and actor (for tests and smoke runs)."""
+    cenet_cfg, net_cfg = CENetConfig(), ActorCriticConfig()
+    cenet, actor = CENet(cenet_cfg, obs_size=45), make_actor(net_cfg, 12)
+    k1, k2 = jax.random.split(key)
+    history, state = jnp.zeros((225,)), jnp.zeros((45,))
+    cenet_params = cenet.init(k1, history, jnp.zeros((cenet_cfg.latent_size,)))
+    actor_params = actor.init(k2, state, jnp.zeros((3,)), jnp.zeros((cenet_cfg.latent_size,)))
+    return policy_lib.Policy(
+        cenet_params=cenet_params,
+        actor_params=actor_params,
+        obs_mean={"state": jnp.zeros(45), "history": jnp.zeros(225)},
+        obs_std={"state": jnp.ones(45), "history": jnp.ones(225)},
+        q_default=jnp.asarray(c.Q_DEFAULT, jnp.float32),
+        cenet=cenet,
+        actor=actor,
+        obs_clip=None,
+    )
+
+
+def resolve(checkpoint: str | None) -> tuple[policy_lib.Policy, str]:
+    """(policy, label). checkpoint: a path, "untrained", or None for the shipped policy.
+
+    Raises CheckpointError (one line) for a missing or corrupt checkpoint.
+    """
+    if checkpoint == "untrained":
+        return untrained_policy(jax.random.PRNGKey(0)), "untrained (random weights)"
+    path = pathlib.Path(checkpoint) if checkpoint else policy_lib.DEFAULT_CHECKPOINT
+    return policy_lib.load_policy(path, q_default=c.Q_DEFAULT), str(path)

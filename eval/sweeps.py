@@ -1,0 +1,193 @@
+"""A sweep: conditions x modes x robots in one jitted rollout, and its statistics.
+
+A Condition is one disturbance (data, envs/a1/disturbance.py) with a command and the RL2AC
+settings (kappa, lambda0, k0) to use for it. Each condition runs some of the modes of Section VI:
+"original" (PD, no disturbance), "baseline" (PD, with the disturbance), "proposed" (RL2AC, with
+the disturbance), each over `num_robots` robots with randomized initial states (joint angles,
+heading) and Table II actuator factors. All robots of all groups go into one batch (split into
+equal chunks if it exceeds max_batch), so one compiled program serves the whole experiment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from envs.a1 import disturbance as dist_lib
+from envs.a1.env import A1Env, VmapEnv
+from eval import metrics
+from eval.rollout import make_rollout
+from rl2ac_jax import controller as ctrl_lib
+
+MODES = ("original", "baseline", "proposed")
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+    name: str
+    disturbance: dist_lib.Disturbance
+    command: tuple[float, float, float] = (0.5, 0.0, 0.0)  # the paper's [0.5, 0, 0] m/s
+    settings: dict = dataclasses.field(default_factory=lambda: dict(ctrl_lib.PAPER_SETTINGS["heavy_load"]))
+    modes: tuple[str, ...] = ("baseline", "proposed")
+    value: Optional[float] = None  # x-axis value of a series (payload kg, command m/s, ...)
+    terrain: Optional[dict] = None  # reserved for terrain experiments
+
+
+@dataclasses.dataclass
+class Group:
+    """The robots of one (condition, mode): metrics per robot and mean traces for the plots."""
+
+    condition: Condition
+    mode: str
+    per_robot: dict  # name -> [R]
+    mean_trace: dict  # name -> [T, ...] mean over robots
+    sample: dict  # name -> [T, ...] of robot 0 (gait diagram, gains)
+    path: np.ndarray  # [T, R, 2] in the start frame
+
+
+def _robots(conditions: Sequence[Condition], num_robots: int):
+    """Flattened robot list: (group index, disturbance, adapt, command, settings)."""
+    groups, rows = [], []
+    for cond in conditions:
+        for mode in cond.modes:
+            if mode not in MODES:
+                raise ValueError(f"condition {cond.name!r}: unknown mode {mode!r}; choose from {MODES}")
+            gi = len(groups)
+            groups.append((cond, mode))
+            d = dist_lib.none() if mode == "original" else cond.disturbance
+            rows += [(gi, d, 1.0 if mode == "proposed" else 0.0, cond.command, cond.settings)] * num_robots
+    return groups, rows
+
+
+def run(
+    conditions: Sequence[Condition],
+    checkpoint_policy,
+    num_robots: int = 16,
+    seconds: float = 10.0,
+    seed: int = 0,
+    variant: str = "diagonal",
+    max_batch: int = 8192,
+    warmup: float = 1.0,
+    progress: bool = True,
+) -> list[Group]:
+    """Runs every (condition, mode) over num_robots robots; returns one Group each."""
+    if num_robots < 1:
+        raise ValueError(f"num_robots={num_robots}: must be >= 1")
+    if seconds <= 0:
+        raise ValueError(f"seconds={seconds}: must be > 0")
+    env = _env(variant)
+    groups, rows = _robots(conditions, num_robots)
+    B = len(rows)
+    chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
+    n_chunks = -(-B // chunk)
+    steps = int(round(seconds / env.dt))
+    base = env.ctrl_params
+    records = []
+    bar = tqdm(total=n_chunks, desc="rollouts", disable=not progress or n_chunks == 1, leave=False)
+    for ci in range(n_chunks):
+        idx = [min(i, B - 1) for i in range(ci * chunk, (ci + 1) * chunk)]  # pad the last chunk
+        part = [rows[i] for i in idx]
+        dists = dist_lib.stack([r[1] for r in part])
+        params = base.replace(
+            kappa=jnp.asarray([r[4]["kappa"] for r in part], jnp.float32),
+            lambda0=jnp.asarray([r[4]["lambda0"] for r in part], jnp.float32),
+            k0=jnp.asarray([r[4]["k0"] for r in part], jnp.float32),
+        )
+        axes = ctrl_lib.vmap_axes(params, "kappa", "lambda0", "k0")
+        model, in_axes = dist_lib.batch_model(env.mjx_model, dists)
+        keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), ci), chunk)
+        command = jnp.asarray([r[3] for r in part], jnp.float32)
+        adapt = jnp.asarray([r[2] for r in part], jnp.float32)
+        reset_fn, rollout_fn = _programs(variant, steps, in_axes, axes)
+        state = reset_fn(model, keys, dists, params, command, adapt)
+        _, rec = rollout_fn(checkpoint_policy, model, state)
+        records.append(jax.tree_util.tree_map(np.asarray, rec))
+        bar.update(1)
+    bar.close()
+    rec = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1)[:, :B], *records)
+    return [_group(gi, cond, mode, rows, rec, env.dt, warmup) for gi, (cond, mode) in enumerate(groups)]
+
+
+_ENVS: dict = {}
+_PROGRAMS: dict = {}
+
+
+def _env(variant: str) -> A1Env:
+    if variant not in _ENVS:
+        _ENVS[variant] = A1Env(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9)
+    return _ENVS[variant]
+
+
+def _programs(variant, steps, in_axes, axes):
+    """The jitted reset and rollout for (variant, steps), built once per process."""
+    key = (variant, steps)
+    if key not in _PROGRAMS:
+        env = _env(variant)
+        reset = jax.jit(lambda m, k, d, p, cm, a: VmapEnv(env, m, in_axes).reset(k, d, p, axes, cm, a))
+        _PROGRAMS[key] = (reset, make_rollout(env, in_axes, steps))
+    return _PROGRAMS[key]
+
+
+def _group(gi, cond, mode, rows, rec, dt, warmup) -> Group:
+    sel = np.array([i for i, r in enumerate(rows) if r[0] == gi])
+    r = jax.tree_util.tree_map(lambda x: x[:, sel], rec)
+    cmd = np.asarray(cond.command, np.float64)
+    alive = r.alive
+    per_robot = {
+        "mean_vx": metrics.mean_velocity(r.v_body[..., 0], alive, dt, warmup),
+        "mean_vy": metrics.mean_velocity(r.v_body[..., 1], alive, dt, warmup),
+        "tracking_error": metrics.tracking_error(r.v_body[..., :2], cmd[:2], alive, dt, warmup),
+        "fell": metrics.fell(alive),
+        "time_to_fall": metrics.time_to_fall(alive, dt),
+    }
+    path = metrics.path_in_start_frame(r.pos, r.yaw)
+    per_robot["lateral_deviation"] = path[-1, :, 1]
+    per_robot["yaw_drift"] = np.unwrap(r.yaw, axis=0)[-1] - r.yaw[0]
+    t0 = int(round(warmup / dt))
+    per_robot["gait_frequency"] = metrics.gait_frequency(r.contact[t0:], dt)  # [R, 4]
+    per_robot["joint_amplitude"] = metrics.joint_amplitude(r.q[t0:])  # [R, 12]
+    mean_trace = {
+        "vx": r.v_body[..., 0].mean(1),
+        "vx_lo": np.percentile(r.v_body[..., 0], 2.5, axis=1),
+        "vx_hi": np.percentile(r.v_body[..., 0], 97.5, axis=1),
+        "alive": alive.mean(1),
+        "k_hat": r.k_hat.mean(1),
+        "tau_comp": r.tau_comp.mean(1),
+        "q_minus_qr": (r.q - r.q_ref).mean(1),
+        "gravity": r.gravity.mean(1),
+    }
+    sample = {k: getattr(r, k)[:, 0] for k in ("q", "q_ref", "a", "k_hat", "tau_comp", "contact", "gravity", "com_xy", "pos")}
+    return Group(cond, mode, per_robot, mean_trace, sample, path)
+
+
+def summary_row(g: Group) -> dict:
+    """The results.json row of a group (the issue's schema plus extra fields)."""
+    vx, ci = metrics.mean_ci95(g.per_robot["mean_vx"])
+    te, te_ci = metrics.mean_ci95(g.per_robot["tracking_error"])
+    ttf = g.per_robot["time_to_fall"]
+    fallen = ttf[np.isfinite(ttf)]
+    lat, lat_ci = metrics.mean_ci95(g.per_robot["lateral_deviation"])
+    return {
+        "condition": g.condition.name,
+        "mode": g.mode,
+        "value": g.condition.value,
+        "num_robots": int(g.per_robot["mean_vx"].size),
+        "command": list(g.condition.command),
+        "mean_vx": vx,
+        "vx_ci95": list(ci),
+        "fall_rate": float(g.per_robot["fell"].mean()),
+        "time_to_fall": float(fallen.mean()) if fallen.size else None,
+        "tracking_error": te,
+        "tracking_error_ci95": list(te_ci),
+        "lateral_deviation": lat,
+        "lateral_deviation_ci95": list(lat_ci),
+        "yaw_drift": float(g.per_robot["yaw_drift"].mean()),
+        "gait_frequency": g.per_robot["gait_frequency"].mean(0).tolist(),
+        "joint_amplitude": g.per_robot["joint_amplitude"].mean(0).tolist(),
+        "settings": g.condition.settings if g.mode == "proposed" else None,
+    }
