@@ -1,0 +1,98 @@
+"""Tests of eval/: every named sweep runs (2 robots x 0.2 s) and writes well-formed outputs;
+metrics against hand-computed values; bad CLI input gives a one-line error."""
+
+import json
+
+import numpy as np
+import pytest
+
+from eval import __main__ as cli
+from eval import experiments, metrics
+
+SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None]
+
+
+@pytest.fixture(scope="module")
+def all_outputs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    rc = cli.main(["--experiment", "all", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
+    assert rc == 0
+    return out
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_each_sweep_writes_well_formed_outputs(all_outputs, name):
+    d = all_outputs / name
+    res = json.loads((d / "results.json").read_text())
+    assert res["experiment"] == name and isinstance(res["settings"], dict)
+    assert res["rows"], "no rows"
+    for r in res["rows"]:
+        assert r["mode"] in ("original", "baseline", "proposed")
+        assert r["num_robots"] == 2
+        assert r["vx_ci95"][0] <= r["mean_vx"] <= r["vx_ci95"][1]
+        assert 0.0 <= r["fall_rate"] <= 1.0 and np.isfinite(r["tracking_error"])
+    assert list(d.glob("*.png")) and list(d.glob("*.csv"))
+    assert (d / "table.md").read_text().count("|") > 10
+
+
+def test_plant_demo_runs(tmp_path):
+    assert cli.main(["--experiment", "plant", "--seconds", "1.0", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "plant" / "results.json").read_text())["rows"]
+    assert {r["mode"] for r in rows} == {"baseline", "proposed"}
+
+
+def test_list(capsys):
+    assert cli.main(["--list"]) == 0
+    listed = capsys.readouterr().out
+    for name in ("heavy_load", "payload_sweep", "leg_torque", "lateral_torque", "slow_motion", "gain_sweep"):
+        assert name in listed
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--experiment", "nope"], "unknown experiment 'nope'; choose from: plant, heavy_load"),
+        (["--experiment", "heavy_load", "--seconds", "-1"], "--seconds must be > 0"),
+        (["--experiment", "heavy_load", "--num-robots", "0"], "--num-robots must be >= 1"),
+        (["--experiment", "heavy_load", "--variant", "tri"], "--variant must be"),
+        (["--experiment", "heavy_load", "--checkpoint", "/no/such/ckpt"], "error:"),
+    ],
+)
+def test_bad_cli_input_is_one_line_error(argv, match, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and "\n" not in err
+
+
+# ---- metrics by hand ----------------------------------------------------------------------------
+
+
+def test_mean_ci95_by_hand():
+    # x = 1, 2, 3: mean 2, s = 1, t(0.975, 2) = 4.303 -> half-width 4.303 / sqrt(3) = 2.4843
+    m, (lo, hi) = metrics.mean_ci95([1.0, 2.0, 3.0])
+    assert m == pytest.approx(2.0)
+    assert hi - m == pytest.approx(4.303 / np.sqrt(3), rel=1e-6) and m - lo == pytest.approx(hi - m)
+    assert metrics.mean_ci95([5.0]) == (5.0, (5.0, 5.0))
+
+
+def test_velocity_and_falls_by_hand():
+    dt = 0.5  # 4 steps = 2 s; warmup 0.5 s skips step 0
+    v = np.array([[9.0, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]])
+    alive = np.array([[1, 1], [1, 1], [1, 0], [1, 0]], float)
+    np.testing.assert_allclose(metrics.mean_velocity(v, alive, dt, warmup=0.5), [1.0, 1 / 3])
+    np.testing.assert_allclose(metrics.fell(alive), [0.0, 1.0])
+    np.testing.assert_allclose(metrics.time_to_fall(alive, dt), [np.inf, 1.5])  # fell on step 3
+    v_xy = np.zeros((4, 2, 2))
+    v_xy[..., 0] = 0.3
+    # |(0.3, 0) - (0.5, 0)| = 0.2 while alive, |cmd| = 0.5 after the fall: robot 1 (0.2 + 0.5 + 0.5) / 3
+    np.testing.assert_allclose(metrics.tracking_error(v_xy, np.array([0.5, 0.0]), alive, dt, warmup=0.5), [0.2, 0.4])
+
+
+def test_path_gait_amplitude_by_hand():
+    pos = np.array([[[1.0, 1.0, 0.3]], [[1.0, 2.0, 0.3]]])  # moved +1 in world y
+    yaw = np.array([[np.pi / 2], [np.pi / 2]])  # facing +y: the move is straight ahead
+    np.testing.assert_allclose(metrics.path_in_start_frame(pos, yaw)[-1, 0], [1.0, 0.0], atol=1e-12)
+    contact = np.array([0, 1, 1, 0, 1, 0, 1, 1], float)[:, None, None] * np.ones((1, 1, 4))
+    np.testing.assert_allclose(metrics.gait_frequency(contact, 0.25), np.full((1, 4), 3 / 2.0))  # 3 touch-downs in 2 s
+    q = np.array([[0.1], [0.5], [-0.2]])[:, None, :]
+    np.testing.assert_allclose(metrics.joint_amplitude(q), [[0.7]])
