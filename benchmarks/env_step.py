@@ -1,12 +1,18 @@
 """Benchmark: the A1 env step (20 x 1 ms substeps) with PD and with RL2AC, against raw mjx.step.
 
     python -m benchmarks.env_step --num-robots 4096 16384 --out benchmarks/out/env_step.json
+    python -m benchmarks.env_step --terrain rough --num-robots 4096 16384   # flat and rough, same run
 
 For each N: a jitted, vmapped policy step of the env (controller -> actuator -> mjx.step, 20
 substeps, then observation, reward, termination, auto-reset) with Table II randomization, for
 the PD controller (training) and RL2AC (deployment, diagonal), and the ceiling: a jitted
 lax.scan of 20 raw mjx.step calls on the same randomized model batch. Each timed call runs
 `--steps` policy steps inside one lax.scan, so Python dispatch is not in the figure.
+
+`--terrain` (an EnvConfig.terrain kind: rough, stairs, slope, mixed, fig22) times that terrain
+too, in the same process and on the same device, beside flat ground: results[N] holds one
+entry per terrain ("flat" always) and, for a terrain, "<terrain>_vs_flat" (its PD physics rate
+over flat's). Robots spawn on random tiles of the grid (all difficulty levels).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ class Args:
     steps: int = 25  # policy steps per timed call
     repeats: int = 3
     variant: str = "diagonal"
+    terrain: str = "flat"  # also time this terrain kind beside flat (envs/a1/terrain.py KINDS)
     out: str = "benchmarks/out/env_step.json"
 
 
@@ -44,11 +51,11 @@ def _time(fn, x, repeats):
     return compile_s, best
 
 
-def bench(n: int, args: Args) -> dict:
+def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out = {}
     key = jax.random.PRNGKey(0)
     for name in ("pd", "rl2ac"):
-        env = A1Env(controller=name, variant=args.variant)
+        env = A1Env(controller=name, variant=args.variant, terrain=terrain)
         venv = training_env(env, n, key)
         state = jax.jit(venv.reset)(jax.random.split(key, n))
         action = jnp.zeros((n, env.action_size))
@@ -62,7 +69,7 @@ def bench(n: int, args: Args) -> dict:
                          physics_steps_per_s=round(n * args.steps * env.config.n_substeps / best))
         del state
     # Ceiling: raw mjx.step on the same randomized batch, constant ctrl.
-    env = A1Env()
+    env = A1Env(terrain=terrain)
     venv = training_env(env, n, key)
     data = jax.jit(venv.reset)(jax.random.split(key, n)).pipeline_state
 
@@ -80,7 +87,13 @@ def bench(n: int, args: Args) -> dict:
 
 
 def main(args: Args) -> dict:
-    results = {str(n): bench(n, args) for n in args.num_robots}
+    terrains = ("flat",) if args.terrain == "flat" else ("flat", args.terrain)
+    results = {}
+    for n in args.num_robots:
+        results[str(n)] = {t: bench(n, args, t) for t in terrains}
+        if args.terrain != "flat":
+            rate = lambda t: results[str(n)][t]["pd"]["physics_steps_per_s"]  # noqa: E731
+            results[str(n)][f"{args.terrain}_vs_flat"] = round(rate(args.terrain) / rate("flat"), 4)
     payload = {"benchmark": "env_step", "args": dataclasses.asdict(args), "device": device_info(), "results": results}
     write_json(args.out, payload)
     return payload

@@ -72,6 +72,19 @@ def read_meta(path: str | pathlib.Path) -> dict[str, Any]:
     return meta
 
 
+def _local_target(checkpointer, directory):
+    """The saved tree as ShapeDtypeStructs on this process's first device.
+
+    A checkpoint records the devices it was saved from (e.g. cuda:0 on the GPU machine); without
+    a target, orbax refuses to restore it elsewhere ("Topology mismatch"). The shipped policy is
+    trained on a GPU and must load on a CPU, so the target places every array locally.
+    """
+    sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    tree = checkpointer.metadata(directory).item_metadata.tree
+    return jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=sharding), tree,
+                        is_leaf=lambda x: hasattr(x, "shape") and hasattr(x, "dtype"))
+
+
 def restore(path: str | pathlib.Path, target: Any = None) -> tuple[Any, dict[str, Any]]:
     """Reads (state pytree, metadata) from the checkpoint that `path` names.
 
@@ -86,6 +99,8 @@ def restore(path: str | pathlib.Path, target: Any = None) -> tuple[Any, dict[str
         target = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
     try:
         with ocp.StandardCheckpointer() as checkpointer:
+            if target is None:
+                target = _local_target(checkpointer, step_dir / STATE_ITEM)
             state = checkpointer.restore(step_dir / STATE_ITEM, target)
     except Exception as e:  # orbax/tensorstore raise many types for a damaged checkpoint
         raise CheckpointError(f"cannot restore checkpoint {step_dir}: {_one_line(e)}") from e

@@ -19,19 +19,32 @@ Observations (Section V-A), `state.obs` is a dict:
 - "history" [225]: o_t, o_{t-1}, ..., o_{t-4} flattened, newest first (H = 5, for the CENet);
 - "privileged" [3 + 3 + 187]: true body-frame base velocity v_t, the disturbance force on the
   body d_t (N, world frame), the height scan h_t (terrain height at 17 x 11 points around the
-  base relative to the ground under the base: zeros on flat ground);
+  base relative to the ground under the base: zeros on flat ground; see `height_scan`);
 - "velocity" [3]: v_t, the CENet's velocity target;
 - "q" [12]: true q - q_default, the CENet's q_r target (use the NEXT observation's, masked where
   done: the env auto-resets, so after a done step the observation is the new episode's).
 
-Episodes end on a fall (terminated: trunk below EnvConfig.fall_height above the ground, a knee
-below knee_height, or the trunk tilted past tilt_limit) or at episode_length steps (truncated:
-`info["truncation"] = 1`, kept apart from a fall). The env resets itself on done, with a fresh
-command and fresh Table II actuator factors, keeping the robot's disturbance and controller
-settings (EnvConfig.auto_reset=False turns this off for evaluation).
+Episodes end on a fall (terminated: trunk below EnvConfig.fall_height above the ground
+(`base_height`), a knee below knee_height, or the trunk tilted past tilt_limit) or at
+episode_length steps (truncated: `info["truncation"] = 1`, kept apart from a fall). The env
+resets itself on done, with a fresh command and fresh Table II actuator factors, keeping the
+robot's disturbance and controller settings (EnvConfig.auto_reset=False turns this off for
+evaluation).
 
 Fall detection is geometric, not by contact: only the feet collide (cheap MJX contacts), and a
 trunk or thigh touching the ground implies one of the three conditions above.
+
+Terrain (envs/a1/terrain.py; EnvConfig.terrain): "flat" keeps MuJoCo's plane. Any other kind
+builds one heightfield of legged_gym-style tiles (rows = difficulty levels, columns = types) for
+the whole batch; each robot is on one tile, `info["tile"]` = (level, column) int32 [2], chosen at
+reset (random, from [0, curriculum_init_level] with the curriculum, or passed as `tile=` to
+`reset_with` / `VmapEnv.reset`; `A1Env.tile("stairs_up", -1)` names one) and kept across
+auto-resets unless the curriculum moves it. The robot spawns at its tile's centre. A robot whose
+base leaves its tile's square ends its episode as a truncation (done = 1, `info["truncation"] =
+1`, `info["off_tile"] = 1`, not a fall) and is respawned at its tile's centre by the auto-reset
+(with auto_reset=False it walks on and the flag counts it). With EnvConfig.curriculum the level
+moves at each episode end by legged_gym's rule (`terrain.curriculum_level`). Metrics
+"off_tile" and "terrain_level" (legged_gym logs the mean level) are 0 on flat ground.
 """
 
 from __future__ import annotations
@@ -42,6 +55,7 @@ from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
@@ -52,6 +66,7 @@ from envs.a1 import disturbance as dist_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
 from envs.a1 import rewards
+from envs.a1 import terrain as terrain_lib
 from rl2ac_jax import controller as ctrl_lib
 
 OBS_SIZE = 45
@@ -95,6 +110,14 @@ class EnvConfig:
     tilt_limit: float = 1.0  # rad from upright
     measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
     auto_reset: bool = True
+    # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
+    terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "fig22"
+    terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
+    terrain_tile_size: float = terrain_lib.TILE_SIZE  # m (legged_gym terrain_length)
+    terrain_scale: float = terrain_lib.SCALE  # m per hfield cell
+    terrain_seed: int = 0  # noise of the rough tiles
+    curriculum: bool = False  # legged_gym terrain curriculum (needs a terrain other than flat)
+    curriculum_init_level: int = 5  # first levels drawn from [0, this] (legged_gym max_init_terrain_level)
 
     def __post_init__(self):
         def bad(field, rule):
@@ -117,6 +140,20 @@ class EnvConfig:
             lo, hi = getattr(self, f)
             if lo > hi:
                 bad(f, "must be (low, high) with low <= high")
+        if self.terrain != "flat" and self.terrain not in terrain_lib.KINDS:
+            bad("terrain", f"must be 'flat' or one of {tuple(terrain_lib.KINDS)}")
+        if int(self.terrain_levels) <= 0:
+            bad("terrain_levels", "must be a positive integer")
+        for f in ("terrain_tile_size", "terrain_scale"):
+            if not getattr(self, f) > 0:
+                bad(f, "must be > 0")
+        cells = self.terrain_tile_size / self.terrain_scale
+        if abs(cells - round(cells)) > 1e-6:
+            bad("terrain_scale", f"must divide terrain_tile_size={self.terrain_tile_size}")
+        if self.curriculum and self.terrain == "flat":
+            bad("curriculum", "needs a terrain other than 'flat'")
+        if self.curriculum_init_level < 0:
+            bad("curriculum_init_level", "must be >= 0")
 
 
 def default_config() -> EnvConfig:
@@ -136,7 +173,7 @@ def _yaw(quat):
 
 
 class A1Env(Env):
-    """Unitree A1 walking on flat ground with a pluggable 1 kHz controller (PD or RL2AC)."""
+    """Unitree A1 on flat ground or a terrain grid, with a pluggable 1 kHz controller (PD or RL2AC)."""
 
     def __init__(self, config: Optional[EnvConfig] = None, ctrl_params: Optional[ctrl_lib.Params] = None, **overrides):
         config = config or EnvConfig()
@@ -148,9 +185,22 @@ class A1Env(Env):
             overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
             config = dataclasses.replace(config, **overrides)
         self.config = config
-        self.mj_model = a1_model.load_mj_model()
+        # Flat keeps the plane (4 sphere-plane contacts); a terrain puts its tile grid in an hfield.
+        self.terrain = None if config.terrain == "flat" else terrain_lib.make_grid(
+            config.terrain, config.terrain_levels, config.terrain_tile_size, config.terrain_scale, config.terrain_seed)
+        self.mj_model = a1_model.load_mj_model() if self.terrain is None else terrain_lib.mj_model(self.terrain)
         self.mjx_model = a1_model.load_mjx_model(self.mj_model)
         self.ids = a1_model.model_ids(self.mj_model)
+        if self.terrain is not None:
+            # The heights the env samples are the hfield's own numbers: physics and h_t agree.
+            self.heights = terrain_lib.heights_of(self.mjx_model, self.ids.floor_geom)  # [ny, nx]
+            self._tile_centres = jnp.asarray(self.terrain.centres(), jnp.float32)  # [levels, cols, 2]
+            fric = self.terrain.friction
+            self._tile_friction = jnp.asarray(fric) if np.any(fric > 0) else None  # [levels, cols]
+            home = mujoco.MjData(self.mj_model)
+            mujoco.mj_resetDataKeyframe(self.mj_model, home, self.mj_model.key(c.HOME_KEYFRAME).id)
+            mujoco.mj_kinematics(self.mj_model, home)
+            self._home_feet = jnp.asarray(home.geom_xpos[self.ids.foot_geoms, :2] - home.qpos[:2], jnp.float32)  # [4, 2]
         self.ctrl_params = ctrl_params or ctrl_lib.Params(
             kp=c.KP, kd=c.KD, tau_limit=c.TORQUE_LIMIT, variant=config.variant
         )
@@ -191,12 +241,22 @@ class A1Env(Env):
     def backend(self) -> str:
         return "mjx"
 
+    def tile(self, type_name: str, level: int = -1) -> np.ndarray:
+        """(level, column) int32 [2] of a tile type of this env's grid (level -1: the hardest).
+
+        E.g. Fig. 9's 0.15 m stairs: A1Env(terrain="stairs").tile("stairs_up", -1); stack rows of
+        these into [B, 2] for `VmapEnv.reset(..., tile=...)`.
+        """
+        if self.terrain is None:
+            raise ValueError("EnvConfig.terrain='flat' has no tiles")
+        return self.terrain.tile(type_name, level)
+
     # ---- reset ----------------------------------------------------------------------------
     def reset(self, rng: jax.Array) -> State:
         return self.reset_with_model(self.mjx_model, rng)
 
-    def reset_with(self, rng, disturbance=None, ctrl_params=None, command=None) -> State:
-        return self.reset_with_model(self.mjx_model, rng, disturbance, ctrl_params, command)
+    def reset_with(self, rng, disturbance=None, ctrl_params=None, command=None, tile=None) -> State:
+        return self.reset_with_model(self.mjx_model, rng, disturbance, ctrl_params, command, tile=tile)
 
     def reset_with_model(
         self,
@@ -206,6 +266,7 @@ class A1Env(Env):
         ctrl_params: Optional[ctrl_lib.Params] = None,
         command: Optional[jax.Array] = None,
         adapt: Optional[jax.Array] = None,
+        tile: Optional[jax.Array] = None,
     ) -> State:
         """A new episode. `model` may carry this robot's payload / Table II fields.
 
@@ -214,7 +275,9 @@ class A1Env(Env):
           the env's). command: a fixed [3] (vx, vy, yaw rate) command, else sampled per episode
           from the config ranges (and resampled every command_resample_steps). adapt: 1 (default)
           or 0; 0 gates RL2AC's compensation off (K_hat stays 0, tau is exactly PD), so one
-          batch can hold Baseline and Proposed robots in one jitted program.
+          batch can hold Baseline and Proposed robots in one jitted program. tile: this robot's
+          (level, column) int32 [2] on the terrain grid (`A1Env.tile`), else drawn at random
+          (levels [0, curriculum_init_level] with the curriculum); ignored on flat ground.
         """
         disturbance = dist_lib.none() if disturbance is None else disturbance
         ctrl_params = self.ctrl_params if ctrl_params is None else ctrl_params
@@ -226,7 +289,12 @@ class A1Env(Env):
             "fixed_command": fixed,
             "command": command,
             "adapt": jnp.float32(1.0) if adapt is None else jnp.asarray(adapt, jnp.float32),
+            "tile": jnp.zeros(2, jnp.int32) if tile is None else jnp.asarray(tile, jnp.int32),
         }
+        if self.terrain is not None and tile is None:
+            cfg = self.config
+            top = cfg.curriculum_init_level if cfg.curriculum else None
+            info["tile"] = terrain_lib.sample_tile(jax.random.fold_in(rng, 1), self.terrain.levels, self.terrain.cols, top)
         return self._new_episode(model, rng, info)
 
     def _new_episode(self, model, rng, keep: dict) -> State:
@@ -236,6 +304,8 @@ class A1Env(Env):
         yaw = jax.random.uniform(k_yaw, (), minval=-np.pi, maxval=np.pi)
         qpos = self._home_qpos.at[3:7].set(jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
         qpos = qpos.at[7:19].set(q)
+        if self.terrain is not None:
+            qpos = qpos.at[0:3].set(self._spawn_position(keep["tile"], yaw))
         qvel = jnp.zeros(self.mj_model.nv, jnp.float32)
         command = jnp.where(keep["fixed_command"] > 0, keep["command"], self._sample_command(k_cmd))
         act = randomize.sample_actuator(k_act) if cfg.randomize_actuator else actuator.nominal()
@@ -270,10 +340,13 @@ class A1Env(Env):
             "tau_meas": zeros12,
             "q_ref": q,
             "truncation": jnp.float32(0.0),
+            "tile": keep["tile"],
+            "off_tile": jnp.float32(0.0),
         }
         obs = self._obs(qpos, qvel, history, dist)
         metrics = {f"reward/{k}": jnp.float32(0.0) for k in rewards.WEIGHTS}
-        metrics.update(vx=jnp.float32(0.0), fall=jnp.float32(0.0))
+        metrics.update(vx=jnp.float32(0.0), fall=jnp.float32(0.0), off_tile=jnp.float32(0.0),
+                       terrain_level=keep["tile"][0].astype(jnp.float32))
         return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
 
     def _sample_command(self, key):
@@ -281,6 +354,13 @@ class A1Env(Env):
         lo = jnp.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
         hi = jnp.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
         return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+
+    def _spawn_position(self, tile, yaw):
+        """Base position [3] at the tile's centre, lowest foot on the highest ground under a foot."""
+        xy = self._tile_centres[tile[0], tile[1]]
+        cos, sin = jnp.cos(yaw), jnp.sin(yaw)
+        feet = xy + self._home_feet @ jnp.array([[cos, -sin], [sin, cos]]).T  # [4, 2]
+        return jnp.concatenate([xy, (self._home_qpos[2] + jnp.max(self.ground_height(feet)))[None]])
 
     def _foot_pos(self, qpos):
         """Feet from the home pose for a reset (data is recomputed by the first mjx.step)."""
@@ -314,13 +394,32 @@ class A1Env(Env):
         }
 
     def height_scan(self, qpos):
-        """h_t [187]: terrain height around the base relative to the ground under it (flat: 0)."""
-        del qpos
-        return jnp.zeros(NUM_SCAN)
+        """h_t [187]: terrain height around the base relative to the ground under it (flat: 0).
+
+        legged_gym's measured_heights grid, SCAN_X (17, -0.8..0.8 m forward) x SCAN_Y (11,
+        -0.5..0.5 m left) in the base's yaw frame, x-major (point k = (SCAN_X[k // 11],
+        SCAN_Y[k % 11])), sampled from the hfield's heights on its own triangles (MJX has no ray
+        cast against hfields; terrain.sample), minus the ground height under the base origin.
+        """
+        if self.terrain is None:
+            return jnp.zeros(NUM_SCAN)
+        points = terrain_lib.scan_points(qpos[:2], _yaw(qpos[3:7]), SCAN_X, SCAN_Y)  # [187, 2]
+        return self.ground_height(points) - self.ground_height(qpos[:2])
+
+    def base_height(self, qpos):
+        """Trunk origin above the terrain []: on a terrain, legged_gym's root z minus the mean of
+        the 187 scanned heights (smooth across stair risers, where the point under the base
+        jumps by a step height); on flat ground, qpos z."""
+        height = qpos[2] - self.ground_height(qpos[:2])
+        if self.terrain is None:
+            return height
+        return height - jnp.mean(self.height_scan(qpos))
 
     def ground_height(self, xy):
-        """Terrain height at world points xy [..., 2] (flat ground: 0)."""
-        return jnp.zeros(xy.shape[:-1])
+        """Terrain height at world points xy [..., 2] -> [...] (flat: 0; else the hfield surface)."""
+        if self.terrain is None:
+            return jnp.zeros(xy.shape[:-1])
+        return terrain_lib.sample(self.heights, self.terrain.scale, xy)
 
     # ---- step -----------------------------------------------------------------------------
     def step(self, state: State, action: jax.Array) -> State:
@@ -336,6 +435,9 @@ class A1Env(Env):
         params = info["ctrl_params"].replace(kp=kp, kd=kd)
         strength = act.motor_strength * dist.motor_strength
         external = dist.joint_torque if cfg.measured_torque_includes_external else 0.0
+        tile = info["tile"]
+        if self.terrain is not None and self._tile_friction is not None:
+            model = terrain_lib.with_friction(model, self._tile_friction[tile[0], tile[1]])  # Fig. 22 tiles
 
         def substep(carry, _):
             data, ctrl, tau_meas = carry
@@ -362,7 +464,7 @@ class A1Env(Env):
         feet = a1_model.foot_positions(data, self.ids)  # [4, 3], one substep behind
         foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
         foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
-        height = qpos[2] - self.ground_height(qpos[:2])
+        height = self.base_height(qpos)
         tau_last = tau_meas - external
         cmd = info["command"]
         terms = {
@@ -391,7 +493,12 @@ class A1Env(Env):
             | ~jnp.all(jnp.isfinite(qpos))
         )
         step_count = info["step"] + 1
-        truncated = (step_count >= cfg.episode_length) & ~fell
+        if self.terrain is None:
+            off_tile = jnp.bool_(False)
+        else:  # left its tile's square: a truncation, respawned on its tile by the auto-reset
+            from_spawn = qpos[:2] - self._tile_centres[tile[0], tile[1]]
+            off_tile = jnp.any(jnp.abs(from_spawn) > self.terrain.tile_size / 2) & ~fell
+        truncated = ((step_count >= cfg.episode_length) | off_tile) & ~fell
         done = (fell | truncated).astype(jnp.float32)
 
         rng, k_noise, k_cmd, k_reset = jax.random.split(info["rng"], 4)
@@ -415,15 +522,25 @@ class A1Env(Env):
             tau_meas=tau_meas,
             q_ref=q_ref,
             truncation=truncated.astype(jnp.float32),
+            off_tile=off_tile.astype(jnp.float32),
         )
         metrics = {f"reward/{k}": v for k, v in weighted.items()}
-        metrics.update(vx=v_body[0], fall=fell.astype(jnp.float32))
+        metrics.update(vx=v_body[0], fall=fell.astype(jnp.float32), off_tile=off_tile.astype(jnp.float32),
+                       terrain_level=tile[0].astype(jnp.float32))
         out = State(data, self._obs(qpos, qvel, history, dist), reward, done, metrics, new_info)
         if not cfg.auto_reset:
             return out
-        fresh = self._new_episode(model, k_reset, info)
+        keep = info
+        if cfg.curriculum:  # the next episode's level, from this one's walk (legged_gym)
+            k_reset, k_level = jax.random.split(k_reset)
+            level = terrain_lib.curriculum_level(
+                tile[0], jnp.linalg.norm(from_spawn), cmd[:2], k_level, tile_size=self.terrain.tile_size,
+                episode_s=cfg.episode_length * self.dt, levels=self.terrain.levels)
+            keep = dict(info, tile=tile.at[0].set(level))
+        fresh = self._new_episode(model, k_reset, keep)
         fresh_info = dict(fresh.info)
-        fresh_info["truncation"] = new_info["truncation"]  # the finished transition's flag
+        fresh_info["truncation"] = new_info["truncation"]  # the finished transition's flags
+        fresh_info["off_tile"] = new_info["off_tile"]
         fresh = fresh.replace(info=fresh_info)
         pick = lambda x, y: jnp.where(done > 0, x, y)  # noqa: E731
         return State(
@@ -461,14 +578,16 @@ class VmapEnv:
     def observation_size(self):
         return self.env.observation_size
 
-    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None, adapt=None) -> State:
+    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None, adapt=None,
+              tile=None) -> State:
         """A batch of new episodes.
 
         rng [B, 2]; disturbance: None or batched [B] (disturbance.stack; its payloads must be in
         this VmapEnv's model); ctrl_params: RL2AC settings, shared by every robot unless
         ctrl_axes (controller.vmap_axes) marks fields batched [B]; command: a fixed [3] for all
         robots, [B, 3] per robot, or None (sampled per episode); adapt: None or [B] 0/1
-        (0: RL2AC's compensation off for that robot).
+        (0: RL2AC's compensation off for that robot); tile: None (random per robot), a (level,
+        column) [2] for all robots or [B, 2] per robot (`A1Env.tile`), kept across auto-resets.
         """
         B = rng.shape[0]
         ctrl_params = self.env.ctrl_params if ctrl_params is None else ctrl_params
@@ -476,11 +595,14 @@ class VmapEnv:
         fixed = command is not None
         cmd = jnp.broadcast_to(jnp.asarray(command if fixed else jnp.zeros(3), jnp.float32), (B, 3))
         adapt = jnp.ones(B) if adapt is None else jnp.asarray(adapt, jnp.float32)
+        has_tile = tile is not None
+        tile = jnp.broadcast_to(jnp.asarray(tile if has_tile else jnp.zeros(2), jnp.int32), (B, 2))
         reset = jax.vmap(
-            lambda m, k, d, p, c, g: self.env.reset_with_model(m, k, d, p, c if fixed else None, g),
-            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0, 0),
+            lambda m, k, d, p, c, g, t: self.env.reset_with_model(
+                m, k, d, p, c if fixed else None, g, t if has_tile else None),
+            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0, 0, 0),
         )
-        return reset(self.model, rng, disturbance, ctrl_params, cmd, adapt)
+        return reset(self.model, rng, disturbance, ctrl_params, cmd, adapt, tile)
 
     def step(self, state: State, action: jax.Array) -> State:
         return self._step(self.model, state, action)
