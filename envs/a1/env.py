@@ -95,9 +95,11 @@ class EnvConfig:
     episode_length: int = 1000  # policy steps (20 s), legged_gym
     n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
     action_clip: float = 10.0
-    command_x: tuple[float, float] = (-1.0, 1.0)  # m/s, sampled per episode
-    command_y: tuple[float, float] = (-0.5, 0.5)  # m/s
-    command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
+    # Command ranges, sampled per episode: the paper's experiments walk forward at 0.1-0.5 m/s;
+    # legged_gym's +-1 everywhere costs training time for motions no experiment uses.
+    command_x: tuple[float, float] = (-0.5, 1.0)  # m/s
+    command_y: tuple[float, float] = (-0.3, 0.3)  # m/s
+    command_yaw: tuple[float, float] = (-0.5, 0.5)  # rad/s
     command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
     randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
     obs_noise: float = 1.0  # legged_gym noise_level
