@@ -110,6 +110,56 @@ def _report_lateral(groups, rows, out):
     ]
 
 
+STAIRS = ("stairs", "stairs_up", -1)  # the grid's hardest stairs tile: 0.15 m steps (Fig. 9)
+
+
+def stairs_payload():
+    s = PAPER_SETTINGS["stairs_payload"]
+    return [sweeps.Condition(f"stairs_{m}kg", D.payload(float(m)), settings=s, value=float(m), terrain=STAIRS)
+            for m in range(4, 18)]
+
+
+def _largest_climbed(rows, mode, rate=0.5):
+    ok = [r["value"] for r in rows if r["mode"] == mode and r["climb_rate"] >= rate]
+    return max(ok) if ok else None
+
+
+def _report_stairs(groups, rows, out):
+    plots.series(rows, "payload (kg)", out / "climb_rate.png", "Climbing 0.15 m stairs with payloads (Fig. 9)",
+                 metric="climb_rate", ylabel=f"fraction that rose {sweeps.CLIMB_HEIGHT} m")
+    _csv_rows(rows, out / "stairs.csv", extra=("height_gain", "climb_rate"))
+    base, prop = _largest_climbed(rows, "baseline"), _largest_climbed(rows, "proposed")
+    return ["", f"Largest payload climbed by at least half the robots: baseline {base} kg, RL2AC {prop} kg "
+                "(paper: 11 kg without RL2AC, 14 kg with it)."]
+
+
+FIG22_ORDER = ("plane", "lawn", "sand", "mound", "cobbles", "shrubs")
+
+
+def terrains():
+    s = PAPER_SETTINGS["terrains"]
+    return [sweeps.Condition(t, D.none(), settings=s, value=float(i), terrain=("fig22", t, 0))
+            for i, t in enumerate(FIG22_ORDER)]
+
+
+def _report_terrains(groups, rows, out):
+    plots.series(rows, "terrain (0 plane ... 5 shrubs)", out / "terrains.png",
+                 "Velocity on the Fig. 22 terrain stand-ins", reference=([0, 5], [0.5, 0.5]))
+    _csv_rows(rows, out / "terrains.csv")
+    by = {(r["condition"], r["mode"]): r for r in rows}
+    gains = [(by[t, "baseline"]["tracking_error"] - by[t, "proposed"]["tracking_error"]) / max(by[t, "baseline"]["tracking_error"], 1e-9)
+             for t in FIG22_ORDER]
+
+    def drop(mode):
+        v0, v5 = by["plane", mode]["mean_vx"], by["shrubs", mode]["mean_vx"]
+        return (v0 - v5) / v0 if abs(v0) > 1e-6 else float("nan")
+
+    return ["", f"Tracking error improvement of RL2AC over the baseline, mean over the six terrains: "
+                f"{100 * float(np.mean(gains)):.1f}% (paper: 21.38%). Velocity drop plane -> shrubs: "
+                f"baseline {100 * drop('baseline'):.1f}%, RL2AC {100 * drop('proposed'):.1f}% (paper: 43.4% vs 30.1%). "
+                "Terrains are simulation stand-ins (envs/a1/terrain.py FIG22), not the paper's real ones."]
+
+
 SLOW_COMMANDS = np.round(np.arange(0.10, 0.30 + 1e-9, 0.02), 2)
 
 
@@ -235,6 +285,12 @@ def _plant(args) -> dict:
     return plant_demo.run_demo(args)
 
 
+def _mechanism(args) -> dict:
+    from eval import mechanism
+
+    return mechanism.run(args)
+
+
 REGISTRY: dict[str, Experiment] = {
     e.name: e
     for e in [
@@ -243,12 +299,19 @@ REGISTRY: dict[str, Experiment] = {
                    "qualitative: with RL2AC the robot keeps its height and tracks 0.5 m/s much better (Fig. 6b)"),
         Experiment("payload_sweep", "payload -4..15 kg in 1 kg steps at [0.5, 0, 0] (Fig. 10)", payload_sweep,
                    _report_payload, "baseline degrades quickly above 5 kg; RL2AC visibly better (Fig. 10)"),
+        Experiment("stairs_payload", "0.15 m stairs with 4-17 kg payloads (Fig. 9)", stairs_payload, _report_stairs,
+                   "largest payload climbed: 11 kg without RL2AC, 14 kg with it"),
         Experiment("leg_torque", "[-10.3, 4.82, 5.88] Nm on the RF leg (Fig. 11-14)", leg_torque, _report_leg,
                    "baseline falls after 3.7 s; RL2AC walks at about 0.405 m/s"),
         Experiment("lateral_torque", "3 kg held 0.3 m right of the base (Fig. 15-18)", lateral_torque,
                    _report_lateral, "baseline drifts right; RL2AC walks straight, gait close to original"),
         Experiment("slow_motion", "commands 0.1-0.3 m/s under a sim-to-real gap (Fig. 19-21)", slow_motion,
                    _report_slow, "hardware, command 0.2 m/s: 0.040 (baseline) vs 0.127 m/s (RL2AC)"),
+        Experiment("terrains", "six terrains, plane to shrubs, at [0.5, 0, 0] (Fig. 22)", terrains, _report_terrains,
+                   "21.38% better tracking on average; velocity drop 30.1% (RL2AC) vs 43.4% (baseline)"),
+        Experiment("mechanism", "what a - q encodes: tau_e vs J^T F per joint and phase (Fig. 2-3), Eq. (7) fits",
+                   run=_mechanism, default_seconds=6.0,
+                   paper="qualitative: normalized Kp(a - q) approximates normalized J^T F in stance (Fig. 3)"),
         Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
                    gain_sweep, _report_gains, "not in the paper"),
     ]

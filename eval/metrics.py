@@ -75,3 +75,9 @@ def gait_frequency(contact, dt) -> np.ndarray:
 def joint_amplitude(q) -> np.ndarray:
     """max - min of each joint angle over the window, q [T, B, 12] -> [B, 12] (Fig. 18b)."""
     return q.max(0) - q.min(0)
+
+
+def height_gain(z, alive) -> np.ndarray:
+    """Base height gained before the first fall, z [T, B] -> [B] (stairs, Fig. 9)."""
+    last = np.where(alive.min(0) < 1, np.argmin(alive, axis=0), z.shape[0] - 1)
+    return z[last, np.arange(z.shape[1])] - z[0]

@@ -25,6 +25,7 @@ from eval.rollout import make_rollout
 from rl2ac_jax import controller as ctrl_lib
 
 MODES = ("original", "baseline", "proposed")
+CLIMB_HEIGHT = 0.3  # m: a robot "climbed" the stairs when its base rose two 0.15 m steps (Fig. 9)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,7 +36,9 @@ class Condition:
     settings: dict = dataclasses.field(default_factory=lambda: dict(ctrl_lib.PAPER_SETTINGS["heavy_load"]))
     modes: tuple[str, ...] = ("baseline", "proposed")
     value: Optional[float] = None  # x-axis value of a series (payload kg, command m/s, ...)
-    terrain: Optional[dict] = None  # reserved for terrain experiments
+    # (grid kind, tile type, level) of envs/a1/terrain.py, e.g. ("stairs", "stairs_up", -1) for
+    # Fig. 9's 0.15 m steps; None: flat ground. All conditions of one run share the grid kind.
+    terrain: Optional[tuple[str, str, int]] = None
 
 
 @dataclasses.dataclass
@@ -60,8 +63,15 @@ def _robots(conditions: Sequence[Condition], num_robots: int):
             gi = len(groups)
             groups.append((cond, mode))
             d = dist_lib.none() if mode == "original" else cond.disturbance
-            rows += [(gi, d, 1.0 if mode == "proposed" else 0.0, cond.command, cond.settings)] * num_robots
+            rows += [(gi, d, 1.0 if mode == "proposed" else 0.0, cond.command, cond.settings, cond.terrain)] * num_robots
     return groups, rows
+
+
+def _terrain_kind(conditions) -> str:
+    kinds = {c.terrain[0] if c.terrain else "flat" for c in conditions}
+    if len(kinds) > 1:
+        raise ValueError(f"one sweep runs on one terrain grid; got {sorted(kinds)}")
+    return kinds.pop()
 
 
 def run(
@@ -80,7 +90,8 @@ def run(
         raise ValueError(f"num_robots={num_robots}: must be >= 1")
     if seconds <= 0:
         raise ValueError(f"seconds={seconds}: must be > 0")
-    env = _env(variant)
+    kind = _terrain_kind(conditions)
+    env = _env(variant, kind)
     groups, rows = _robots(conditions, num_robots)
     B = len(rows)
     chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
@@ -103,8 +114,9 @@ def run(
         keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), ci), chunk)
         command = jnp.asarray([r[3] for r in part], jnp.float32)
         adapt = jnp.asarray([r[2] for r in part], jnp.float32)
-        reset_fn, rollout_fn = _programs(variant, steps, in_axes, axes)
-        state = reset_fn(model, keys, dists, params, command, adapt)
+        tiles = jnp.asarray([env.tile(r[5][1], r[5][2]) if r[5] else (0, 0) for r in part], jnp.int32)
+        reset_fn, rollout_fn = _programs(variant, kind, steps, in_axes, axes)
+        state = reset_fn(model, keys, dists, params, command, adapt, tiles)
         _, rec = rollout_fn(checkpoint_policy, model, state)
         records.append(jax.tree_util.tree_map(np.asarray, rec))
         bar.update(1)
@@ -117,18 +129,21 @@ _ENVS: dict = {}
 _PROGRAMS: dict = {}
 
 
-def _env(variant: str) -> A1Env:
-    if variant not in _ENVS:
-        _ENVS[variant] = A1Env(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9)
-    return _ENVS[variant]
+def _env(variant: str, kind: str = "flat") -> A1Env:
+    if (variant, kind) not in _ENVS:
+        _ENVS[variant, kind] = A1Env(controller="rl2ac", variant=variant, terrain=kind, auto_reset=False,
+                                     episode_length=10**9)
+    return _ENVS[variant, kind]
 
 
-def _programs(variant, steps, in_axes, axes):
-    """The jitted reset and rollout for (variant, steps), built once per process."""
-    key = (variant, steps)
+def _programs(variant, kind, steps, in_axes, axes):
+    """The jitted reset and rollout for (variant, terrain, steps), built once per process."""
+    key = (variant, kind, steps)
     if key not in _PROGRAMS:
-        env = _env(variant)
-        reset = jax.jit(lambda m, k, d, p, cm, a: VmapEnv(env, m, in_axes).reset(k, d, p, axes, cm, a))
+        env = _env(variant, kind)
+        flat = kind == "flat"
+        reset = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(env, m, in_axes).reset(
+            k, d, p, axes, cm, a, tile=None if flat else t))
         _PROGRAMS[key] = (reset, make_rollout(env, in_axes, steps))
     return _PROGRAMS[key]
 
@@ -147,6 +162,7 @@ def _group(gi, cond, mode, rows, rec, dt, warmup) -> Group:
     }
     path = metrics.path_in_start_frame(r.pos, r.yaw)
     per_robot["lateral_deviation"] = path[-1, :, 1]
+    per_robot["height_gain"] = metrics.height_gain(r.pos[..., 2], alive)
     per_robot["yaw_drift"] = np.unwrap(r.yaw, axis=0)[-1] - r.yaw[0]
     t0 = int(round(warmup / dt))
     per_robot["gait_frequency"] = metrics.gait_frequency(r.contact[t0:], dt)  # [R, 4]
@@ -172,6 +188,7 @@ def summary_row(g: Group) -> dict:
     ttf = g.per_robot["time_to_fall"]
     fallen = ttf[np.isfinite(ttf)]
     lat, lat_ci = metrics.mean_ci95(g.per_robot["lateral_deviation"])
+    gain = g.per_robot["height_gain"]
     return {
         "condition": g.condition.name,
         "mode": g.mode,
@@ -187,6 +204,9 @@ def summary_row(g: Group) -> dict:
         "lateral_deviation": lat,
         "lateral_deviation_ci95": list(lat_ci),
         "yaw_drift": float(g.per_robot["yaw_drift"].mean()),
+        "height_gain": float(gain.mean()),
+        "climb_rate": float((gain >= CLIMB_HEIGHT).mean()),
+        "terrain": list(g.condition.terrain) if g.condition.terrain else None,
         "gait_frequency": g.per_robot["gait_frequency"].mean(0).tolist(),
         "joint_amplitude": g.per_robot["joint_amplitude"].mean(0).tolist(),
         "settings": g.condition.settings if g.mode == "proposed" else None,

@@ -44,7 +44,8 @@ def test_plant_demo_runs(tmp_path):
 def test_list(capsys):
     assert cli.main(["--list"]) == 0
     listed = capsys.readouterr().out
-    for name in ("heavy_load", "payload_sweep", "leg_torque", "lateral_torque", "slow_motion", "gain_sweep"):
+    for name in ("heavy_load", "payload_sweep", "stairs_payload", "leg_torque", "lateral_torque", "slow_motion",
+                 "terrains", "gain_sweep"):
         assert name in listed
 
 
@@ -96,3 +97,17 @@ def test_path_gait_amplitude_by_hand():
     np.testing.assert_allclose(metrics.gait_frequency(contact, 0.25), np.full((1, 4), 3 / 2.0))  # 3 touch-downs in 2 s
     q = np.array([[0.1], [0.5], [-0.2]])[:, None, :]
     np.testing.assert_allclose(metrics.joint_amplitude(q), [[0.7]])
+
+
+def test_height_gain_by_hand():
+    z = np.array([[0.30, 0.30], [0.45, 0.40], [0.60, 0.10]])
+    alive = np.array([[1, 1], [1, 0], [1, 0]], float)  # robot 1 fell on step 1
+    np.testing.assert_allclose(metrics.height_gain(z, alive), [0.30, 0.10])
+
+
+def test_stairs_and_terrain_sweeps_run_on_their_tiles(all_outputs):
+    stairs = json.loads((all_outputs / "stairs_payload" / "results.json").read_text())
+    assert {tuple(r["terrain"]) for r in stairs["rows"]} == {("stairs", "stairs_up", -1)}
+    assert [r["value"] for r in stairs["rows"] if r["mode"] == "baseline"] == list(range(4, 18))
+    terr = json.loads((all_outputs / "terrains" / "results.json").read_text())
+    assert [r["terrain"][1] for r in terr["rows"] if r["mode"] == "proposed"] == list(experiments.FIG22_ORDER)
