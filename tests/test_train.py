@@ -284,3 +284,14 @@ def test_steps_and_iterations():
     config = small_config(num_timesteps=STEPS * 2 + 1)
     assert config.steps_per_iteration == STEPS
     assert config.num_iterations == 3  # rounded up
+
+
+def test_time_limit_stops_with_a_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    # A limit of 1e-9 s is passed by the first iteration: it must stop there, checkpointed,
+    # although num_timesteps asks for 5 iterations.
+    assert cli.main(cli_args(out, 5, "--time-limit-s", "1e-9"), env=fake_env()) == 0
+    root = out / checkpoint_io.CHECKPOINTS_SUBDIR
+    assert sorted(checkpoint_io.step_folders(root)) == [1]
+    assert "time limit" in capsys.readouterr().out
+    assert cli.main(cli_args(tmp_path / "bad", 1, "--time-limit-s", "-1"), env=fake_env()) == 2

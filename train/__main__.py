@@ -118,9 +118,11 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
     )
     with SummaryWriter(str(output_dir / TENSORBOARD_SUBDIR)) as writer, \
             checkpoint.Checkpointer(output_dir, config.keep_checkpoints) as checkpointer, bar:
+        run_time = 0.0
         for progress in loop.run(trainer, start):
             last, metrics = progress, dict(progress.metrics)
             wall_time += progress.seconds
+            run_time += progress.seconds
             steps_per_s = config.steps_per_iteration / max(progress.seconds, 1e-9)
             metrics["perf/steps_per_s"] = steps_per_s
             if metrics["episode/count"] > 0:
@@ -128,7 +130,8 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
             bar.update(config.steps_per_iteration)
             bar.set_postfix(reward=f"{reward:.3g}", sps=f"{steps_per_s:.3g}", refresh=False)
 
-            done = progress.env_steps >= config.num_timesteps
+            out_of_time = 0 < config.time_limit_s <= run_time
+            done = progress.env_steps >= config.num_timesteps or out_of_time
             if evaluator is not None and progress.iteration % config.eval_interval == 0:
                 metrics.update(evaluate.evaluate(evaluator, progress.state))
             if progress.iteration % config.log_interval == 0 or done:
@@ -138,6 +141,10 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
                 )
                 checkpointer.save(progress.iteration, progress.state, meta)
+            if out_of_time:
+                tqdm.tqdm.write(f"time limit {config.time_limit_s:g} s reached at iteration "
+                                f"{progress.iteration}; checkpoint written, continue with --resume")
+                break
     return last
 
 

@@ -96,6 +96,9 @@ class TrainConfig:
     eval_interval: int = 0  # iterations between deterministic evaluations; 0: none
     num_eval_envs: int = 128
     resume: bool = False  # continue from the newest checkpoint in output_dir
+    # Stop after the iteration that passes this many seconds of this run's wall time, writing a
+    # checkpoint (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
+    time_limit_s: float = 0.0
     ppo: PPOConfig = PPOConfig()
     cenet: CENetConfig = CENetConfig()
     networks: ActorCriticConfig = ActorCriticConfig()
@@ -111,6 +114,8 @@ class TrainConfig:
             log_interval=self.log_interval,
             num_eval_envs=self.num_eval_envs,
         )
+        if self.time_limit_s < 0:
+            raise ConfigError(f"config.time_limit_s must be >= 0, got {self.time_limit_s!r}")
         if self.eval_interval < 0:
             raise ConfigError(f"config.eval_interval must be >= 0, got {self.eval_interval!r}")
         if self.wrapper not in ("auto", "brax", "env"):
