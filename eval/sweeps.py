@@ -23,6 +23,7 @@ from envs.a1.env import A1Env, VmapEnv
 from eval import metrics
 from eval.rollout import make_rollout
 from rl2ac_jax import controller as ctrl_lib
+from rl2ac_jax import sharding
 
 MODES = ("original", "baseline", "proposed")
 CLIMB_HEIGHT = 0.3  # m: a robot "climbed" the stairs when its base rose two 0.15 m steps (Fig. 9)
@@ -84,8 +85,12 @@ def run(
     max_batch: int = 8192,
     warmup: float = 1.0,
     progress: bool = True,
+    shard: bool = True,
 ) -> list[Group]:
-    """Runs every (condition, mode) over num_robots robots; returns one Group each."""
+    """Runs every (condition, mode) over num_robots robots; returns one Group each.
+
+    With several devices (and shard=True) each chunk of robots is split over all of them.
+    """
     if num_robots < 1:
         raise ValueError(f"num_robots={num_robots}: must be >= 1")
     if seconds <= 0:
@@ -95,6 +100,7 @@ def run(
     groups, rows = _robots(conditions, num_robots)
     B = len(rows)
     chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
+    chunk = -(-chunk // jax.device_count()) * jax.device_count()  # splits evenly over devices
     n_chunks = -(-B // chunk)
     steps = int(round(seconds / env.dt))
     base = env.ctrl_params
@@ -117,7 +123,9 @@ def run(
         tiles = jnp.asarray([env.tile(r[5][1], r[5][2]) if r[5] else (0, 0) for r in part], jnp.int32)
         reset_fn, rollout_fn = _programs(variant, kind, steps, in_axes, axes)
         state = reset_fn(model, keys, dists, params, command, adapt, tiles)
-        _, rec = rollout_fn(checkpoint_policy, model, state)
+        if shard:  # robots split over every device (one program, SPMD)
+            model, state = sharding.shard_batch((model, state), chunk)
+        _, rec = rollout_fn(sharding.replicate(checkpoint_policy) if shard else checkpoint_policy, model, state)
         records.append(jax.tree_util.tree_map(np.asarray, rec))
         bar.update(1)
     bar.close()

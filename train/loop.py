@@ -16,6 +16,7 @@ import numpy as np
 import optax
 from brax import envs
 
+from rl2ac_jax import sharding
 from train import environment, rollout, update
 from train.config import ConfigError, TrainConfig
 from train.state import (
@@ -147,8 +148,10 @@ def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
     """
     config = trainer.config
     key, k_reset = jax.random.split(start.state.key)
-    state = start.state.replace(key=key)
-    env_state = trainer.reset(jax.random.split(k_reset, config.num_envs))
+    state = sharding.replicate(start.state.replace(key=key))
+    # Several devices: the env batch is split over all of them, parameters replicated; the jitted
+    # iteration then runs SPMD and XLA averages the gradients across devices.
+    env_state = sharding.shard_batch(trainer.reset(jax.random.split(k_reset, config.num_envs)), config.num_envs)
     iteration, env_steps = start.iteration, start.env_steps
     while env_steps < config.num_timesteps:
         tic = time.perf_counter()
