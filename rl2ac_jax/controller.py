@@ -231,7 +231,11 @@ def forgetting_rate(params: Params, gamma: jax.Array) -> jax.Array:
 def update_gamma(params: Params, gamma: jax.Array, phi: jax.Array) -> jax.Array:
     """Eq. (13)-(14), one dt in information form: P <- (1 - dt lambda) P + dt phi phi^T, P = Gamma^-1."""
     dt = params.dt
-    c = 1.0 - dt * forgetting_rate(params, gamma)  # in [1 - dt lambda0, 1], > 0
+    # c = 1 - dt lambda, written as (1 - dt lambda0) + dt lambda0 min(|Gamma| / k0, 1): the same
+    # number, without the float32 cancellation of 1 - dt lambda when dt lambda0 is near 1 (there c
+    # is small and its rounding error would let Gamma step past k0).
+    norm = jnp.abs(gamma) if params.variant == "diagonal" else jnp.linalg.norm(gamma)
+    c = (1.0 - dt * params.lambda0) + dt * params.lambda0 * jnp.minimum(norm / params.k0, 1.0)
     if params.variant == "diagonal":
         # 1 / (c / gamma + dt phi^2), written without dividing by gamma.
         return gamma / (c + dt * phi * phi * gamma)

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rl2ac_jax import controller as C
@@ -122,6 +122,9 @@ def _gamma_rollout(variant):
     burst=st.floats(0.0, 100.0),
     zero_frac=st.floats(0.0, 1.0),
 )
+# Found by hypothesis: dt lambda0 = 1 made 1 - dt lambda lose precision and Gamma pass k0.
+@example(variant="diagonal", seed=0, lambda0=1000.0, k0=91.46875, gamma_frac=0.5, burst=17.0, zero_frac=0.0)
+@example(variant="full", seed=0, lambda0=1000.0, k0=91.46875, gamma_frac=0.5, burst=17.0, zero_frac=0.0)
 def test_bgf_gamma_stays_spd_and_bounded(variant, seed, lambda0, k0, gamma_frac, burst, zero_frac):
     # Scalar gamma0: Gamma0 = gamma0 * I, whose norm is gamma0 (diagonal) or gamma0 sqrt(N) (full).
     gamma0 = gamma_frac * k0 / (np.sqrt(N) if variant == "full" else 1.0)
