@@ -87,8 +87,8 @@ from envs.a1 import disturbance as D
 from envs.a1 import model as a1_model
 from envs.a1.env import A1Env, VmapEnv
 from eval import io, metrics, plots
+from eval import rollout as rollout_lib
 from rl2ac_jax import controller as ctrl_lib
-from rl2ac_jax import policy as policy_lib
 
 NAME = "mechanism"
 DEFAULT_SECONDS = 6.0
@@ -182,45 +182,33 @@ class MechRecord:
 
 
 def make_rollout(env: A1Env, in_axes, num_steps: int):
-    """jit((policy, model, state) -> MechRecord [T, B, ...]) (eval/rollout.py's pattern)."""
+    """jit((policy, model, state) -> MechRecord [T, B, ...]): eval/rollout.py with this record."""
     ids = env.ids
-    clip = env.config.action_clip
     per_robot = jax.vmap(
         lambda m, d: (contact_torque(m, d, ids), a1_model.foot_contact(m, d, ids=ids)), in_axes=(in_axes, 0))
 
-    def run(policy: policy_lib.Policy, model, state):
-        venv = VmapEnv(env, model, in_axes)
+    def record(model, state, out, alive):
+        d, ctrl = state.pipeline_state, state.info["ctrl"]
+        (force, tau_m), contact = per_robot(model, d)
+        return MechRecord(
+            a=rollout_lib.joint_targets(env, out),
+            q=d.qpos[:, ids.qpos_adr],
+            qd=d.qvel[:, ids.qvel_adr],
+            q_ref=out.q_ref,
+            kp=c.KP * state.info["actuator"].kp_factor,
+            tau_m=tau_m,
+            bias=d.qfrc_bias[:, ids.qvel_adr],
+            force=force,
+            contact=contact,
+            k_hat=rollout_lib.k_hat_diagonal(ctrl),
+            tau_comp=ctrl.tau_comp,
+            vx=state.obs["velocity"][:, 0],
+            w_z=d.qvel[:, 5],
+            alive=alive,
+        )
 
-        def body(carry, _):
-            state, alive = carry
-            out = policy_lib.act(policy, state.obs)
-            state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
-            alive = alive * (1.0 - state.done)
-            d, ctrl = state.pipeline_state, state.info["ctrl"]
-            (force, tau_m), contact = per_robot(model, d)
-            k_hat = ctrl.k_hat if ctrl.k_hat.ndim == 2 else jnp.diagonal(ctrl.k_hat, axis1=-2, axis2=-1)
-            rec = MechRecord(
-                a=env.q_default + c.ACTION_SCALE * jnp.clip(out.action, -clip, clip),
-                q=d.qpos[:, ids.qpos_adr],
-                qd=d.qvel[:, ids.qvel_adr],
-                q_ref=out.q_ref,
-                kp=c.KP * state.info["actuator"].kp_factor,
-                tau_m=tau_m,
-                bias=d.qfrc_bias[:, ids.qvel_adr],
-                force=force,
-                contact=contact,
-                k_hat=k_hat,
-                tau_comp=ctrl.tau_comp,
-                vx=state.obs["velocity"][:, 0],
-                w_z=d.qvel[:, 5],
-                alive=alive,
-            )
-            return (state, alive), rec
-
-        _, recs = jax.lax.scan(body, (state, jnp.ones(state.done.shape)), None, num_steps)
-        return recs
-
-    return jax.jit(run)
+    run = rollout_lib.make_rollout(env, in_axes, num_steps, record)
+    return jax.jit(lambda policy, model, state: run(policy, model, state)[1])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,7 +7,6 @@ exactly; 1: Proposed) picks the mode, so the three modes of Section VI share one
 
 from __future__ import annotations
 
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -43,15 +42,51 @@ def _yaw(quat):
     return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def make_rollout(env, in_axes, num_steps: int):
-    """jit((policy, model, state) -> (final state, Record [T, B, ...])) for `num_steps` steps.
+def k_hat_diagonal(ctrl) -> jax.Array:
+    """K_hat per joint [B, 12]: itself for "diagonal", its diagonal for "full" ([B, 12, 12])."""
+    return ctrl.k_hat if ctrl.k_hat.ndim == 2 else jnp.diagonal(ctrl.k_hat, axis1=-2, axis2=-1)
+
+
+def joint_targets(env, out: policy_lib.PolicyOutput) -> jax.Array:
+    """a = q_default + 0.25 clip(action) [B, 12], as the env applies it."""
+    clip = env.config.action_clip
+    return env.q_default + c.ACTION_SCALE * jnp.clip(out.action, -clip, clip)
+
+
+def record(env, in_axes):
+    """The default per-step record: Record (what Sections VI-VII plot)."""
+    ids = env.ids
+    contact = jax.vmap(lambda m, d: a1_model.foot_contact(m, d, ids=ids), in_axes=(in_axes, 0))
+
+    def rec(model, state, out, alive):
+        d, ctrl = state.pipeline_state, state.info["ctrl"]
+        return Record(
+            v_body=state.obs["velocity"],
+            w_z=d.qvel[:, 5],
+            pos=d.qpos[:, :3],
+            yaw=_yaw(d.qpos[:, 3:7]),
+            gravity=jax.vmap(a1_model.projected_gravity)(d.qpos[:, 3:7]),
+            com_xy=d.subtree_com[:, ids.trunk_body, :2],
+            q=d.qpos[:, 7:19],
+            q_ref=out.q_ref,
+            a=joint_targets(env, out),
+            k_hat=k_hat_diagonal(ctrl),
+            tau_comp=ctrl.tau_comp,
+            contact=contact(model, d),
+            alive=alive,
+        )
+
+    return rec
+
+
+def make_rollout(env, in_axes, num_steps: int, record_fn=None):
+    """jit((policy, model, state) -> (final state, records [T, B, ...])) for `num_steps` steps.
 
     model: the batched mjx.Model (disturbance.batch_model) with its static `in_axes`; it is an
     argument, not a constant, so one compiled program serves every batch of the same shape.
+    record_fn: (model, state, policy output, alive) -> pytree per step; default `record`.
     """
-    ids = env.ids
-    clip = env.config.action_clip
-    contact = jax.vmap(lambda m, d: a1_model.foot_contact(m, d, ids=ids), in_axes=(in_axes, 0))
+    rec_fn = record_fn or record(env, in_axes)
 
     def run(policy: policy_lib.Policy, model, state):
         venv = VmapEnv(env, model, in_axes)
@@ -61,24 +96,7 @@ def make_rollout(env, in_axes, num_steps: int):
             out = policy_lib.act(policy, state.obs)
             state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
             alive = alive * (1.0 - state.done)
-            d, ctrl = state.pipeline_state, state.info["ctrl"]
-            k_hat = ctrl.k_hat if ctrl.k_hat.ndim == 2 else jnp.diagonal(ctrl.k_hat, axis1=-2, axis2=-1)
-            rec = Record(
-                v_body=state.obs["velocity"],
-                w_z=d.qvel[:, 5],
-                pos=d.qpos[:, :3],
-                yaw=_yaw(d.qpos[:, 3:7]),
-                gravity=jax.vmap(a1_model.projected_gravity)(d.qpos[:, 3:7]),
-                com_xy=d.subtree_com[:, ids.trunk_body, :2],
-                q=d.qpos[:, 7:19],
-                q_ref=out.q_ref,
-                a=env.q_default + c.ACTION_SCALE * jnp.clip(out.action, -clip, clip),
-                k_hat=k_hat,
-                tau_comp=ctrl.tau_comp,
-                contact=contact(model, d),
-                alive=alive,
-            )
-            return (state, alive), rec
+            return (state, alive), rec_fn(model, state, out, alive)
 
         (state, _), recs = jax.lax.scan(body, (state, jnp.ones(state.done.shape)), None, num_steps)
         return state, recs
