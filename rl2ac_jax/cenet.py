@@ -13,6 +13,9 @@ controller's reference is q_ref = q_r + q_default. The loss is Eq. (6):
         L_est = MSE(v̂_t, v_t) + MSE(q_r, q_{t+1})
         L_VAE = MSE(ô_{t+1}, o_{t+1}) + β · KL(N(μ_z, σ_z²) ‖ N(0, I))
 
+o_{t+1} is the normalised observation (the trainer's running statistics), so each of its 45
+entries has unit variance; MSE is the mean over them and KL the sum over the 16 latents.
+
 Targets built from the next observation (q_{t+1}, o_{t+1}) are masked per sample: on a step
 that ends an episode, brax's auto-reset replaces the next observation with a post-reset one.
 """
@@ -40,8 +43,10 @@ def check_positive_sizes(owner: str, **sizes: int | Sequence[int]) -> None:
 class CENetConfig:
     """CENet sizes (DreamWaQ; paper Sec. V-A) and the β of its β-VAE loss.
 
-    β: neither the RL2AC paper nor DreamWaQ states a value; 1.0 is the plain VAE (some public
-    DreamWaQ reproductions use larger values), so it is a field to sweep.
+    β: neither the RL2AC paper nor DreamWaQ states a value. With MSE the mean over o_{t+1}'s 45
+    normalised entries, β = 1/45 ≈ 0.02 is the plain VAE (unit-variance Gaussian decoder,
+    ELBO per entry). β = 1 on raw (unnormalised) targets, as before, weighed the KL ~100x above
+    the reconstruction: the latent collapsed (KL 2e-5 nats, σ_z = 1), so the actor got noise.
     """
 
     encoder_hidden: tuple[int, ...] = (128, 64)
@@ -49,7 +54,7 @@ class CENetConfig:
     latent_size: int = 16  # z_t
     velocity_size: int = 3  # v̂_t, body-frame linear velocity
     q_size: int = 12  # q_r, one per joint
-    beta: float = 1.0
+    beta: float = 0.02
 
     def __post_init__(self):
         check_positive_sizes(
@@ -173,7 +178,12 @@ def cenet_loss_terms(
             )
     )
     loss = velocity + q_next + recon + beta * kl
-    terms = {"velocity": velocity, "q_next": q_next, "recon": recon, "kl": kl}
+    # How much of v_t's variance v̂ explains (1 - MSE / var), over the batch.
+    var = jnp.mean(jnp.var(targets.velocity, axis=0))
+    terms = {"velocity": velocity, "q_next": q_next, "recon": recon, "kl": kl,
+             "kl_per_dim": kl / out.z_mean.shape[-1],
+             "velocity_r2": 1.0 - velocity / jnp.maximum(var, 1e-8),
+             "sigma_z": jnp.mean(jnp.exp(0.5 * out.z_log_var))}
     return loss, terms
 
 

@@ -59,6 +59,9 @@ class Policy:
     obs_clip: float | None = struct.field(pytree_node=False, default=None)
 
 
+V_HAT_SCALE = 2.0  # legged_gym obs_scales.lin_vel
+
+
 def normalize(
     obs: Mapping[str, jax.Array],
     mean: Mapping[str, jax.Array],
@@ -92,7 +95,10 @@ def forward(
       ((loc [..., 12], scale [..., 12]), CENetOutput).
     """
     out = cenet.apply(cenet_params, history, noise)
-    v_hat, z = jax.lax.stop_gradient(out.v_hat), jax.lax.stop_gradient(out.z)
+    # v̂ (m/s) enters the actor scaled as legged_gym scales base velocity (obs_scales.lin_vel),
+    # so it is O(1) like the actor's normalised inputs.
+    v_hat = jax.lax.stop_gradient(out.v_hat) * V_HAT_SCALE
+    z = jax.lax.stop_gradient(out.z)
     return actor.apply(actor_params, state, v_hat, z), out
 
 

@@ -10,6 +10,7 @@ an unusable checkpoint or env contract violations end with one `error: ...` line
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import pathlib
@@ -17,6 +18,7 @@ import re
 import sys
 from typing import Optional, Sequence
 
+import jax
 import numpy as np
 import tqdm
 import tyro
@@ -102,11 +104,17 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
     config = trainer.config
     output_dir = pathlib.Path(config.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    (output_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    record = config.to_dict()
+    env_config = getattr(trainer.base_env.unwrapped, "config", None)
+    if dataclasses.is_dataclass(env_config):  # the env's every setting (reward weights too)
+        record["env_config"] = dataclasses.asdict(env_config)
+    (output_dir / "config.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     q_default = q_default_of(trainer.base_env)
-    evaluator = None
+    evaluator = walker = None
     if config.eval_interval:
-        evaluator = evaluate.make_evaluator(trainer, start.state.key)
+        walker = evaluate.make_walk_evaluator(trainer)  # fixed commands, nominal robots
+        if walker is None:  # an env without fixed commands: brax's Evaluator
+            evaluator = evaluate.make_evaluator(trainer, start.state.key)
 
     last, reward = None, float("nan")
     bar = tqdm.tqdm(
@@ -132,8 +140,13 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
 
             out_of_time = 0 < config.time_limit_s <= run_time
             done = progress.env_steps >= config.num_timesteps or out_of_time
-            if evaluator is not None and progress.iteration % config.eval_interval == 0:
-                metrics.update(evaluate.evaluate(evaluator, progress.state))
+            if config.eval_interval and (progress.iteration % config.eval_interval == 0 or done):
+                if walker is not None:
+                    walk = evaluate.walk(walker, progress.state, jax.random.PRNGKey(progress.iteration))
+                    metrics.update(walk)
+                    tqdm.tqdm.write(_walk_line(progress, walk, wall_time))
+                else:
+                    metrics.update(evaluate.evaluate(evaluator, progress.state))
             if progress.iteration % config.log_interval == 0 or done:
                 _log(writer, metrics, progress.env_steps)
             if progress.iteration % config.checkpoint_interval == 0 or done:
@@ -146,6 +159,15 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                                 f"{progress.iteration}; checkpoint written, continue with --resume")
                 break
     return last
+
+
+def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float) -> str:
+    m = progress.metrics
+    return (f"it {progress.iteration} steps {progress.env_steps / 1e6:.1f}M wall {wall_time:.0f}s "
+            f"ep_reward {m.get('episode/reward', float('nan')):.2f} ep_len {m.get('episode/length', float('nan')):.0f} | "
+            f"vx@0.5 {walk['walk/vx05/vx']:.3f} fall {walk['walk/vx05/fall']:.2f} | "
+            f"vx@0.2 {walk['walk/vx02/vx']:.3f} | yaw@0.5 {walk['walk/yaw05/yaw_rate']:.3f} "
+            f"fall {walk['walk/yaw05/fall']:.2f}")
 
 
 def main(

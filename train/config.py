@@ -93,7 +93,7 @@ class TrainConfig:
     checkpoint_interval: int = 100  # iterations between checkpoints (and one at the end)
     keep_checkpoints: int = 5  # newest checkpoints kept on disk
     log_interval: int = 10  # iterations between TensorBoard writes
-    eval_interval: int = 0  # iterations between deterministic evaluations; 0: none
+    eval_interval: int = 50  # iterations between deterministic evaluations (walk/*); 0: none
     num_eval_envs: int = 128
     resume: bool = False  # continue from the newest checkpoint in output_dir
     # Stop after the iteration that passes this many seconds of this run's wall time, writing a

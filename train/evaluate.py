@@ -56,3 +56,73 @@ def evaluate(evaluator: acting.Evaluator, state: TrainingState) -> dict[str, flo
     """eval/episode_reward, eval/episode_reward/<name>, eval/avg_episode_length, ..."""
     metrics = evaluator.run_evaluation((state.params, state.normalizer), training_metrics={})
     return {k: float(v) for k, v in metrics.items()}
+
+
+# ---- the walking check: fixed commands, nominal robots --------------------------------------
+
+# (name, command (vx, vy, yaw rate)) evaluated during training: does it walk, turn, stand?
+WALK_COMMANDS = (("vx05", (0.5, 0.0, 0.0)), ("vx02", (0.2, 0.0, 0.0)), ("yaw05", (0.0, 0.0, 0.5)))
+
+
+@dataclasses.dataclass(frozen=True)
+class WalkEvaluator:
+    """Deterministic rollouts of nominal robots at fixed commands (jitted once)."""
+
+    run: callable  # (params, normalizer, key) -> {metric: []}
+    num_envs: int
+    steps: int
+
+
+def make_walk_evaluator(trainer: Trainer, seconds: float = 5.0, settle_s: float = 1.0):
+    """A WalkEvaluator for envs like rl2ac_a1 (`reset_with`, auto_reset / randomize_actuator
+    config), else None. Per command: num_eval_envs nominal robots (no Table II, no auto-reset),
+    the actor's mean with z = μ_z, `seconds` of walking; vx / vy / yaw rate are averaged over
+    the time after `settle_s` while the robot is up, fall = fraction that fell at any time."""
+    base = trainer.base_env.unwrapped
+    if not (hasattr(base, "reset_with") and hasattr(base, "config")
+            and hasattr(base.config, "auto_reset")):
+        return None
+    env = type(base)(dataclasses.replace(base.config, auto_reset=False, randomize_actuator=False,
+                                         episode_length=10**9))
+    policy_fn = make_eval_policy(trainer)
+    n, steps = trainer.config.num_eval_envs, int(round(seconds / env.dt))
+    settle = int(round(settle_s / env.dt))
+    names = [name for name, _ in WALK_COMMANDS]
+    commands = jnp.asarray([cmd for _, cmd in WALK_COMMANDS], jnp.float32)  # [C, 3]
+    batch = len(names) * n
+    cmd = jnp.repeat(commands, n, axis=0)  # [C n, 3]
+    reset = jax.vmap(lambda k, c: env.reset_with(k, command=c))
+    step = jax.vmap(env.step)
+
+    def run(params, normalizer, key):
+        policy = policy_fn((params, normalizer))
+        state = reset(jax.random.split(key, batch), cmd)
+
+        def body(carry, t):
+            state, alive = carry
+            action, _ = policy(state.obs, None)
+            state = step(state, action)
+            alive = alive * (1.0 - state.metrics["fall"])
+            v = state.obs["velocity"]  # [B, 3] true body-frame base velocity
+            w_z = state.pipeline_state.qvel[:, 5]  # free joint: body-frame angular velocity
+            use = alive * (t >= settle)
+            return (state, alive), (v[:, 0] * use, v[:, 1] * use, w_z * use, use)
+
+        (_, alive), (vx, vy, wz, use) = jax.lax.scan(body, (state, jnp.ones(batch)), jnp.arange(steps))
+        count = jnp.maximum(jnp.sum(use, 0), 1.0)  # [C n]
+        per = lambda x: (jnp.sum(x, 0) / count).reshape(len(names), n).mean(-1)  # noqa: E731
+        vx, vy, wz = per(vx), per(vy), per(wz)
+        fall = (1.0 - alive).reshape(len(names), n).mean(-1)
+        out = {}
+        for i, name in enumerate(names):
+            out[f"walk/{name}/vx"], out[f"walk/{name}/vy"] = vx[i], vy[i]
+            out[f"walk/{name}/yaw_rate"], out[f"walk/{name}/fall"] = wz[i], fall[i]
+        return out
+
+    return WalkEvaluator(jax.jit(run), n, steps)
+
+
+def walk(evaluator: WalkEvaluator, state: TrainingState, key: jax.Array) -> dict[str, float]:
+    """walk/<command>/{vx, vy, yaw_rate, fall} of the current policy."""
+    out = evaluator.run(state.params, state.normalizer, key)
+    return {k: float(v) for k, v in jax.device_get(out).items()}

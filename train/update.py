@@ -73,7 +73,10 @@ def make_batch(
         targets=CENetTargets(
             velocity=data.observation["velocity"],
             q_next=data.next_observation["q"],
-            obs_next=data.next_observation["state"],
+            # o_{t+1} normalised as the networks see observations (unit variance per entry).
+            obs_next=rl2ac_policy.normalize(
+                {"state": data.next_observation["state"]}, {"state": norm.mean["state"]},
+                {"state": norm.std["state"]}, ppo.obs_clip)["state"],
         ),
         mask=data.discount,
         action=data.action,

@@ -13,8 +13,15 @@ LEG_NAMES = ("FR", "FL", "RR", "RL")
 JOINT_NAMES = tuple(f"{leg}_{part}_joint" for leg in LEG_NAMES for part in ("hip", "thigh", "calf"))
 # Leg index of each joint, [12].
 JOINT_LEG = np.repeat(np.arange(4), 3)
-# Foot sphere geoms (radius 0.02 m at the calf end, URDF FR_foot etc.); the only colliding geoms.
+# Foot sphere geoms (radius 0.02 m at the calf end, URDF FR_foot etc.).
 FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEG_NAMES)
+# Knee sphere geoms (at the calf body origin = knee joint): with the feet, the only geoms that
+# collide (with the floor), so a folding leg props the robot up instead of sinking through.
+KNEE_GEOMS = tuple(f"{leg}_knee" for leg in LEG_NAMES)
+KNEE_RADIUS = 0.025  # m, about the A1's knee housing
+# Trunk collision box half-extents, m (URDF trunk box 0.267 x 0.194 x 0.114): trunk contact with
+# the ground is detected from its corners (a fall; the episode ends), not simulated.
+TRUNK_HALF_EXTENTS = (0.1335, 0.097, 0.057)
 # Calf bodies; their origin is the knee joint (used for knee height in fall detection).
 CALF_BODIES = tuple(f"{leg}_calf" for leg in LEG_NAMES)
 TRUNK_BODY = "trunk"
@@ -37,9 +44,16 @@ CALF_RANGE = (-2.69653369433, -0.916297857297)
 
 # Motor torque limit, Nm, every joint: Unitree's own A1 MJCF (ctrlrange -33.5 33.5).
 TORQUE_LIMIT = 33.5
-# PD gains: legged_gym A1 config (control.stiffness {'joint': 20.}, damping {'joint': 0.5}).
-KP = 20.0
-KD = 0.5
+# PD gains. legged_gym's A1 config has Kp 20, Kd 0.5 (control.stiffness / damping); with Table II's
+# Kp and motor-strength factors (down to 0.9 x 0.9) and +2 kg, Kp 20 buckles the randomized A1's
+# legs under random actions (10 of 32 robots; 22: 4; 25-35: none; /work/shared/PITFALLS.md) and
+# the 20-Kp env did not train. Kp 30 puts the randomized floor (30 x 0.81 = 24.3) at the measured
+# edge of 25; Kd 0.75 keeps legged_gym's ratio alpha = Kp / Kd = 40 (RL2AC's Eq. 10 uses alpha).
+KP = 30.0
+KD = 0.75
+# legged_gym's A1 gains, kept for ablations (EnvConfig(kp=KP_LEGGED_GYM, kd=KD_LEGGED_GYM)).
+KP_LEGGED_GYM = 20.0
+KD_LEGGED_GYM = 0.5
 # Action scale: legged_gym A1 config (control.action_scale = 0.25), q_des = Q_DEFAULT + 0.25 a.
 ACTION_SCALE = 0.25
 

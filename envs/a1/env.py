@@ -24,15 +24,23 @@ Observations (Section V-A), `state.obs` is a dict:
 - "q" [12]: true q - q_default, the CENet's q_r target (use the NEXT observation's, masked where
   done: the env auto-resets, so after a done step the observation is the new episode's).
 
-Episodes end on a fall (terminated: trunk below EnvConfig.fall_height above the ground
-(`base_height`), a knee below knee_height, or the trunk tilted past tilt_limit) or at
-episode_length steps (truncated: `info["truncation"] = 1`, kept apart from a fall). The env
-resets itself on done, with a fresh command and fresh Table II actuator factors, keeping the
-robot's disturbance and controller settings (EnvConfig.auto_reset=False turns this off for
-evaluation).
+Episodes end on a fall (terminated, `termination`: the trunk touching the ground, as legged_gym
+terminates on base contact; the trunk below EnvConfig.fall_height above the ground
+(`base_height`); the trunk tilted past tilt_limit; optionally a knee below knee_height) or at
+episode_length steps (truncated: `info["truncation"] = 1`, kept apart from a fall). A kneeling
+robot trips none of these. The env resets itself on done, with a fresh command and fresh Table II
+actuator factors, keeping the robot's disturbance and controller settings
+(EnvConfig.auto_reset=False turns this off for evaluation). With auto_reset (training) the first
+episode of each robot starts at a random step (legged_gym's init_at_random_ep_len), so resets
+and command resamples do not all fall on the same steps.
 
-Fall detection is geometric, not by contact: only the feet collide (cheap MJX contacts), and a
-trunk or thigh touching the ground implies one of the three conditions above.
+Contacts: the feet and the knees (spheres) collide with the floor; the knees' contacts are
+penalized (reward "collision"), not terminated on. Trunk contact is geometric (its box's corners,
+`model.trunk_corners`): the episode ends on it, so it is never simulated.
+
+Reward (`reward_terms`, envs/a1/rewards.py): Table I's twelve terms plus legged_gym's feet air
+time, knee collision and joint-limit terms, weights in EnvConfig.reward (rewards.RewardConfig),
+the total clipped at 0 (legged_gym's only_positive_rewards) unless reward.only_positive=False.
 
 Terrain (envs/a1/terrain.py; EnvConfig.terrain): "flat" keeps MuJoCo's plane. Any other kind
 builds one heightfield of legged_gym-style tiles (rows = difficulty levels, columns = types) for
@@ -66,6 +74,7 @@ from envs.a1 import disturbance as dist_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
 from envs.a1 import rewards
+from envs.a1.rewards import RewardConfig
 from envs.a1 import terrain as terrain_lib
 from rl2ac_jax import controller as ctrl_lib
 
@@ -91,6 +100,8 @@ class EnvConfig:
     """Env settings; defaults are legged_gym's A1 and the paper's."""
 
     controller: str = "pd"  # "pd" (Eq. 2, training) or "rl2ac" (Eq. 9-15, deployment)
+    kp: float = c.KP  # Nm/rad, PD stiffness (constants.py says why 30, not legged_gym's 20)
+    kd: float = c.KD  # Nm s/rad; alpha = kp / kd = 40 as legged_gym's
     variant: str = "diagonal"  # rl2ac_jax.controller variant
     episode_length: int = 1000  # policy steps (20 s), legged_gym
     n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
@@ -108,8 +119,13 @@ class EnvConfig:
     base_height_target: float = 0.30  # m, h^des of Table I (the A1 stands at about 0.30 m)
     foot_clearance_target: float = 0.08  # m, p^des_f,z of Table I
     fall_height: float = 0.12  # m, trunk origin above the ground
-    knee_height: float = 0.02  # m, knee joint above the ground (thigh contact)
+    knee_height: float = 0.0  # m, knee joint above the ground; 0: no knee rule (legged_gym)
     tilt_limit: float = 1.0  # rad from upright
+    knee_collision: bool = True  # the knee spheres collide with the floor (False: feet only)
+    trunk_contact: bool = True  # a trunk-box corner within trunk_contact_height of the ground ends it
+    trunk_contact_height: float = 0.005  # m
+    random_initial_step: bool = True  # legged_gym init_at_random_ep_len (only with auto_reset)
+    reward: RewardConfig = RewardConfig()  # weights and clipping (rewards.py)
     measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
     auto_reset: bool = True
     # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
@@ -132,10 +148,10 @@ class EnvConfig:
         for f in ("episode_length", "n_substeps", "command_resample_steps"):
             if int(getattr(self, f)) <= 0:
                 bad(f, "must be a positive integer")
-        for f in ("action_clip", "fall_height", "tilt_limit"):
+        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd"):
             if not getattr(self, f) > 0:
                 bad(f, "must be > 0")
-        for f in ("obs_noise", "push_force_max", "init_joint_noise", "knee_height"):
+        for f in ("obs_noise", "push_force_max", "init_joint_noise", "knee_height", "trunk_contact_height"):
             if getattr(self, f) < 0:
                 bad(f, "must be >= 0")
         for f in ("command_x", "command_y", "command_yaw"):
@@ -162,6 +178,25 @@ def default_config() -> EnvConfig:
     return EnvConfig()
 
 
+def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
+    """EnvConfig with field=value overrides; reward_<term>=w sets EnvConfig.reward's fields."""
+    fields = {f.name for f in dataclasses.fields(EnvConfig)}
+    reward_fields = {f.name for f in dataclasses.fields(RewardConfig)}
+    top, reward = {}, {}
+    for k, v in overrides.items():
+        v = tuple(v) if isinstance(v, list) else v
+        if k.startswith("reward_") and k[len("reward_"):] in reward_fields:
+            reward[k[len("reward_"):]] = v
+        elif k in fields:
+            top[k] = v
+        else:
+            raise ValueError(f"rl2ac_a1: unknown config field {k!r}; valid: {sorted(fields)} and "
+                             f"reward_<{'|'.join(sorted(reward_fields))}>")
+    if reward:
+        top["reward"] = dataclasses.replace(top.get("reward", config.reward), **reward)
+    return dataclasses.replace(config, **top)
+
+
 def _quat_rotate_inv(quat, v):
     """R(quat)^T v for a (w, x, y, z) unit quaternion."""
     w, xyz = quat[0], quat[1:]
@@ -180,19 +215,17 @@ class A1Env(Env):
     def __init__(self, config: Optional[EnvConfig] = None, ctrl_params: Optional[ctrl_lib.Params] = None, **overrides):
         config = config or EnvConfig()
         if overrides:
-            fields = {f.name for f in dataclasses.fields(EnvConfig)}
-            unknown = sorted(set(overrides) - fields)
-            if unknown:
-                raise ValueError(f"rl2ac_a1: unknown config field(s) {unknown}; valid: {sorted(fields)}")
-            overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
-            config = dataclasses.replace(config, **overrides)
+            config = _apply_overrides(config, overrides)
         self.config = config
         # Flat keeps the plane (4 sphere-plane contacts); a terrain puts its tile grid in an hfield.
         self.terrain = None if config.terrain == "flat" else terrain_lib.make_grid(
             config.terrain, config.terrain_levels, config.terrain_tile_size, config.terrain_scale, config.terrain_seed)
         self.mj_model = a1_model.load_mj_model() if self.terrain is None else terrain_lib.mj_model(self.terrain)
-        self.mjx_model = a1_model.load_mjx_model(self.mj_model)
         self.ids = a1_model.model_ids(self.mj_model)
+        if not config.knee_collision:  # feet-only contacts, as before (ablation / benchmarks)
+            self.mj_model.geom_contype[self.ids.knee_geoms] = 0
+            self.mj_model.geom_conaffinity[self.ids.knee_geoms] = 0
+        self.mjx_model = a1_model.load_mjx_model(self.mj_model)
         if self.terrain is not None:
             # The heights the env samples are the hfield's own numbers: physics and h_t agree.
             self.heights = terrain_lib.heights_of(self.mjx_model, self.ids.floor_geom)  # [ny, nx]
@@ -204,13 +237,15 @@ class A1Env(Env):
             mujoco.mj_kinematics(self.mj_model, home)
             self._home_feet = jnp.asarray(home.geom_xpos[self.ids.foot_geoms, :2] - home.qpos[:2], jnp.float32)  # [4, 2]
         self.ctrl_params = ctrl_params or ctrl_lib.Params(
-            kp=c.KP, kd=c.KD, tau_limit=c.TORQUE_LIMIT, variant=config.variant
+            kp=config.kp, kd=config.kd, tau_limit=c.TORQUE_LIMIT, variant=config.variant
         )
         if self.ctrl_params.variant != config.variant:
             raise ValueError(
                 f"ctrl_params.variant={self.ctrl_params.variant!r} differs from EnvConfig.variant={config.variant!r}"
             )
         self.q_default = jnp.asarray(c.Q_DEFAULT, jnp.float32)
+        jnt = self.mj_model.jnt_range[1:]  # [12, 2], the free joint first
+        self._soft_limits = tuple(jnp.asarray(x, jnp.float32) for x in rewards.soft_limits(jnt[:, 0], jnt[:, 1]))
         self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
         self._data0 = jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(self.mjx_model)
         self._data0 = self._data0.replace(qpos=self._home_qpos)
@@ -297,7 +332,11 @@ class A1Env(Env):
             cfg = self.config
             top = cfg.curriculum_init_level if cfg.curriculum else None
             info["tile"] = terrain_lib.sample_tile(jax.random.fold_in(rng, 1), self.terrain.levels, self.terrain.cols, top)
-        return self._new_episode(model, rng, info)
+        state = self._new_episode(model, rng, info)
+        if self.config.auto_reset and self.config.random_initial_step:
+            step = jax.random.randint(jax.random.fold_in(rng, 2), (), 0, self.config.episode_length)
+            state = state.replace(info={**state.info, "step": step.astype(jnp.int32)})
+        return state
 
     def _new_episode(self, model, rng, keep: dict) -> State:
         cfg = self.config
@@ -335,6 +374,8 @@ class A1Env(Env):
             "last_qd": zeros12,
             "history": history,
             "foot_xy": self._foot_pos(qpos)[:, :2],
+            "feet_air_time": jnp.zeros(4),
+            "last_contact": jnp.ones(4),
             "ctrl": ctrl_lib.init(keep["ctrl_params"], 12),
             "ctrl_params": keep["ctrl_params"],
             "actuator": act,
@@ -346,7 +387,8 @@ class A1Env(Env):
             "off_tile": jnp.float32(0.0),
         }
         obs = self._obs(qpos, qvel, history, dist)
-        metrics = {f"reward/{k}": jnp.float32(0.0) for k in rewards.WEIGHTS}
+        metrics = {f"reward/{k}": jnp.float32(0.0) for k in rewards.TERMS}
+        metrics.update({f"termination/{k}": jnp.float32(0.0) for k in self.termination_rules()})
         metrics.update(vx=jnp.float32(0.0), fall=jnp.float32(0.0), off_tile=jnp.float32(0.0),
                        terrain_level=keep["tile"][0].astype(jnp.float32))
         return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
@@ -428,75 +470,34 @@ class A1Env(Env):
         return self.step_with_model(self.mjx_model, state, action)
 
     def step_with_model(self, model: mjx.Model, state: State, action: jax.Array) -> State:
+        """One 50 Hz policy step: substeps, then reward, termination and (optionally) auto-reset."""
         cfg, info = self.config, state.info
         raw = jnp.clip(action[:12], -cfg.action_clip, cfg.action_clip)
         a = self.q_default + c.ACTION_SCALE * raw
         q_ref = self.q_default + action[12:24] if cfg.controller == "rl2ac" else a
-        act, dist = info["actuator"], info["disturbance"]
-        kp, kd = c.KP * act.kp_factor, c.KD * act.kd_factor
-        params = info["ctrl_params"].replace(kp=kp, kd=kd)
-        strength = act.motor_strength * dist.motor_strength
-        external = dist.joint_torque if cfg.measured_torque_includes_external else 0.0
         tile = info["tile"]
         if self.terrain is not None and self._tile_friction is not None:
             model = terrain_lib.with_friction(model, self._tile_friction[tile[0], tile[1]])  # Fig. 22 tiles
-
-        def substep(carry, _):
-            data, ctrl, tau_meas = carry
-            q, qd = data.qpos[7:19], data.qvel[6:18]
-            if cfg.controller == "pd":
-                tau = ctrl_lib.pd_torque(kp, kd, a, q, qd)  # Eq. (2)
-            else:
-                stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3) * info["adapt"]
-                ctrl, tau = ctrl_lib.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)
-            tau = actuator.deliver(tau, qd, strength, dist.joint_friction, dist.joint_damping, c.TORQUE_LIMIT)
-            data = mjx.step(model, data.replace(ctrl=tau))
-            return (data, ctrl, tau + external), None
-
-        carry = (state.pipeline_state, info["ctrl"], info["tau_meas"])
-        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
+        data, ctrl, tau_meas = self.substeps(model, state.pipeline_state, info, a, q_ref)
+        external = info["disturbance"].joint_torque if cfg.measured_torque_includes_external else 0.0
 
         # ---- after the policy step: observation, reward, termination ----
         qpos, qvel = data.qpos, data.qvel
-        quat = qpos[3:7]
-        v_body = _quat_rotate_inv(quat, qvel[0:3])
-        w_body = qvel[3:6]
-        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
-        qd = qvel[6:18]
         feet = a1_model.foot_positions(data, self.ids)  # [4, 3], one substep behind
-        foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
-        foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
-        height = self.base_height(qpos)
-        tau_last = tau_meas - external
-        cmd = info["command"]
-        terms = {
-            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2]),
-            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2]),
-            "lin_vel_z": rewards.lin_vel_z(v_body[2]),
-            "ang_vel_xy": rewards.ang_vel_xy(w_body[:2]),
-            "orientation": rewards.orientation(gravity[:2]),
-            "dof_acc": rewards.dof_acc((qd - info["last_qd"]) / self.dt),
-            "joint_power": rewards.joint_power(tau_last, qd),
-            "base_height": rewards.base_height(height, cfg.base_height_target),
-            "foot_clearance": rewards.foot_clearance(foot_z, foot_v, cfg.foot_clearance_target),
-            "action_rate": rewards.action_rate(raw, info["last_act"]),
-            "action_smoothness": rewards.action_smoothness(raw, info["last_act"], info["last_last_act"]),
-            "power_distribution": rewards.power_distribution(tau_last, qd),
-        }
-        weighted = {k: rewards.WEIGHTS[k] * v * self.dt for k, v in terms.items()}
-        reward = sum(weighted.values())
+        contact = a1_model.foot_contact(model, data, ids=self.ids)  # [4]
+        contact_filt = jnp.maximum(contact, info["last_contact"])  # legged_gym: contact | last
+        first_contact = (info["feet_air_time"] > 0) * contact_filt
+        air_time = info["feet_air_time"] + self.dt
+        terms = self.reward_terms(
+            data, info, raw, tau_meas - external, feet, air_time, first_contact)
+        weighted = {k: w * terms[k] * self.dt for k, w in cfg.reward.weights().items()}
+        reward = rewards.total(weighted, cfg.reward.only_positive)
+        rules = self.termination(data)
+        fell = functools.reduce(jnp.logical_or, rules.values())
 
-        knees = a1_model.knee_positions(data, self.ids)
-        knee_z = knees[:, 2] - self.ground_height(knees[:, :2])
-        fell = (
-            (height < cfg.fall_height)
-            | (jnp.min(knee_z) < cfg.knee_height)
-            | (gravity[2] > -jnp.cos(cfg.tilt_limit))
-            | ~jnp.all(jnp.isfinite(qpos))
-        )
         step_count = info["step"] + 1
         if self.terrain is None:
-            off_tile = jnp.bool_(False)
+            off_tile, from_spawn = jnp.bool_(False), None
         else:  # left its tile's square: a truncation, respawned on its tile by the auto-reset
             from_spawn = qpos[:2] - self._tile_centres[tile[0], tile[1]]
             off_tile = jnp.any(jnp.abs(from_spawn) > self.terrain.tile_size / 2) & ~fell
@@ -504,6 +505,7 @@ class A1Env(Env):
         done = (fell | truncated).astype(jnp.float32)
 
         rng, k_noise, k_cmd, k_reset = jax.random.split(info["rng"], 4)
+        cmd = info["command"]
         resample = (step_count % cfg.command_resample_steps == 0) & (info["fixed_command"] == 0)
         cmd = jnp.where(resample, self._sample_command(k_cmd), cmd)
         obs_now = self._policy_obs(qpos, qvel, cmd, raw)
@@ -517,9 +519,11 @@ class A1Env(Env):
             step=step_count,
             last_act=raw,
             last_last_act=info["last_act"],
-            last_qd=qd,
+            last_qd=qvel[6:18],
             history=history,
             foot_xy=feet[:, :2],
+            feet_air_time=air_time * (1.0 - contact_filt),
+            last_contact=contact,
             ctrl=ctrl,
             tau_meas=tau_meas,
             q_ref=q_ref,
@@ -527,31 +531,119 @@ class A1Env(Env):
             off_tile=off_tile.astype(jnp.float32),
         )
         metrics = {f"reward/{k}": v for k, v in weighted.items()}
-        metrics.update(vx=v_body[0], fall=fell.astype(jnp.float32), off_tile=off_tile.astype(jnp.float32),
-                       terrain_level=tile[0].astype(jnp.float32))
-        out = State(data, self._obs(qpos, qvel, history, dist), reward, done, metrics, new_info)
+        metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in rules.items()})
+        metrics.update(vx=_quat_rotate_inv(qpos[3:7], qvel[0:3])[0], fall=fell.astype(jnp.float32),
+                       off_tile=off_tile.astype(jnp.float32), terrain_level=tile[0].astype(jnp.float32))
+        out = State(data, self._obs(qpos, qvel, history, info["disturbance"]), reward, done, metrics, new_info)
         if not cfg.auto_reset:
             return out
-        keep = info
+        return self.auto_reset(model, out, info, k_reset, from_spawn)
+
+    def substeps(self, model, data, info, a, q_ref):
+        """The 1 kHz loop: n_substeps x (controller -> actuator -> mjx.step); (data, ctrl, tau_meas)."""
+        cfg = self.config
+        act, dist = info["actuator"], info["disturbance"]
+        kp, kd = cfg.kp * act.kp_factor, cfg.kd * act.kd_factor
+        params = info["ctrl_params"].replace(kp=kp, kd=kd)
+        strength = act.motor_strength * dist.motor_strength
+        external = dist.joint_torque if cfg.measured_torque_includes_external else 0.0
+
+        def substep(carry, _):
+            data, ctrl, tau_meas = carry
+            q, qd = data.qpos[7:19], data.qvel[6:18]
+            if cfg.controller == "pd":
+                tau = ctrl_lib.pd_torque(kp, kd, a, q, qd)  # Eq. (2)
+            else:
+                stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3) * info["adapt"]
+                ctrl, tau = ctrl_lib.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)
+            tau = actuator.deliver(tau, qd, strength, dist.joint_friction, dist.joint_damping, c.TORQUE_LIMIT)
+            data = mjx.step(model, data.replace(ctrl=tau))
+            return (data, ctrl, tau + external), None
+
+        carry = (data, info["ctrl"], info["tau_meas"])
+        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
+        return data, ctrl, tau_meas
+
+    def reward_terms(self, data, info, raw, tau, feet, air_time, first_contact) -> dict:
+        """Every reward term, unweighted (rewards.py): Table I's and legged_gym's additions.
+
+        raw [12]: this step's clipped action; tau [12]: the delivered torque of the last
+        substep; feet [4, 3]: foot centres; air_time [4], first_contact [4]: feet air time.
+        """
+        cfg = self.config
+        qpos, qvel = data.qpos, data.qvel
+        quat = qpos[3:7]
+        v_body = _quat_rotate_inv(quat, qvel[0:3])
+        w_body = qvel[3:6]
+        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
+        qd = qvel[6:18]
+        foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
+        foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
+        cmd = info["command"]
+        return {
+            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2]),
+            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2]),
+            "lin_vel_z": rewards.lin_vel_z(v_body[2]),
+            "ang_vel_xy": rewards.ang_vel_xy(w_body[:2]),
+            "orientation": rewards.orientation(gravity[:2]),
+            "dof_acc": rewards.dof_acc((qd - info["last_qd"]) / self.dt),
+            "joint_power": rewards.joint_power(tau, qd),
+            "base_height": rewards.base_height(self.base_height(qpos), cfg.base_height_target),
+            "foot_clearance": rewards.foot_clearance(foot_z, foot_v, cfg.foot_clearance_target),
+            "action_rate": rewards.action_rate(raw, info["last_act"]),
+            "action_smoothness": rewards.action_smoothness(raw, info["last_act"], info["last_last_act"]),
+            "power_distribution": rewards.power_distribution(tau, qd),
+            "feet_air_time": rewards.feet_air_time(air_time, first_contact, cmd[:2]),
+            "collision": rewards.collision(a1_model.knee_contact(data, ids=self.ids)),
+            "dof_pos_limits": rewards.dof_pos_limits(qpos[7:19], *self._soft_limits),
+        }
+
+    def termination_rules(self) -> tuple[str, ...]:
+        """Names of the active fall rules (EnvConfig)."""
+        rules = ("height", "tilt") + (("trunk_contact",) if self.config.trunk_contact else ())
+        return rules + (("knee",) if self.config.knee_height > 0 else ()) + ("nonfinite",)
+
+    def termination(self, data) -> dict:
+        """Each active fall rule -> bool []: a fall is any of them (a kneeling robot trips none)."""
+        cfg = self.config
+        qpos = data.qpos
+        gravity = _quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
+        rules = {
+            "height": self.base_height(qpos) < cfg.fall_height,
+            "tilt": gravity[2] > -jnp.cos(cfg.tilt_limit),
+        }
+        if cfg.trunk_contact:
+            corners = a1_model.trunk_corners(data, self.ids)  # [8, 3]
+            rules["trunk_contact"] = jnp.min(corners[:, 2] - self.ground_height(corners[:, :2])) < cfg.trunk_contact_height
+        if cfg.knee_height > 0:
+            knees = a1_model.knee_positions(data, self.ids)
+            rules["knee"] = jnp.min(knees[:, 2] - self.ground_height(knees[:, :2])) < cfg.knee_height
+        rules["nonfinite"] = ~jnp.all(jnp.isfinite(qpos))
+        return rules
+
+    def auto_reset(self, model, out: State, info: dict, k_reset, from_spawn) -> State:
+        """Where out.done: a fresh episode (same disturbance, command mode and tile, or the
+        curriculum's next level); the finished transition's reward, done and flags are kept."""
+        cfg = self.config
+        keep, tile = info, info["tile"]
         if cfg.curriculum:  # the next episode's level, from this one's walk (legged_gym)
             k_reset, k_level = jax.random.split(k_reset)
             level = terrain_lib.curriculum_level(
-                tile[0], jnp.linalg.norm(from_spawn), cmd[:2], k_level, tile_size=self.terrain.tile_size,
+                tile[0], jnp.linalg.norm(from_spawn), out.info["command"][:2], k_level, tile_size=self.terrain.tile_size,
                 episode_s=cfg.episode_length * self.dt, levels=self.terrain.levels)
             keep = dict(info, tile=tile.at[0].set(level))
         fresh = self._new_episode(model, k_reset, keep)
         fresh_info = dict(fresh.info)
-        fresh_info["truncation"] = new_info["truncation"]  # the finished transition's flags
-        fresh_info["off_tile"] = new_info["off_tile"]
-        fresh = fresh.replace(info=fresh_info)
-        pick = lambda x, y: jnp.where(done > 0, x, y)  # noqa: E731
+        fresh_info["truncation"] = out.info["truncation"]  # the finished transition's flags
+        fresh_info["off_tile"] = out.info["off_tile"]
+        pick = lambda x, y: jnp.where(out.done > 0, x, y)  # noqa: E731
         return State(
-            jax.tree_util.tree_map(pick, fresh.pipeline_state, data),
+            jax.tree_util.tree_map(pick, fresh.pipeline_state, out.pipeline_state),
             jax.tree_util.tree_map(pick, fresh.obs, out.obs),
-            reward,
-            done,
-            metrics,
-            jax.tree_util.tree_map(pick, fresh_info, new_info),
+            out.reward,
+            out.done,
+            out.metrics,
+            jax.tree_util.tree_map(pick, fresh_info, out.info),
         )
 
 

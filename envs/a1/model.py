@@ -51,6 +51,7 @@ class A1Ids(NamedTuple):
     calf_bodies: np.ndarray  # [4] FR, FL, RR, RL; body origin = knee joint
     foot_bodies: np.ndarray  # [4]
     foot_geoms: np.ndarray  # [4]
+    knee_geoms: np.ndarray  # [4] knee collision spheres
     floor_geom: int
     imu_site: int
     qpos_adr: np.ndarray  # [12] = 7..18, joint order of constants.JOINT_NAMES
@@ -82,6 +83,7 @@ def model_ids(mj_model: mujoco.MjModel) -> A1Ids:
         calf_bodies=np.array([body(n) for n in c.CALF_BODIES]),
         foot_bodies=np.array([body(n) for n in c.FOOT_GEOMS]),  # foot bodies share the geom names
         foot_geoms=np.array([geom(n) for n in c.FOOT_GEOMS]),
+        knee_geoms=np.array([geom(n) for n in c.KNEE_GEOMS]),
         floor_geom=geom(c.FLOOR_GEOM),
         imu_site=oid(mujoco.mjtObj.mjOBJ_SITE, c.IMU_SITE),
         qpos_adr=np.array(mj_model.jnt_qposadr[jnt]),
@@ -296,13 +298,36 @@ def knee_positions(data: mjx.Data, ids: Optional[A1Ids] = None) -> jax.Array:
     return data.xpos[ids.calf_bodies]
 
 
+def _contact_match(data: mjx.Data, geoms: np.ndarray, floor_geom: int) -> jax.Array:
+    """[len(geoms), ncon] bool: contact j is between geoms[i] and the floor."""
+    geom = data._impl.contact.geom  # [ncon, 2]
+    mine = jnp.asarray(geoms)[:, None, None]  # [G, 1, 1]
+    is_mine = (geom[None] == mine).any(-1)
+    is_floor = (geom == floor_geom).any(-1)[None]
+    return is_mine & is_floor
+
+
 def _foot_contact_match(data: mjx.Data, ids: A1Ids) -> jax.Array:
     """[4, ncon] bool: contact j is between foot i and the floor."""
-    geom = data._impl.contact.geom  # [ncon, 2]
-    foot = jnp.asarray(ids.foot_geoms)[:, None, None]  # [4, 1, 1]
-    is_foot = (geom[None] == foot).any(-1)
-    is_floor = (geom == ids.floor_geom).any(-1)[None]
-    return is_foot & is_floor
+    return _contact_match(data, ids.foot_geoms, ids.floor_geom)
+
+
+def knee_contact(data: mjx.Data, threshold: float = CONTACT_DIST_THRESHOLD,
+                 ids: Optional[A1Ids] = None) -> jax.Array:
+    """Whether each knee sphere touches the ground, [4] float 0/1 (legged_gym's thigh/calf
+    "collision" penalty counts these)."""
+    ids = ids or default_ids()
+    match = _contact_match(data, ids.knee_geoms, ids.floor_geom)
+    return (match & (data._impl.contact.dist[None] < threshold)).any(-1).astype(jnp.float32)
+
+
+def trunk_corners(data: mjx.Data, ids: Optional[A1Ids] = None) -> jax.Array:
+    """World positions of the 8 corners of the trunk's collision box, [8, 3]."""
+    ids = ids or default_ids()
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float32)
+    local = jnp.asarray(signs * np.asarray(c.TRUNK_HALF_EXTENTS, np.float32))  # [8, 3]
+    rot = data.xmat[ids.trunk_body]  # [3, 3] body -> world
+    return data.xpos[ids.trunk_body] + local @ rot.T
 
 
 def foot_contact(

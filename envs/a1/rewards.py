@@ -1,4 +1,4 @@
-"""The reward of Table I, term by term (paper Section V-A; DreamWaQ's terms).
+"""The reward of Table I, term by term (paper Section V-A; DreamWaQ's terms), plus legged_gym's.
 
 Each term is a small function of the state; `WEIGHTS` holds Table I's weights. The env logs
 every weighted term as `reward/<name>` and sums them. As legged_gym does, every weight is
@@ -18,6 +18,8 @@ Readings of Table I where it is terse (documented choices):
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax.numpy as jnp
 
 # Table I weights.
@@ -36,6 +38,59 @@ WEIGHTS = {
     "power_distribution": -1e-5,
 }
 TRACKING_SIGMA = 0.25  # Table I: exp(-|err|^2 / 0.25)
+
+# What legged_gym (on which DreamWaQ and the paper build) has by default and Table I is silent on
+# (legged_gym/envs/base/legged_robot_config.py and a1/a1_config.py `rewards.scales`):
+EXTRA_WEIGHTS = {
+    "feet_air_time": 1.0,  # reward a step: sum (t_air - 0.5 s) at touch-down, if |cmd_xy| > 0.1
+    "collision": -1.0,  # knees touching the ground (legged_gym: thigh / calf contacts)
+    "dof_pos_limits": -10.0,  # joint angle beyond the soft limits (90 % of the URDF range)
+}
+FEET_AIR_TIME_TARGET = 0.5  # s, legged_gym
+SOFT_DOF_POS_LIMIT = 0.9  # legged_gym rewards.soft_dof_pos_limit
+TERMS = tuple(WEIGHTS) + tuple(EXTRA_WEIGHTS)
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    """Weights of every term (Table I's and legged_gym's additions) and the total's clipping.
+
+    A weight of 0 switches a term off. `only_positive` is legged_gym's only_positive_rewards:
+    the per-step total is clipped at 0, so ending an episode early can never pay (with Table I
+    alone the total is negative at the start of training, about -1.5 per second, and a fall
+    then earns more than standing). A1Env takes `reward_<term>=w` / `reward_only_positive=b`.
+    """
+
+    tracking_lin_vel: float = WEIGHTS["tracking_lin_vel"]
+    tracking_ang_vel: float = WEIGHTS["tracking_ang_vel"]
+    lin_vel_z: float = WEIGHTS["lin_vel_z"]
+    ang_vel_xy: float = WEIGHTS["ang_vel_xy"]
+    orientation: float = WEIGHTS["orientation"]
+    dof_acc: float = WEIGHTS["dof_acc"]
+    joint_power: float = WEIGHTS["joint_power"]
+    base_height: float = WEIGHTS["base_height"]
+    foot_clearance: float = WEIGHTS["foot_clearance"]
+    action_rate: float = WEIGHTS["action_rate"]
+    action_smoothness: float = WEIGHTS["action_smoothness"]
+    power_distribution: float = WEIGHTS["power_distribution"]
+    feet_air_time: float = EXTRA_WEIGHTS["feet_air_time"]
+    collision: float = EXTRA_WEIGHTS["collision"]
+    dof_pos_limits: float = EXTRA_WEIGHTS["dof_pos_limits"]
+    only_positive: bool = True
+
+    def weights(self) -> dict[str, float]:
+        return {k: float(getattr(self, k)) for k in TERMS}
+
+    @staticmethod
+    def table_i() -> "RewardConfig":
+        """The paper's Table I alone: legged_gym's additions off, no clipping."""
+        return RewardConfig(**{k: 0.0 for k in EXTRA_WEIGHTS}, only_positive=False)
+
+
+def total(weighted: dict, only_positive: bool):
+    """The per-step reward from the weighted terms (already x dt)."""
+    r = sum(weighted.values())
+    return jnp.maximum(r, 0.0) if only_positive else r
 
 
 def tracking_lin_vel(v_xy, cmd_xy):
@@ -85,3 +140,27 @@ def action_smoothness(a, a_prev, a_prev2):
 
 def power_distribution(tau, qd):
     return jnp.var(tau * qd)
+
+
+# ---- legged_gym's additions -----------------------------------------------------------------
+
+def feet_air_time(air_time, first_contact, cmd_xy):
+    """sum_k (t_air,k - 0.5) over feet touching down this step [4], 0 for |cmd_xy| <= 0.1."""
+    moving = jnp.linalg.norm(cmd_xy) > 0.1
+    return jnp.sum((air_time - FEET_AIR_TIME_TARGET) * first_contact) * moving
+
+
+def collision(knee_contact):
+    """Number of knees touching the ground [4] -> []."""
+    return jnp.sum(knee_contact)
+
+
+def dof_pos_limits(q, lower, upper):
+    """sum_j of how far q [12] is outside the soft limits [12] (rad)."""
+    return jnp.sum(jnp.maximum(lower - q, 0.0) + jnp.maximum(q - upper, 0.0))
+
+
+def soft_limits(lower, upper, fraction=SOFT_DOF_POS_LIMIT):
+    """legged_gym's soft joint limits: the middle `fraction` of [lower, upper]."""
+    mid, half = (lower + upper) / 2, (upper - lower) / 2 * fraction
+    return mid - half, mid + half

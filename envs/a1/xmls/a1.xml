@@ -13,8 +13,12 @@
   - armature 0.01 kg m^2 (MuJoCo Menagerie unitree_a1), damping 0.01 Nm s/rad, no frictionloss
     (Menagerie uses damping 1-2 and frictionloss 0.2; we keep both tiny/off because joint
     friction is one of the paper's disturbances and Kd = 0.5 must stay the dominant damping);
-  - only the four foot spheres collide, and only with the floor (feet: contype 0 conaffinity 1;
-    floor: contype 1 conaffinity 0); trunk/thigh/calf geoms are visual (contype=conaffinity=0);
+  - only the four foot spheres and four knee spheres (r 0.025 m at each knee joint) collide, and
+    only with the floor (contype 0 conaffinity 1; floor: contype 1 conaffinity 0): with feet alone a
+    folding leg sank its knee 0.16-0.20 m through the floor; foot + knee spheres keep the whole calf
+    above flat ground (a segment between two points above a plane stays above it), at the price of
+    4 sphere-plane contacts. Trunk/thigh/calf geoms are visual (contype=conaffinity=0); the trunk
+    touching the ground is a fall, detected geometrically by the env;
   - Newton solver, 1 iteration, 5 line-search iterations, pyramidal cone, eulerdamp off
     (the cheap MJX setting measured in /work/shared/PITFALLS.md). Standing under PD, Newton
     converges in that one iteration here (qacc equal to 100 iterations' within 1e-4);
@@ -43,6 +47,10 @@
       </default>
       <default class="visual">
         <geom contype="0" conaffinity="0" group="1" density="0" rgba="0.12 0.15 0.2 1"/>
+      </default>
+      <default class="knee_collision">
+        <geom type="sphere" size="0.025" contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001"
+              density="0" rgba="0.3 0.3 0.3 1"/>
       </default>
       <default class="foot">
         <geom type="sphere" size="0.02" contype="0" conaffinity="1" condim="3" friction="1 0.005 0.0001"
@@ -75,6 +83,7 @@
                       fullinertia="0.002997972 0.003014022 3.2426e-05 0.0 -0.000141163 0.0"/>
             <joint name="FR_calf_joint" class="knee"/>
             <geom name="FR_calf_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.2" size="0.008"/>
+            <geom name="FR_knee" class="knee_collision"/>
             <body name="FR_foot" pos="0 0 -0.2">
               <inertial pos="0 0 0" mass="0.06" diaginertia="9.6e-06 9.6e-06 9.6e-06"/>
               <geom name="FR_foot" class="foot"/>
@@ -97,6 +106,7 @@
                       fullinertia="0.002997972 0.003014022 3.2426e-05 0.0 -0.000141163 0.0"/>
             <joint name="FL_calf_joint" class="knee"/>
             <geom name="FL_calf_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.2" size="0.008"/>
+            <geom name="FL_knee" class="knee_collision"/>
             <body name="FL_foot" pos="0 0 -0.2">
               <inertial pos="0 0 0" mass="0.06" diaginertia="9.6e-06 9.6e-06 9.6e-06"/>
               <geom name="FL_foot" class="foot"/>
@@ -119,6 +129,7 @@
                       fullinertia="0.002997972 0.003014022 3.2426e-05 0.0 -0.000141163 0.0"/>
             <joint name="RR_calf_joint" class="knee"/>
             <geom name="RR_calf_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.2" size="0.008"/>
+            <geom name="RR_knee" class="knee_collision"/>
             <body name="RR_foot" pos="0 0 -0.2">
               <inertial pos="0 0 0" mass="0.06" diaginertia="9.6e-06 9.6e-06 9.6e-06"/>
               <geom name="RR_foot" class="foot"/>
@@ -141,6 +152,7 @@
                       fullinertia="0.002997972 0.003014022 3.2426e-05 0.0 -0.000141163 0.0"/>
             <joint name="RL_calf_joint" class="knee"/>
             <geom name="RL_calf_visual" class="visual" type="capsule" fromto="0 0 0 0 0 -0.2" size="0.008"/>
+            <geom name="RL_knee" class="knee_collision"/>
             <body name="RL_foot" pos="0 0 -0.2">
               <inertial pos="0 0 0" mass="0.06" diaginertia="9.6e-06 9.6e-06 9.6e-06"/>
               <geom name="RL_foot" class="foot"/>
