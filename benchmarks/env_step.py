@@ -3,6 +3,9 @@
     python -m benchmarks.env_step --num-robots 4096 16384 --out benchmarks/out/env_step.json
     python -m benchmarks.env_step --terrain rough --num-robots 4096 16384   # flat and rough, same run
 
+`--feet-only` (default on) also times PD with the knee spheres' contacts off, as the env was
+before they collided: "pd_vs_feet_only" is their cost, same run, same device.
+
 For each N: a jitted, vmapped policy step of the env (controller -> actuator -> mjx.step, 20
 substeps, then observation, reward, termination, auto-reset) with Table II randomization, for
 the PD controller (training) and RL2AC (deployment, diagonal), and the ceiling: a jitted
@@ -36,6 +39,7 @@ class Args:
     repeats: int = 3
     variant: str = "diagonal"
     terrain: str = "flat"  # also time this terrain kind beside flat (envs/a1/terrain.py KINDS)
+    feet_only: bool = True  # also time PD with the knee spheres not colliding (the old contacts)
     out: str = "benchmarks/out/env_step.json"
 
 
@@ -54,8 +58,9 @@ def _time(fn, x, repeats):
 def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out = {}
     key = jax.random.PRNGKey(0)
-    for name in ("pd", "rl2ac"):
-        env = A1Env(controller=name, variant=args.variant, terrain=terrain)
+    kinds = [("pd", {}), ("rl2ac", {})] + ([("pd_feet_only", dict(knee_collision=False))] if args.feet_only else [])
+    for name, extra in kinds:
+        env = A1Env(controller=name.split("_")[0], variant=args.variant, terrain=terrain, **extra)
         venv = training_env(env, n, key)
         state = jax.jit(venv.reset)(jax.random.split(key, n))
         action = jnp.zeros((n, env.action_size))
@@ -83,6 +88,8 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out["rl2ac_vs_pd"] = round(out["rl2ac"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
     out["rl2ac_vs_raw"] = round(out["rl2ac"]["physics_steps_per_s"] / raw_rate, 4)
     out["pd_vs_raw"] = round(out["pd"]["physics_steps_per_s"] / raw_rate, 4)
+    if args.feet_only:  # knee spheres' cost: feet + knees over feet only
+        out["pd_vs_feet_only"] = round(out["pd"]["physics_steps_per_s"] / out["pd_feet_only"]["physics_steps_per_s"], 4)
     return out
 
 

@@ -135,7 +135,8 @@ def _foot_of_contacts(mjx_model, data, ids):
 
 
 def contact_terms(mjx_model, data, ids: Optional[a1_model.A1Ids] = None):
-    """Per contact: force on the foot [ncon, 3] (world, 0 for non-foot contacts), J [ncon, 3, 12]
+    """Per contact: force on the foot [ncon, 3] (world, 0 for non-foot contacts: a knee sphere on
+    the ground is not part of the paper's J^T F of the feet), J [ncon, 3, 12]
     (translational Jacobian of the contact point on the foot body w.r.t. the 12 joint dofs) and
     the foot-ground match [4, ncon]. jittable, vmappable."""
     ids = ids or a1_model.default_ids()
@@ -169,7 +170,7 @@ class MechRecord:
     q: jax.Array  # [12]
     qd: jax.Array  # [12]
     q_ref: jax.Array  # [12] q_r (absolute)
-    kp: jax.Array  # [] the robot's Kp (Table II factor x 20; 20 here)
+    kp: jax.Array  # [] the robot's Kp (Table II factor x EnvConfig.kp)
     tau_m: jax.Array  # [12] - J^T F
     bias: jax.Array  # [12] qfrc_bias of the joints (the leg's gravity + Coriolis)
     force: jax.Array  # [4, 3] ground force on each foot, world
@@ -195,7 +196,7 @@ def make_rollout(env: A1Env, in_axes, num_steps: int):
             q=d.qpos[:, ids.qpos_adr],
             qd=d.qvel[:, ids.qvel_adr],
             q_ref=out.q_ref,
-            kp=c.KP * state.info["actuator"].kp_factor,
+            kp=env.config.kp * state.info["actuator"].kp_factor,
             tau_m=tau_m,
             bias=d.qfrc_bias[:, ids.qvel_adr],
             force=force,

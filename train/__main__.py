@@ -83,9 +83,17 @@ def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
     return loop.fresh_start(trainer), 0.0
 
 
-def _log(writer: SummaryWriter, metrics: dict[str, float], env_steps: int) -> None:
+METRICS_FILE = "metrics.jsonl"  # one JSON line per logged iteration (learning curves, plots)
+
+
+def _log(writer: SummaryWriter, metrics: dict[str, float], env_steps: int,
+         jsonl: Optional[pathlib.Path] = None, **extra: float) -> None:
     for name, value in metrics.items():
         writer.add_scalar(name, value, env_steps)
+    if jsonl is not None:
+        row = {"env_steps": env_steps, **extra, **{k: float(v) for k, v in metrics.items()}}
+        with jsonl.open("a") as f:
+            f.write(json.dumps(row) + "\n")
 
 
 def setup(
@@ -148,7 +156,8 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                 else:
                     metrics.update(evaluate.evaluate(evaluator, progress.state))
             if progress.iteration % config.log_interval == 0 or done:
-                _log(writer, metrics, progress.env_steps)
+                _log(writer, metrics, progress.env_steps, output_dir / METRICS_FILE,
+                     iteration=progress.iteration, wall_time_s=round(wall_time, 2))
             if progress.iteration % config.checkpoint_interval == 0 or done:
                 meta = checkpoint.make_meta(
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
