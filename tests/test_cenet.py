@@ -8,7 +8,14 @@ import numpy as np
 import optax
 import pytest
 
-from rl2ac_jax.cenet import CENet, CENetConfig, CENetTargets, cenet_loss, reparameterize
+from rl2ac_jax.cenet import (
+    CENet,
+    CENetConfig,
+    CENetTargets,
+    cenet_loss,
+    cenet_loss_terms,
+    reparameterize,
+)
 from rl2ac_jax.networks import (
     ActorCriticConfig,
     action_distribution,
@@ -114,8 +121,33 @@ def test_masked_targets_are_ignored(loss_fn, params, batch):
     # v_t is the current velocity: valid on every sample, never masked.
     moved = targets.replace(velocity=jnp.where(masked[:, None], 1e3, targets.velocity))
     assert loss_fn(params, history, noise, moved, mask)[0] > base + 1.0
-    assert set(terms) == {"velocity", "q_next", "recon", "kl"}
+    assert set(terms) == {
+        "velocity", "q_next", "recon", "kl", "kl_per_dim", "velocity_r2", "sigma_z"
+    }
     assert terms_again["q_next"] == terms["q_next"]
+
+
+def test_diagnostic_terms_by_hand(cenet, params, batch):
+    """kl_per_dim = kl / 16, velocity_r2 = 1 - MSE / mean var of v_t, sigma_z = mean σ_z."""
+    history, noise, targets, mask = batch
+    out = cenet.apply(params, history, noise)
+    _, terms = cenet_loss(cenet, params, history, noise, targets, mask)
+    mean, log_var = np.asarray(out.z_mean, np.float64), np.asarray(out.z_log_var, np.float64)
+    kl = np.mean(0.5 * np.sum(mean**2 + np.exp(log_var) - 1.0 - log_var, axis=-1))
+    np.testing.assert_allclose(terms["kl"], kl, rtol=1e-5)
+    np.testing.assert_allclose(terms["kl_per_dim"], kl / LATENT, rtol=1e-5)
+    v_hat, v = np.asarray(out.v_hat, np.float64), np.asarray(targets.velocity, np.float64)
+    mse = np.mean((v_hat - v) ** 2)
+    np.testing.assert_allclose(terms["velocity"], mse, rtol=1e-5)
+    # The variance of each velocity component over the batch, averaged over the 3 components.
+    np.testing.assert_allclose(terms["velocity_r2"], 1.0 - mse / np.mean(np.var(v, axis=0)),
+                               rtol=1e-5)
+    np.testing.assert_allclose(terms["sigma_z"], np.mean(np.exp(0.5 * log_var)), rtol=1e-5)
+    # A perfect estimate explains all of v_t's variance; predicting its batch mean explains none.
+    batch_mean = jnp.broadcast_to(jnp.mean(targets.velocity, 0), targets.velocity.shape)
+    for v_hat, r2 in ((targets.velocity, 1.0), (batch_mean, 0.0)):
+        _, t = cenet_loss_terms(out.replace(v_hat=v_hat), targets, mask, 0.02)
+        np.testing.assert_allclose(t["velocity_r2"], r2, atol=1e-5)
 
 
 def test_masked_mean_by_hand(cenet, params, batch):
