@@ -43,6 +43,7 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Optional
 
 import jax
@@ -74,9 +75,13 @@ def _concrete(x: Any) -> Optional[np.ndarray]:
         return None
 
 
-@struct.dataclass
+@dataclasses.dataclass(frozen=True)
 class Params:
     """Controller settings. Numeric fields are pytree leaves (vmap a sweep over them).
+
+    Validated where it is built (`Params(...)`, `.replace(...)`) with concrete values; JAX's
+    unflatten (jit, vmap, scan, pmap rebuild it with tracers or batched [D, N, ...] leaves) does
+    not run the checks: see `_unflatten`.
 
     kp, kd: PD gains of Eq. (2), scalar or per joint [n] (legged_gym's A1: 20, 0.5).
     kappa: weight of the prediction error in Eq. (12).
@@ -101,7 +106,10 @@ class Params:
     dt: Any = 0.001
     k_hat_max: Any = 1000.0
     tau_limit: Any = None
-    variant: str = struct.field(pytree_node=False, default="diagonal")
+    variant: str = "diagonal"  # static (pytree aux data)
+
+    def replace(self, **updates) -> "Params":
+        return dataclasses.replace(self, **updates)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -151,6 +159,24 @@ class Params:
 NUMERIC_FIELDS = ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt", "k_hat_max", "tau_limit")
 
 
+def _flatten(p: Params):
+    children = tuple((jax.tree_util.GetAttrKey(n), getattr(p, n)) for n in NUMERIC_FIELDS)
+    return children, p.variant
+
+
+def _unflatten(variant: str, leaves) -> Params:
+    """Rebuilds Params from leaves without validating: they may be tracers, axis specs or
+    batched values ([D, N] under pmap-of-vmap), not one robot's settings."""
+    p = object.__new__(Params)
+    for name, value in zip(NUMERIC_FIELDS, leaves):
+        object.__setattr__(p, name, value)
+    object.__setattr__(p, "variant", variant)
+    return p
+
+
+jax.tree_util.register_pytree_with_keys(Params, _flatten, _unflatten)
+
+
 def vmap_axes(params: Params, *batched: str) -> Params:
     """A vmap in_axes spec for ``params``: axis 0 for the named fields, None for the rest.
 
@@ -159,11 +185,8 @@ def vmap_axes(params: Params, *batched: str) -> Params:
     unknown = set(batched) - set(NUMERIC_FIELDS)
     if unknown:
         raise ValueError(f"vmap_axes: unknown Params fields {sorted(unknown)}; choose from {NUMERIC_FIELDS}")
-    spec = object.__new__(Params)  # an axis spec, not settings: skip validation
-    for name in NUMERIC_FIELDS:
-        object.__setattr__(spec, name, 0 if name in batched else None)
-    object.__setattr__(spec, "variant", params.variant)
-    return spec
+    # an axis spec, not settings: built as unflatten builds, without validation
+    return _unflatten(params.variant, [0 if name in batched else None for name in NUMERIC_FIELDS])
 
 
 def _gamma_norm_np(g: np.ndarray) -> np.ndarray:
