@@ -37,11 +37,6 @@ class Record:
     alive: jax.Array  # [] 1 until the robot first falls
 
 
-def _yaw(quat):
-    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
-    return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 def k_hat_diagonal(ctrl) -> jax.Array:
     """K_hat per joint [B, 12]: itself for "diagonal", its diagonal for "full" ([B, 12, 12])."""
     return ctrl.k_hat if ctrl.k_hat.ndim == 2 else jnp.diagonal(ctrl.k_hat, axis1=-2, axis2=-1)
@@ -64,7 +59,7 @@ def record(env, in_axes):
             v_body=state.obs["velocity"],
             w_z=d.qvel[:, 5],
             pos=d.qpos[:, :3],
-            yaw=_yaw(d.qpos[:, 3:7]),
+            yaw=a1_model.yaw(d.qpos[:, 3:7]),
             gravity=jax.vmap(a1_model.projected_gravity)(d.qpos[:, 3:7]),
             com_xy=d.subtree_com[:, ids.trunk_body, :2],
             q=d.qpos[:, 7:19],

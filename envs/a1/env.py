@@ -197,18 +197,6 @@ def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
     return dataclasses.replace(config, **top)
 
 
-def _quat_rotate_inv(quat, v):
-    """R(quat)^T v for a (w, x, y, z) unit quaternion."""
-    w, xyz = quat[0], quat[1:]
-    t = 2.0 * jnp.cross(xyz, v)
-    return v - w * t + jnp.cross(xyz, t)
-
-
-def _yaw(quat):
-    w, x, y, z = quat
-    return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 class A1Env(Env):
     """Unitree A1 on flat ground or a terrain grid, with a pluggable 1 kHz controller (PD or RL2AC)."""
 
@@ -414,7 +402,7 @@ class A1Env(Env):
     # ---- observations ---------------------------------------------------------------------
     def _policy_obs(self, qpos, qvel, command, last_act):
         quat = qpos[3:7]
-        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
+        gravity = a1_model.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
         return jnp.concatenate(
             [
                 qvel[3:6] * OBS_SCALE_ANG_VEL,  # free joint: body-frame angular velocity
@@ -427,7 +415,7 @@ class A1Env(Env):
         )
 
     def _obs(self, qpos, qvel, history, dist):
-        v_body = _quat_rotate_inv(qpos[3:7], qvel[0:3])
+        v_body = a1_model.quat_rotate_inv(qpos[3:7], qvel[0:3])
         privileged = jnp.concatenate([v_body, dist.push_force, self.height_scan(qpos)])
         return {
             "state": history[0],
@@ -447,7 +435,7 @@ class A1Env(Env):
         """
         if self.terrain is None:
             return jnp.zeros(NUM_SCAN)
-        points = terrain_lib.scan_points(qpos[:2], _yaw(qpos[3:7]), SCAN_X, SCAN_Y)  # [187, 2]
+        points = terrain_lib.scan_points(qpos[:2], a1_model.yaw(qpos[3:7]), SCAN_X, SCAN_Y)  # [187, 2]
         return self.ground_height(points) - self.ground_height(qpos[:2])
 
     def base_height(self, qpos):
@@ -532,7 +520,7 @@ class A1Env(Env):
         )
         metrics = {f"reward/{k}": v for k, v in weighted.items()}
         metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in rules.items()})
-        metrics.update(vx=_quat_rotate_inv(qpos[3:7], qvel[0:3])[0], fall=fell.astype(jnp.float32),
+        metrics.update(vx=a1_model.quat_rotate_inv(qpos[3:7], qvel[0:3])[0], fall=fell.astype(jnp.float32),
                        off_tile=off_tile.astype(jnp.float32), terrain_level=tile[0].astype(jnp.float32))
         out = State(data, self._obs(qpos, qvel, history, info["disturbance"]), reward, done, metrics, new_info)
         if not cfg.auto_reset:
@@ -573,9 +561,9 @@ class A1Env(Env):
         cfg = self.config
         qpos, qvel = data.qpos, data.qvel
         quat = qpos[3:7]
-        v_body = _quat_rotate_inv(quat, qvel[0:3])
+        v_body = a1_model.quat_rotate_inv(quat, qvel[0:3])
         w_body = qvel[3:6]
-        gravity = _quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
+        gravity = a1_model.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
         qd = qvel[6:18]
         foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
         foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
@@ -607,7 +595,7 @@ class A1Env(Env):
         """Each active fall rule -> bool []: a fall is any of them (a kneeling robot trips none)."""
         cfg = self.config
         qpos = data.qpos
-        gravity = _quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
+        gravity = a1_model.quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
         rules = {
             "height": self.base_height(qpos) < cfg.fall_height,
             "tilt": gravity[2] > -jnp.cos(cfg.tilt_limit),

@@ -262,6 +262,22 @@ class BaseState(NamedTuple):
     projected_gravity: jax.Array  # [3] unit gravity direction in the trunk frame; [0,0,-1] upright
 
 
+def quat_rotate_inv(quat: jax.Array, v: jax.Array) -> jax.Array:
+    """R(quat)^T v: a world vector in the body frame, for a (w, x, y, z) unit quaternion [4], v [3].
+
+    The one quaternion helper of the project (env observations, rewards, eval records).
+    """
+    w, xyz = quat[0], quat[1:]
+    t = 2.0 * jnp.cross(xyz, v)
+    return v - w * t + jnp.cross(xyz, t)
+
+
+def yaw(quat: jax.Array) -> jax.Array:
+    """Heading (rad) of (w, x, y, z) quaternions [..., 4] -> [...]."""
+    w, x, y, z = jnp.moveaxis(quat, -1, 0)
+    return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
 def projected_gravity(quat: jax.Array) -> jax.Array:
     """R(quat)^T [0, 0, -1]: the gravity direction in the body frame, [..., 4] -> [..., 3]."""
     w, x, y, z = jnp.moveaxis(quat, -1, 0)
