@@ -32,7 +32,7 @@ def step():
 
 
 def _pd(q, qd):
-    """legged_gym PD toward Q_DEFAULT, clipped at the torque limit, [12]."""
+    """PD toward Q_DEFAULT with the env's default gains (constants.KP / KD, EnvConfig's), clipped, [12]."""
     return np.clip(c.KP * (c.Q_DEFAULT - q) - c.KD * qd, -c.TORQUE_LIMIT, c.TORQUE_LIMIT)
 
 
@@ -100,12 +100,16 @@ def test_geometry_and_ranges_in_radians(mj_model, ids):
     assert mj_model.opt.timestep == c.SIM_DT
 
 
-def test_only_feet_collide(mj_model, ids):
+def test_only_feet_and_knees_collide(mj_model, ids):
     col = lambda g1, g2: bool(
         (mj_model.geom_contype[g1] & mj_model.geom_conaffinity[g2])
         or (mj_model.geom_contype[g2] & mj_model.geom_conaffinity[g1]))
     pairs = {(g1, g2) for g1 in range(mj_model.ngeom) for g2 in range(g1 + 1, mj_model.ngeom) if col(g1, g2)}
-    assert pairs == {(ids.floor_geom, int(g)) for g in ids.foot_geoms}
+    assert pairs == {(ids.floor_geom, int(g)) for g in (*ids.foot_geoms, *ids.knee_geoms)}
+    assert [mj_model.geom(int(g)).name for g in ids.knee_geoms] == list(c.KNEE_GEOMS)
+    np.testing.assert_allclose(mj_model.geom_size[ids.knee_geoms, 0], c.KNEE_RADIUS)
+    np.testing.assert_array_equal(mj_model.geom_bodyid[ids.knee_geoms], ids.calf_bodies)  # at the knee joints
+    np.testing.assert_allclose(mj_model.geom_pos[ids.knee_geoms], 0.0)
 
 
 # --- MJX ----------------------------------------------------------------------------------------
@@ -125,7 +129,7 @@ def test_standing_pd(standing):
     d, z, gz = standing
     assert 0.25 < z.min() and z.max() < 0.35, (z.min(), z.max())
     assert gz.max() < -0.95
-    assert z[-1] == pytest.approx(0.267, abs=0.01)  # measured 0.2665 (Kp = 20 sags ~3.5 cm)
+    assert z[-1] == pytest.approx(0.280, abs=0.01)  # measured 0.2801 (Kp = 30 sags ~2.2 cm; Kp 20: 0.2665)
 
 
 def test_base_state_and_contacts_standing(mj_model, mjx_model, step, standing):

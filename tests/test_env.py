@@ -55,7 +55,8 @@ def pd_batch():
 
 @pytest.fixture(scope="module")
 def rl2ac_batch():
-    params = C.Params(kp=c.KP, kd=c.KD, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=5.0, tau_limit=c.TORQUE_LIMIT)
+    gains = EnvConfig()  # the env's PD gains (Kp 30, Kd 0.75)
+    params = C.Params(kp=gains.kp, kd=gains.kd, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=5.0, tau_limit=c.TORQUE_LIMIT)
     env = A1Env(controller="rl2ac", ctrl_params=params, **QUIET)
     model, axes = D.batch_model(env.mjx_model, DISTS)
     venv = VmapEnv(env, model, axes)
@@ -110,7 +111,7 @@ def test_training_batch_shapes_no_nan_and_randomized_per_robot():
         assert x.shape[0] == 4 and bool(jnp.all(jnp.isfinite(x))), name
     assert state.reward.shape == (4,) and state.done.shape == (4,)
     assert bool(jnp.all(jnp.isfinite(state.reward)))
-    assert set(f"reward/{k}" for k in rewards.WEIGHTS) <= set(state.metrics)
+    assert set(f"reward/{k}" for k in rewards.TERMS) <= set(state.metrics)  # Table I + legged_gym's 3
     # Table II: the actuator factors differ between robots and lie in their ranges.
     act = state.info["actuator"]
     for x, (lo, hi) in ((act.kp_factor, randomize.KP_FACTOR_RANGE), (act.kd_factor, randomize.KD_FACTOR_RANGE),
@@ -146,7 +147,7 @@ def test_stands_two_seconds_under_pd_at_default_pose(pd_batch):
     state, (h, done) = run(reset(_keys(3)), jnp.zeros((3, 12)), STEPS)
     h0, done0 = np.asarray(h[:, 0]), np.asarray(done[:, 0])
     assert done0.max() == 0.0
-    assert 0.24 < h0[-25:].mean() < 0.31  # the A1 stands at about 0.27 m under Kp = 20
+    assert 0.24 < h0[-25:].mean() < 0.31  # the A1 stands at about 0.28 m under Kp = 30
     g = np.asarray(state.obs["state"][0, 3:6])
     assert g[2] < -0.99  # upright
 
@@ -156,13 +157,20 @@ def test_payload_lowers_height_and_rl2ac_recovers_most_of_it(pd_batch, rl2ac_bat
     _, _, reset_ac, run_ac = rl2ac_batch
     a = jnp.broadcast_to(standing_action, (3, 12))
     # RL2AC gets q_ref = the default pose: the configuration the policy reaches without payload.
-    _, (h_pd, done_pd) = run_pd(reset_pd(_keys(3)), a, STEPS)
-    _, (h_ac, done_ac) = run_ac(reset_ac(_keys(3)), jnp.concatenate([a, jnp.zeros((3, 12))], -1), STEPS)
+    # 4 s (two of the module's 2 s rollouts): under Kp 30 the PD sag is smaller than under Kp 20,
+    # and so are phi = a - q_ref and the error that drive Eq. (12): RL2AC adapts more slowly
+    # (measured sag ratio RL2AC / PD: 0.60 at 2 s, 0.30 at 4 s, 0.21 at 6 s).
+    ac = jnp.concatenate([a, jnp.zeros((3, 12))], -1)
+    s_pd, (h_pd1, done_pd1) = run_pd(reset_pd(_keys(3)), a, STEPS)
+    s_ac, (h_ac1, done_ac1) = run_ac(reset_ac(_keys(3)), ac, STEPS)
+    _, (h_pd, done_pd2) = run_pd(s_pd, a, STEPS)
+    _, (h_ac, done_ac2) = run_ac(s_ac, ac, STEPS)
     nominal = np.asarray(h_pd[-25:, 0]).mean()
     loaded_pd = np.asarray(h_pd[-25:, 1]).mean()
     loaded_ac = np.asarray(h_ac[-25:, 1]).mean()
-    assert float(done_pd[:, :2].max()) == 0.0 and float(done_ac[:, :2].max()) == 0.0
-    assert nominal - loaded_pd > 0.01, (nominal, loaded_pd)  # measurably lower
+    for done in (done_pd1, done_ac1, done_pd2, done_ac2):
+        assert float(done[:, :2].max()) == 0.0
+    assert nominal - loaded_pd > 0.005, (nominal, loaded_pd)  # measurably lower (measured 8.6 mm under Kp 30)
     assert (nominal - loaded_ac) < 0.4 * (nominal - loaded_pd), (nominal, loaded_pd, loaded_ac)
 
 
@@ -217,12 +225,14 @@ def test_env_reward_wiring_matches_terms_of_its_own_state():
     }
     for name, value in expect.items():
         np.testing.assert_allclose(float(new.metrics[f"reward/{name}"]), rewards.WEIGHTS[name] * dt * value, rtol=2e-4, err_msg=name)
-    total = sum(float(new.metrics[f"reward/{k}"]) for k in rewards.WEIGHTS)
-    assert float(new.reward) == pytest.approx(total, rel=1e-5)
+    # The total: all 15 terms (Table I + legged_gym's 3), clipped at 0 (only_positive).
+    total = sum(float(new.metrics[f"reward/{k}"]) for k in rewards.TERMS)
+    assert float(new.reward) == pytest.approx(max(total, 0.0), rel=1e-5)
 
 
 def test_fall_terminates_and_auto_resets_apart_from_truncation():
-    env = A1Env(randomize_actuator=False, episode_length=3)
+    # random_initial_step off: the time-out below counts the episode's steps from 0.
+    env = A1Env(randomize_actuator=False, episode_length=3, random_initial_step=False)
     reset, step = jax.jit(env.reset), jax.jit(env.step)
     state = reset(jax.random.PRNGKey(0))
     # A fall: the trunk put 0.08 m above the ground.
@@ -242,7 +252,8 @@ def test_fall_terminates_and_auto_resets_apart_from_truncation():
 
 
 def test_controller_state_resets_with_the_episode():
-    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=2)
+    # random_initial_step off: a first episode started at step 1 would end on the first step.
+    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=2, random_initial_step=False)
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     step = jax.jit(env.step)
     action = jnp.concatenate([jnp.ones(12), jnp.zeros(12)])  # phi = 0.25 rad on every joint

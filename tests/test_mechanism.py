@@ -84,10 +84,17 @@ def test_standing_contact_forces_balance_weight_and_match_mujoco_c(standing, mjx
     # Sign: in static stance the PD torque balances tau_m plus the leg's own gravity (qfrc_bias).
     np.testing.assert_allclose(d.ctrl, tau_m + d.qfrc_bias[6:18], atol=0.1)  # measured <= 0.015 Nm
     assert np.all(tau_m[2::3] > 3.0)  # calves: the knee must extend against the ground reaction
-    # A foot's force loads only its own leg's joints.
+    # A foot's force loads only its own leg's joints; the knee spheres' contacts (in the contact
+    # list, not touching while standing) carry no force into J^T F.
     ids = a1_model.default_ids()
+    assert jac.shape[0] == 8  # 4 foot and 4 knee sphere-plane contacts
     for i in range(jac.shape[0]):
-        foot = [k for k in range(4) if ids.foot_geoms[k] in geom[i]][0]
+        feet_here = [k for k in range(4) if ids.foot_geoms[k] in geom[i]]
+        if not feet_here:
+            assert set(geom[i].tolist()) & set(ids.knee_geoms.tolist()), geom[i]
+            np.testing.assert_array_equal(force[i], 0.0)
+            continue
+        foot = feet_here[0]
         other = np.ones(12, bool)
         other[3 * foot:3 * foot + 3] = False
         assert np.abs(jac[i][:, other]).max() == 0.0 and np.abs(jac[i][:, ~other]).max() > 0.01

@@ -93,11 +93,11 @@ def test_env_samples_the_hfields_own_heights_and_flat_keeps_the_plane(mixed):
     from_mjcf = m.geom_pos[floor, 2] + m.hfield_data.reshape(ny, nx) * m.hfield_size[0, 2]
     np.testing.assert_allclose(np.asarray(env.heights), from_mjcf, atol=1e-6)
     np.testing.assert_allclose(np.asarray(env.heights), env.terrain.heights, atol=1e-5)
-    # Only the feet collide, with the floor: 4 MJX hfield contacts per foot.
-    assert env._data0._impl.contact.dist.shape == (16,)
-    assert set(np.asarray(env._data0._impl.contact.geom).ravel()) == {floor, *env.ids.foot_geoms}
+    # Only the feet and the knees collide, with the floor: 4 MJX hfield contacts per sphere.
+    assert env._data0._impl.contact.dist.shape == (32,)
+    assert set(np.asarray(env._data0._impl.contact.geom).ravel()) == {floor, *env.ids.foot_geoms, *env.ids.knee_geoms}
     flat = A1Env()
-    assert flat.mj_model.nhfield == 0 and flat._data0._impl.contact.dist.shape == (4,)
+    assert flat.mj_model.nhfield == 0 and flat._data0._impl.contact.dist.shape == (8,)
     assert float(jnp.abs(flat.height_scan(flat._home_qpos)).max()) == 0.0
 
 
@@ -189,11 +189,14 @@ def test_curriculum_promotes_a_long_walk_demotes_a_short_one_and_respawns(mixed)
     centres = env.terrain.centres()  # [levels, cols, 2]
     np.testing.assert_allclose(np.asarray(state.pipeline_state.qpos[:, :2]), centres[tiles[:, 0], tiles[:, 1]], atol=1e-5)
     # 0: walked off level 0 -> level 1; 2: walked off the hardest level -> a random level;
-    # 1: fell 0.5 m from its spawn point with a 1 m/s command -> level 0. 3-5: nothing happens.
+    # 1: fell (rolled upside down) 0.5 m from its spawn point with a 1 m/s command -> level 0.
+    # 3-5: nothing happens.
     state = _place(env, state, 0, _centre(env, tiles[0]) + np.array([L / 2 + 0.1, 0.0]))
     state = _place(env, state, 2, _centre(env, tiles[2]) + np.array([0.0, -(L / 2 + 0.1)]))
     state = _place(env, state, 1, _centre(env, tiles[1]) + np.array([0.5, 0.0]))
-    qpos = state.pipeline_state.qpos.at[1, 2].add(-0.2)
+    # (Not by lowering the trunk 0.2 m: that tripped the old default knee rule, now off; its base
+    # height over the rough tile stays 0.13 m > fall_height.)
+    qpos = state.pipeline_state.qpos.at[1, 3:7].set(jnp.array([np.cos(1.25), np.sin(1.25), 0.0, 0.0]))
     state = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos))
     after = step(state, jnp.zeros((B, 12)))
     done, trunc = np.asarray(after.done), np.asarray(after.info["truncation"])
