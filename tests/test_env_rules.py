@@ -416,9 +416,6 @@ def test_kneeling_start_is_not_done_but_its_knee_contacts_cost(reward_runs):
     assert float(first.metrics["reward/collision"]) < 0  # but the knee contacts are penalized
 
 
-@pytest.mark.xfail(strict=True, reason="source bug: A1Env._foot_pos (reset) shifts the home feet by the base "
-                   "position but ignores the reset's random yaw, so the first step's foot_clearance sees foot "
-                   "speeds of metres per second; remove this marker when it is fixed")
 def test_reset_foot_xy_is_where_the_feet_are(envs):
     state = envs["reset"](_keys(3))
     data = envs["forward"](state.pipeline_state)  # the reset pose's true kinematics

@@ -348,6 +348,7 @@ class A1Env(Env):
             qfrc_applied=jnp.zeros(self.mj_model.nv).at[6:18].set(dist.joint_torque),
             xfrc_applied=jnp.zeros((self.mj_model.nbody, 6)).at[self.ids.trunk_body, :3].set(dist.push_force),
         )
+        data = mjx.kinematics(model, data)  # this pose's feet (foot_xy; reward's foot speed)
         zeros12 = jnp.zeros(12)
         obs_now = self._policy_obs(qpos, qvel, command, zeros12)
         history = jnp.tile(obs_now, (HISTORY, 1))
@@ -361,7 +362,7 @@ class A1Env(Env):
             "last_last_act": zeros12,
             "last_qd": zeros12,
             "history": history,
-            "foot_xy": self._foot_pos(qpos)[:, :2],
+            "foot_xy": a1_model.foot_positions(data, self.ids)[:, :2],
             "feet_air_time": jnp.zeros(4),
             "last_contact": jnp.ones(4),
             "ctrl": ctrl_lib.init(keep["ctrl_params"], 12),
@@ -393,11 +394,6 @@ class A1Env(Env):
         cos, sin = jnp.cos(yaw), jnp.sin(yaw)
         feet = xy + self._home_feet @ jnp.array([[cos, -sin], [sin, cos]]).T  # [4, 2]
         return jnp.concatenate([xy, (self._home_qpos[2] + jnp.max(self.ground_height(feet)))[None]])
-
-    def _foot_pos(self, qpos):
-        """Feet from the home pose for a reset (data is recomputed by the first mjx.step)."""
-        # Use the template's kinematics shifted by the base position; exact after the first step.
-        return self._data0.geom_xpos[self.ids.foot_geoms] - self._data0.qpos[:3] + qpos[:3]
 
     # ---- observations ---------------------------------------------------------------------
     def _policy_obs(self, qpos, qvel, command, last_act):
