@@ -1,0 +1,53 @@
+"""The walking check during training (train/evaluate.py) and the learning-curve plot (train/curves.py)."""
+
+import dataclasses
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from train import curves, evaluate, loop
+from train.config import PPOConfig, TrainConfig
+
+
+@pytest.fixture(scope="module")
+def walk_out():
+    config = TrainConfig(num_envs=2, num_timesteps=8, num_eval_envs=2, output_dir="unused",
+                         ppo=PPOConfig(unroll_length=4, num_minibatches=2))
+    trainer = loop.make_trainer(config)
+    walker = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)  # 6 steps, 4 averaged
+    state = trainer.init(jax.random.PRNGKey(0))
+    return walker, evaluate.walk(walker, state, jax.random.PRNGKey(1))
+
+
+def test_walk_check_reports_every_command(walk_out):
+    walker, out = walk_out
+    assert walker.num_envs == 2 and walker.steps == 6
+    names = [name for name, _ in evaluate.WALK_COMMANDS]
+    assert set(out) == {f"walk/{n}/{m}" for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+    for name in names:
+        assert 0.0 <= out[f"walk/{name}/fall"] <= 1.0
+        assert np.isfinite(out[f"walk/{name}/vx"])
+    # An untrained policy does not walk at 0.5 m/s in 0.12 s.
+    assert abs(out["walk/vx05/vx"]) < 0.3
+
+
+def test_no_walk_check_for_envs_without_fixed_commands():
+    from fake_env import FakeA1Env
+
+    config = TrainConfig(env_name="fake", num_envs=4, num_timesteps=16, episode_length=6,
+                         output_dir="unused", ppo=PPOConfig(unroll_length=4, num_minibatches=2))
+    assert evaluate.make_walk_evaluator(loop.make_trainer(config, FakeA1Env(episode_length=6))) is None
+
+
+def test_curves_plot_and_resume_rows(tmp_path):
+    rows = [{"iteration": 10, "env_steps": 1000, "episode/reward": 1.0},
+            {"iteration": 20, "env_steps": 2000, "episode/reward": 2.0, "walk/vx05/vx": 0.1, "walk/vx05/fall": 0.5},
+            {"iteration": 20, "env_steps": 2000, "episode/reward": 3.0, "walk/vx05/vx": 0.2, "walk/vx05/fall": 0.4}]
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    got = curves.read_rows(tmp_path)
+    assert [r["episode/reward"] for r in got] == [1.0, 3.0]  # a resumed run's later row wins
+    assert curves.main([str(tmp_path)]) == 0
+    assert (tmp_path / "learning_curve.png").stat().st_size > 1000
+    assert curves.main([str(tmp_path / "nothing")]) == 2
