@@ -472,11 +472,12 @@ class A1Env(Env):
         contact_filt = jnp.maximum(contact, info["last_contact"])  # legged_gym: contact | last
         first_contact = (info["feet_air_time"] > 0) * contact_filt
         air_time = info["feet_air_time"] + self.dt
+        height = self.base_height(qpos)  # [] once: on a terrain it costs a 187-point scan
         terms = self.reward_terms(
-            data, info, raw, tau_meas - external, feet, air_time, first_contact)
+            data, info, raw, tau_meas - external, feet, air_time, first_contact, height)
         weighted = {k: w * terms[k] * self.dt for k, w in cfg.reward.weights().items()}
         reward = rewards.total(weighted, cfg.reward.only_positive)
-        rules = self.termination(data)
+        rules = self.termination(data, height)
         fell = functools.reduce(jnp.logical_or, rules.values())
 
         step_count = info["step"] + 1
@@ -548,11 +549,12 @@ class A1Env(Env):
         (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
         return data, ctrl, tau_meas
 
-    def reward_terms(self, data, info, raw, tau, feet, air_time, first_contact) -> dict:
+    def reward_terms(self, data, info, raw, tau, feet, air_time, first_contact, height=None) -> dict:
         """Every reward term, unweighted (rewards.py): Table I's and legged_gym's additions.
 
         raw [12]: this step's clipped action; tau [12]: the delivered torque of the last
-        substep; feet [4, 3]: foot centres; air_time [4], first_contact [4]: feet air time.
+        substep; feet [4, 3]: foot centres; air_time [4], first_contact [4]: feet air time;
+        height: base_height(qpos) if already computed.
         """
         cfg = self.config
         qpos, qvel = data.qpos, data.qvel
@@ -572,7 +574,8 @@ class A1Env(Env):
             "orientation": rewards.orientation(gravity[:2]),
             "dof_acc": rewards.dof_acc((qd - info["last_qd"]) / self.dt),
             "joint_power": rewards.joint_power(tau, qd),
-            "base_height": rewards.base_height(self.base_height(qpos), cfg.base_height_target),
+            "base_height": rewards.base_height(self.base_height(qpos) if height is None else height,
+                                               cfg.base_height_target),
             "foot_clearance": rewards.foot_clearance(foot_z, foot_v, cfg.foot_clearance_target),
             "action_rate": rewards.action_rate(raw, info["last_act"]),
             "action_smoothness": rewards.action_smoothness(raw, info["last_act"], info["last_last_act"]),
@@ -587,13 +590,15 @@ class A1Env(Env):
         rules = ("height", "tilt") + (("trunk_contact",) if self.config.trunk_contact else ())
         return rules + (("knee",) if self.config.knee_height > 0 else ()) + ("nonfinite",)
 
-    def termination(self, data) -> dict:
-        """Each active fall rule -> bool []: a fall is any of them (a kneeling robot trips none)."""
+    def termination(self, data, height=None) -> dict:
+        """Each active fall rule -> bool []: a fall is any of them (a kneeling robot trips none).
+
+        height: base_height(data.qpos) if already computed."""
         cfg = self.config
         qpos = data.qpos
         gravity = a1_model.quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
         rules = {
-            "height": self.base_height(qpos) < cfg.fall_height,
+            "height": (self.base_height(qpos) if height is None else height) < cfg.fall_height,
             "tilt": gravity[2] > -jnp.cos(cfg.tilt_limit),
         }
         if cfg.trunk_contact:
