@@ -57,6 +57,7 @@ class Policy:
     cenet: CENet = struct.field(pytree_node=False)
     actor: Actor = struct.field(pytree_node=False)
     obs_clip: float | None = struct.field(pytree_node=False, default=None)
+    oracle_velocity: bool = struct.field(pytree_node=False, default=False)
 
 
 V_HAT_SCALE = 2.0  # legged_gym obs_scales.lin_vel
@@ -82,6 +83,7 @@ def forward(
     state: jax.Array,
     history: jax.Array,
     noise: jax.Array,
+    v_true: jax.Array | None = None,
 ) -> tuple[tuple[jax.Array, jax.Array], CENetOutput]:
     """π(a | o_t, v̂_t, z_t) and φ_e(o_t^H) on normalised inputs; shared by training and act.
 
@@ -90,6 +92,9 @@ def forward(
 
     Args:
       state: o_t [..., 45]; history: o_t^H [..., 225]; noise: ε [..., 16] for z = μ + σ·ε.
+      v_true: the true body velocity [..., 3] (m/s) to feed the actor in v̂'s place (the
+        "oracle velocity" ablation, PPOConfig.oracle_velocity; legged_gym's actor sees it);
+        None: the CENet's estimate.
 
     Returns:
       ((loc [..., 12], scale [..., 12]), CENetOutput).
@@ -97,7 +102,7 @@ def forward(
     out = cenet.apply(cenet_params, history, noise)
     # v̂ (m/s) enters the actor scaled as legged_gym scales base velocity (obs_scales.lin_vel),
     # so it is O(1) like the actor's normalised inputs.
-    v_hat = jax.lax.stop_gradient(out.v_hat) * V_HAT_SCALE
+    v_hat = jax.lax.stop_gradient(out.v_hat if v_true is None else v_true) * V_HAT_SCALE
     z = jax.lax.stop_gradient(out.z)
     return actor.apply(actor_params, state, v_hat, z), out
 
@@ -114,6 +119,7 @@ def act(policy: Policy, obs: Mapping[str, jax.Array]) -> PolicyOutput:
         nobs["state"],
         nobs["history"],
         noise,
+        obs["velocity"] if policy.oracle_velocity else None,
     )
     return PolicyOutput(
         action=loc, q_ref=out.q_r + policy.q_default, q_r=out.q_r, v_hat=out.v_hat, z=out.z
@@ -127,6 +133,7 @@ def policy_meta(
     action_size: int,
     q_default: Sequence[float] | None,
     obs_clip: float | None,
+    oracle_velocity: bool = False,
 ) -> dict[str, Any]:
     """The JSON section (under META_KEY) that `load_policy` rebuilds the networks from."""
     return {
@@ -136,6 +143,7 @@ def policy_meta(
         "action_size": int(action_size),
         "q_default": None if q_default is None else [float(q) for q in q_default],
         "obs_clip": None if obs_clip is None else float(obs_clip),
+        "oracle_velocity": bool(oracle_velocity),
     }
 
 
@@ -186,5 +194,6 @@ def load_policy(
         cenet=CENet(cenet_config, obs_size=section["obs_size"]),
         actor=make_actor(network_config, section["action_size"]),
         obs_clip=section["obs_clip"],
+        oracle_velocity=bool(section.get("oracle_velocity", False)),
     )
 

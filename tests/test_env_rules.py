@@ -423,6 +423,21 @@ def test_reset_foot_xy_is_where_the_feet_are(envs):
     np.testing.assert_allclose(np.asarray(state.info["foot_xy"]), feet, atol=1e-3)
 
 
+
+def test_init_base_vel_draws_the_base_twist(envs):
+    """EnvConfig.init_base_vel: reset's base twist uniform in +-init_base_vel (legged_gym's
+    0.5); the default (0) starts at rest."""
+    rest = np.asarray(envs["reset"](_keys(3)).pipeline_state.qvel)
+    assert np.all(rest == 0.0)
+    env = A1Env(auto_reset=False, init_base_vel=0.5)
+    qvel = np.asarray(jax.jit(jax.vmap(env.reset))(_keys(3)).pipeline_state.qvel)  # [B, 18]
+    assert np.all(np.abs(qvel[:, :6]) <= 0.5) and np.all(qvel[:, 6:] == 0.0)
+    assert np.std(qvel[:, :6]) > 0.1  # drawn, per robot and per component
+    assert np.unique(qvel[:, 0]).size == B
+    with pytest.raises(ValueError, match="init_base_vel"):
+        A1Env(init_base_vel=-1.0)
+
+
 # ---- Table I ----------------------------------------------------------------------------------
 
 

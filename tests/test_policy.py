@@ -108,3 +108,35 @@ def test_default_checkpoint_path():
     path = rl2ac_policy.DEFAULT_CHECKPOINT
     assert isinstance(path, pathlib.Path)
     assert path.parts[-2:] == ("checkpoints", "rl2ac_a1")
+
+
+def test_oracle_velocity_feeds_the_true_velocity_to_the_actor(trainer, saved, obs, tmp_path):
+    """PPOConfig.oracle_velocity: the actor sees obs["velocity"] in v̂'s place, in the
+    trainer's behaviour policy and in a loaded checkpoint; without it the actor ignores it."""
+    import dataclasses
+
+    from train import rollout
+
+    _, state = saved
+    moved = {**obs, "velocity": obs["velocity"] + jnp.array([0.7, -0.3, 0.2])}
+    key = jax.random.PRNGKey(3)
+    for oracle in (False, True):
+        ppo = dataclasses.replace(trainer.config.ppo, oracle_velocity=oracle)
+        policy = rollout.make_behaviour_policy(trainer.networks, state.params, state.normalizer, ppo)
+        a0, e0 = policy(obs, key)
+        a1, e1 = policy(moved, key)
+        changed = float(jnp.max(jnp.abs(e0["loc"] - e1["loc"])))
+        assert (changed > 1e-4) if oracle else (changed == 0.0), (oracle, changed)
+
+    config = dataclasses.replace(trainer.config, ppo=dataclasses.replace(trainer.config.ppo, oracle_velocity=True))
+    oracle_trainer = loop.make_trainer(config, FakeA1Env())
+    meta = checkpoint.make_meta(oracle_trainer, 7, 112, 0.0, q_default=np.asarray(Q_DEFAULT).tolist())
+    checkpoint.save(tmp_path, 7, state, meta)
+    loaded = rl2ac_policy.load_policy(tmp_path)
+    assert loaded.oracle_velocity
+    deterministic = evaluate.make_eval_policy(oracle_trainer)((state.params, state.normalizer))
+    loc, _ = deterministic(moved, key)
+    np.testing.assert_allclose(jax.vmap(rl2ac_policy.act, in_axes=(None, 0))(loaded, moved).action,
+                               loc, atol=1e-5)
+    plain = jax.vmap(rl2ac_policy.act, in_axes=(None, 0))(rl2ac_policy.load_policy(saved[0]), moved)
+    assert float(jnp.max(jnp.abs(plain.action - loc))) > 1e-4

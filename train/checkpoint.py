@@ -63,6 +63,7 @@ def make_meta(
             action_size=trainer.action_size,
             q_default=q_default,
             obs_clip=config.ppo.obs_clip,
+            oracle_velocity=config.ppo.oracle_velocity,
         ),
     }
 

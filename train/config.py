@@ -55,6 +55,7 @@ class PPOConfig:
     normalize_observations: bool = True  # running mean/std of the network inputs
     obs_clip: float = 10.0  # clip of the normalised inputs
     sample_latent: bool = True  # actor sees z = μ + σ·ε in training (DreamWaQ); μ when deployed
+    oracle_velocity: bool = False  # ablation: actor sees the true body velocity, not v̂ (legged_gym)
 
     def __post_init__(self):
         _check_positive(

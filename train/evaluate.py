@@ -17,6 +17,7 @@ from train.state import TrainingState
 def make_eval_policy(trainer: Trainer):
     """(params, normalizer) -> brax Policy taking the actor's mean with z = μ_z."""
     networks, clip = trainer.networks, trainer.config.ppo.obs_clip
+    oracle = trainer.config.ppo.oracle_velocity
 
     def eval_policy_fn(policy_params):
         params, normalizer = policy_params
@@ -30,6 +31,7 @@ def make_eval_policy(trainer: Trainer):
             (loc, _), _ = rl2ac_policy.forward(
                 networks.cenet, networks.actor, params.cenet, params.actor,
                 nobs["state"], nobs["history"], noise,
+                obs["velocity"] if oracle else None,
             )
             return loc, {}
 

@@ -44,6 +44,7 @@ def loss(
         batch.state,
         batch.history,
         actor_noise,
+        batch.targets.velocity if ppo.oracle_velocity else None,
     )
     if not ppo.sample_latent:  # the β-VAE still needs a sampled z
         out = networks.cenet.apply(params.cenet, batch.history, batch.latent_noise)

@@ -43,6 +43,7 @@ def make_behaviour_policy(
             nobs["state"],
             nobs["history"],
             actor_noise,
+            obs["velocity"] if ppo.oracle_velocity else None,
         )
         action = loc + scale * jax.random.normal(k_action, loc.shape)
         log_prob = networks.action_dist.log_prob((loc, scale), action)

@@ -115,6 +115,7 @@ class EnvConfig:
     randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
     obs_noise: float = 1.0  # legged_gym noise_level
     push_force_max: float = 0.0  # N, uniform per episode on x, y (d_t); 0: no pushes
+    init_base_vel: float = 0.0  # m/s, rad/s: base twist uniform in +-this at reset (legged_gym 0.5)
     init_joint_noise: float = 0.1  # rad, uniform around the default pose at reset
     base_height_target: float = 0.30  # m, h^des of Table I (the A1 stands at about 0.30 m)
     foot_clearance_target: float = 0.08  # m, p^des_f,z of Table I
@@ -151,7 +152,7 @@ class EnvConfig:
         for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd"):
             if not getattr(self, f) > 0:
                 bad(f, "must be > 0")
-        for f in ("obs_noise", "push_force_max", "init_joint_noise", "knee_height", "trunk_contact_height"):
+        for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height"):
             if getattr(self, f) < 0:
                 bad(f, "must be >= 0")
         for f in ("command_x", "command_y", "command_yaw"):
@@ -336,6 +337,9 @@ class A1Env(Env):
         if self.terrain is not None:
             qpos = qpos.at[0:3].set(self._spawn_position(keep["tile"], yaw))
         qvel = jnp.zeros(self.mj_model.nv, jnp.float32)
+        if cfg.init_base_vel > 0:  # free joint: world linear, body angular velocity
+            twist = jax.random.uniform(jax.random.fold_in(rng, 7), (6,), minval=-1.0, maxval=1.0)
+            qvel = qvel.at[0:6].set(twist * cfg.init_base_vel)
         command = jnp.where(keep["fixed_command"] > 0, keep["command"], self._sample_command(k_cmd))
         act = randomize.sample_actuator(k_act) if cfg.randomize_actuator else actuator.nominal()
         dist = keep["disturbance"]
