@@ -18,7 +18,26 @@ def test_gpu_saved_checkpoint_restores_here_and_acts():
     assert "gpu" in meta["device"]  # saved on the GPU machine (orbax records cuda:0)
     policy = rl2ac_policy.load_policy(IN_PROGRESS)
     np.testing.assert_allclose(np.asarray(policy.q_default), c.Q_DEFAULT, rtol=1e-6)
-    obs = {"state": jnp.zeros((3, 45)), "history": jnp.zeros((3, 225))}
+    x = jnp.linspace(-1.0, 1.0, 45)
+    obs = {"state": jnp.stack([jnp.zeros(45), x]), "history": jnp.stack([jnp.zeros(225), jnp.tile(x, 5)])}
     out = jax.jit(rl2ac_policy.act)(policy, obs)
-    assert out.action.shape == (3, 12) and out.q_ref.shape == (3, 12)
-    assert bool(jnp.all(jnp.isfinite(out.action)))
+    assert out.action.shape == (2, 12) and out.q_ref.shape == (2, 12)
+    # What this checkpoint answers (computed once on the CPU; deterministic: the latent's mean).
+    np.testing.assert_allclose(np.asarray(out.action), REFERENCE_ACTION, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(out.q_r), REFERENCE_Q_R, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(out.q_ref), REFERENCE_Q_R + c.Q_DEFAULT, atol=1e-5)
+
+
+# act(IN_PROGRESS policy) for obs = zeros and obs = linspace(-1, 1, 45) (history: it, 5 times).
+REFERENCE_ACTION = np.array([
+    [-0.4265993, -0.2002998, 0.1972803, -2.1023529, 1.2652185, 1.3936721, -0.1830162, -0.0765443,
+     0.1162167, 0.3137046, 0.651067, 1.6534429],
+    [-4.7062044, 0.5965918, 0.8097727, -1.3946881, -1.9152406, -1.4994887, -0.9126265, -1.927474,
+     -4.1368136, -2.692646, -2.4726238, 0.6654947],
+])
+REFERENCE_Q_R = np.array([
+    [-0.0563557, -0.2247371, -0.069533, -0.1214354, 0.0112609, -0.1511006, 0.1556506, -0.1751399,
+     -0.16302, 0.0731246, -0.1011193, -0.033744],
+    [-0.2519063, -0.6027028, -0.4475388, -0.2295871, -0.1049221, -0.1519837, -0.1245725, -0.1380845,
+     -0.2365472, -0.069542, 0.1022197, 0.0677108],
+])

@@ -7,15 +7,32 @@ import numpy as np
 import pytest
 
 from eval import __main__ as cli
-from eval import experiments, metrics
+from eval import experiments, metrics, sweeps
 
 SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None]
+
+
+PER_ROBOT_VX: dict = {}  # experiment -> [per-robot mean v_x of each results row], caught on the way
 
 
 @pytest.fixture(scope="module")
 def all_outputs(tmp_path_factory):
     out = tmp_path_factory.mktemp("eval")
-    rc = cli.main(["--experiment", "all", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
+    real_run, real_row = experiments.run_experiment, sweeps.summary_row
+    current = []
+
+    def run_spy(exp, *args, **kwargs):
+        current[:] = [exp.name]
+        return real_run(exp, *args, **kwargs)
+
+    def row_spy(group):
+        PER_ROBOT_VX.setdefault(current[0], []).append(np.asarray(group.per_robot["mean_vx"], np.float64))
+        return real_row(group)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(experiments, "run_experiment", run_spy)
+        mp.setattr(sweeps, "summary_row", row_spy)
+        rc = cli.main(["--experiment", "all", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -26,19 +43,33 @@ def test_each_sweep_writes_well_formed_outputs(all_outputs, name):
     res = json.loads((d / "results.json").read_text())
     assert res["experiment"] == name and isinstance(res["settings"], dict)
     assert res["rows"], "no rows"
-    for r in res["rows"]:
+    assert len(PER_ROBOT_VX[name]) == len(res["rows"])
+    for r, vx in zip(res["rows"], PER_ROBOT_VX[name]):
         assert r["mode"] in ("original", "baseline", "proposed")
-        assert r["num_robots"] == 2
-        assert r["vx_ci95"][0] <= r["mean_vx"] <= r["vx_ci95"][1]
+        assert r["num_robots"] == 2 and vx.shape == (2,)
+        # the 95% Student-t interval of the mean of 2 robots, by hand: t(0.975, 1) = 12.706
+        mean, half = vx.mean(), 12.706 * vx.std(ddof=1) / np.sqrt(2)
+        assert r["mean_vx"] == pytest.approx(mean, rel=1e-12, abs=1e-15)
+        assert r["vx_ci95"] == pytest.approx([mean - half, mean + half], rel=1e-9, abs=1e-12)
         assert 0.0 <= r["fall_rate"] <= 1.0 and np.isfinite(r["tracking_error"])
     assert list(d.glob("*.png")) and list(d.glob("*.csv"))
     assert (d / "table.md").read_text().count("|") > 10
 
 
-def test_plant_demo_runs(tmp_path):
-    assert cli.main(["--experiment", "plant", "--seconds", "1.0", "--out", str(tmp_path)]) == 0
+def test_plant_demo_runs_and_rl2ac_cuts_the_steady_error(tmp_path):
+    """The demo's 5 s (README quickstart): on every joint, RL2AC's steady error is below a fifth of
+    PD's, and the full variant leaves about twice the diagonal's (README, "full")."""
+    assert cli.main(["--experiment", "plant", "--seconds", "5.0", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "plant" / "results.json").read_text())["rows"]
     assert {r["mode"] for r in rows} == {"baseline", "proposed"}
+    err = {(r["condition"], r["mode"]): np.asarray(r["steady_err"]) for r in rows}
+    assert set(err) == {(f"plant_{v}", m) for v in ("diagonal", "full") for m in ("baseline", "proposed")}
+    for v in ("diagonal", "full"):
+        base, prop = err[f"plant_{v}", "baseline"], err[f"plant_{v}", "proposed"]
+        assert base.shape == (3,) and np.all(base > 0.05), base  # PD leaves d / Kp
+        assert np.all(prop < base / 5), (v, prop, base)
+    ratio = err["plant_full", "proposed"] / err["plant_diagonal", "proposed"]
+    assert np.all((1.5 < ratio) & (ratio < 3.0)), ratio
 
 
 def test_list(capsys):

@@ -295,3 +295,28 @@ def test_time_limit_stops_with_a_checkpoint(tmp_path, capsys):
     assert sorted(checkpoint_io.step_folders(root)) == [1]
     assert "time limit" in capsys.readouterr().out
     assert cli.main(cli_args(tmp_path / "bad", 1, "--time-limit-s", "-1"), env=fake_env()) == 2
+
+
+def test_rollout_metrics_report_why_episodes_ended():
+    """termination/<rule> and episode/fall: fractions of the finished episodes, from the
+    per-episode sums of the env's 0/1 metrics; unfinished episodes do not count."""
+    from brax.training import types
+
+    done = jnp.array([[0.0, 1.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0]])  # [T, B]: 3 finished
+    episode = {
+        "sum_reward": jnp.ones((2, 4)),
+        "length": jnp.full((2, 4), 10.0),
+        "fall": jnp.array([[1.0, 1.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0]]),  # 2 of the finished fell
+        "termination/tilt": jnp.array([[0.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0]]),
+        "termination/height": jnp.array([[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]]),
+        "vx": jnp.full((2, 4), 0.3),
+    }
+    extras = {"state_extras": {"episode_done": done, "episode_metrics": episode, "truncation": jnp.zeros((2, 4))}}
+    data = types.Transition(observation=None, action=None, reward=jnp.zeros((2, 4)),
+                            discount=None, next_observation=None, extras=extras)
+    m = rollout.rollout_metrics(data)
+    assert float(m["episode/count"]) == 3
+    np.testing.assert_allclose(float(m["episode/fall"]), 2 / 3)
+    np.testing.assert_allclose(float(m["termination/tilt"]), 1 / 3)
+    np.testing.assert_allclose(float(m["termination/height"]), 1 / 3)
+    assert "vx" not in m and "termination/vx" not in m

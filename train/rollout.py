@@ -70,8 +70,10 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     """Per-iteration statistics of the episodes that ended in this unroll.
 
     episode/reward, episode/length and reward/<name> are per-episode sums averaged over the
-    finished episodes (0 when none finished: see episode/count); step/reward is the mean
-    per-step reward of the whole unroll.
+    finished episodes (0 when none finished: see episode/count); episode/fall and
+    termination/<rule> are the fractions of the finished episodes that ended in a fall / by that
+    rule (the env's 0/1 metrics, summed over an episode); step/reward is the mean per-step
+    reward of the whole unroll.
     """
     extras = data.extras["state_extras"]
     finished = extras["episode_done"]  # [T, B]
@@ -88,7 +90,9 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
         "step/reward": jnp.mean(data.reward),
     }
     for name, value in episode.items():
-        if name.startswith("reward/"):
+        if name.startswith(("reward/", "termination/")):
             metrics[name] = over_finished(value)
+    if "fall" in episode:
+        metrics["episode/fall"] = over_finished(episode["fall"])
     return metrics
 
