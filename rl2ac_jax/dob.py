@@ -1,0 +1,99 @@
+"""A joint-space disturbance observer (DOB), the classical alternative to RL2AC (issue 14).
+
+One call of :func:`step` is one 1 kHz substep for one robot, with the controller's API
+(`rl2ac_jax.controller.step`'s arguments and return). Per joint, with a nominal inertia J_n:
+
+    tau_o  = tau_measured - Kp phi,  phi = a - q_ref       (torque the policy's world would give)
+    d_hat  = Q(s) (J_n s qd - tau_o),  Q(s) = w_c / (s + w_c)         (first-order low-pass)
+    tau    = Kp (a - q) - Kd qd - stance d_hat
+
+d_hat is what the measured motion needs beyond the torque the joint received and the load the
+policy expects to carry. A plain DOB (`nominal_load=False`: tau_o = tau_measured) estimates the
+whole external torque, gravity load included, and cancelling it moves the joints to the targets
+a, away from where the policy holds them (the same reason rl2ac_jax/integral.py integrates
+q_ref - q): in steady state the policy carries its load with Kp (a - q_ref) = Kp phi, so that
+is subtracted and d_hat is only the part the policy never saw.
+
+No acceleration is differentiated: with p = Q(s) (w_c J_n qd + tau_o),
+
+    p     <- p + dt w_c (w_c J_n qd + tau_o - p)      (forward Euler, dt w_c <= 1)
+    d_hat  = w_c J_n qd - p
+
+The observer runs every substep; its estimate acts only on stance joints (a swinging leg's
+"disturbance" is its own swing). J_n: the diagonal of the joint-space mass matrix at the default
+pose (`envs.a1.model.nominal_inertia`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rl2ac_jax import controller as C
+from rl2ac_jax import pytree_params
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Settings; numeric fields are pytree leaves (vmap a gain grid over them).
+
+    kp, kd: PD gains of Eq. (2). inertia: J_n, kg m^2, scalar or [n]. cutoff: w_c, rad/s.
+    d_max: bound of |d_hat|, Nm. dt: substep, s. tau_limit: optional torque limit.
+    nominal_load: subtract the policy's load Kp (a - q_ref) from the measured torque, static.
+    """
+
+    kp: Any = 20.0
+    kd: Any = 0.5
+    inertia: Any = 0.05
+    cutoff: Any = 30.0
+    d_max: Any = 20.0
+    dt: Any = 0.001
+    tau_limit: Any = None
+    nominal_load: bool = True  # static
+
+    def replace(self, **updates) -> "Params":
+        return dataclasses.replace(self, **updates)
+
+    def __post_init__(self):
+        pytree_params.check(self, positive=("kp", "kd", "inertia", "cutoff", "d_max", "dt"),
+                            optional_positive=("tau_limit",))
+        c, dt = pytree_params.concrete(self.cutoff), pytree_params.concrete(self.dt)
+        if c is not None and dt is not None and not (c * dt <= 1.0).all():
+            raise ValueError(f"Params.cutoff={self.cutoff!r}: cutoff * dt must be <= 1 (forward Euler)")
+
+
+pytree_params.register(Params, ("kp", "kd", "inertia", "cutoff", "d_max", "dt", "tau_limit"), ("nominal_load",))
+
+
+@struct.dataclass
+class State:
+    """p: the observer's filter state [n]; d_hat: the estimate [n]; tau_prev: last command [n];
+    tau_comp: the compensation -stance d_hat of the last substep [n]."""
+
+    p: jax.Array
+    d_hat: jax.Array
+    tau_prev: jax.Array
+    tau_comp: jax.Array
+
+
+def init(params: Params, num_joints: int) -> State:
+    zeros = jnp.zeros((num_joints,), jnp.float32)
+    return State(p=zeros, d_hat=zeros, tau_prev=zeros, tau_comp=zeros)
+
+
+def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stance):
+    """One substep (all [n]): update the observer with the last substep's measured torque, then
+    command PD minus the stance-gated estimate."""
+    w, jn = params.cutoff, params.inertia
+    tau_o = tau_measured - params.kp * (action - q_ref) if params.nominal_load else tau_measured
+    p = state.p + params.dt * w * (w * jn * qd + tau_o - state.p)
+    d_hat = jnp.clip(w * jn * qd - p, -params.d_max, params.d_max)
+    tau_comp = -stance * d_hat
+    tau = tau_comp + C.pd_torque(params.kp, params.kd, action, q, qd)
+    if params.tau_limit is not None:
+        tau = jnp.clip(tau, -params.tau_limit, params.tau_limit)
+    return State(p=p, d_hat=d_hat, tau_prev=tau, tau_comp=tau_comp), tau
