@@ -51,6 +51,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from rl2ac_jax import pytree_params
+
 VARIANTS = ("diagonal", "full")
 
 # The paper's controller settings per experiment (kappa, lambda0, k0). Sections VI-VII.
@@ -65,14 +67,7 @@ PAPER_SETTINGS = {
 }
 
 
-def _concrete(x: Any) -> Optional[np.ndarray]:
-    """x as a float numpy array, or None when it is a tracer / placeholder (inside vmap etc.)."""
-    if x is None or isinstance(x, jax.core.Tracer):
-        return None
-    try:
-        return np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        return None
+_concrete = pytree_params.concrete
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,7 +76,7 @@ class Params:
 
     Validated where it is built (`Params(...)`, `.replace(...)`) with concrete values; JAX's
     unflatten (jit, vmap, scan, pmap rebuild it with tracers or batched [D, N, ...] leaves) does
-    not run the checks: see `_unflatten`.
+    not run the checks: see `pytree_params.register`.
 
     kp, kd: PD gains of Eq. (2), scalar or per joint [n] (legged_gym's A1: 20, 0.5).
     kappa: weight of the prediction error in Eq. (12).
@@ -159,22 +154,7 @@ class Params:
 NUMERIC_FIELDS = ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt", "k_hat_max", "tau_limit")
 
 
-def _flatten(p: Params):
-    children = tuple((jax.tree_util.GetAttrKey(n), getattr(p, n)) for n in NUMERIC_FIELDS)
-    return children, p.variant
-
-
-def _unflatten(variant: str, leaves) -> Params:
-    """Rebuilds Params from leaves without validating: they may be tracers, axis specs or
-    batched values ([D, N] under pmap-of-vmap), not one robot's settings."""
-    p = object.__new__(Params)
-    for name, value in zip(NUMERIC_FIELDS, leaves):
-        object.__setattr__(p, name, value)
-    object.__setattr__(p, "variant", variant)
-    return p
-
-
-jax.tree_util.register_pytree_with_keys(Params, _flatten, _unflatten)
+pytree_params.register(Params, NUMERIC_FIELDS, ("variant",))
 
 
 def vmap_axes(params: Params, *batched: str) -> Params:
@@ -182,11 +162,7 @@ def vmap_axes(params: Params, *batched: str) -> Params:
 
     Example: p = Params(kappa=ks, lambda0=ls); jax.vmap(run, in_axes=(vmap_axes(p, "kappa", "lambda0"),))(p)
     """
-    unknown = set(batched) - set(NUMERIC_FIELDS)
-    if unknown:
-        raise ValueError(f"vmap_axes: unknown Params fields {sorted(unknown)}; choose from {NUMERIC_FIELDS}")
-    # an axis spec, not settings: built as unflatten builds, without validation
-    return _unflatten(params.variant, [0 if name in batched else None for name in NUMERIC_FIELDS])
+    return pytree_params.vmap_axes(params, *batched)
 
 
 def _gamma_norm_np(g: np.ndarray) -> np.ndarray:
