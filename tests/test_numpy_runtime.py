@@ -1,0 +1,400 @@
+"""The deployment path without JAX (issue 15): rl2ac_jax/numpy_runtime.py against the JAX code,
+eval/export.py's file and its errors, and eval/sim2sim.py's native MuJoCo loop against the MJX env.
+
+CPU, one robot; the MJX programs (env reset, env step, mjx.step) are jitted once per module.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from envs.a1 import actuator
+from envs.a1 import constants as c
+from envs.a1 import disturbance as D
+from envs.a1 import env as env_lib
+from envs.a1 import model as a1_model
+from eval import export, policies, sim2sim
+from rl2ac_jax import controller as ctrl_lib
+from rl2ac_jax import numpy_runtime as rt
+from rl2ac_jax import policy as policy_lib
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def flax_policy():
+    """Untrained weights with a non-trivial normaliser (random mean, std in [0.5, 2], clip 3)."""
+    p = policies.untrained_policy(jax.random.PRNGKey(1))
+    rng = np.random.default_rng(0)
+    mean = {k: jnp.asarray(rng.normal(0.0, 0.5, n), jnp.float32) for k, n in (("state", 45), ("history", 225))}
+    std = {k: jnp.asarray(rng.uniform(0.5, 2.0, n), jnp.float32) for k, n in (("state", 45), ("history", 225))}
+    return p.replace(obs_mean=mean, obs_std=std, obs_clip=3.0)
+
+
+@pytest.fixture(scope="module")
+def npz(flax_policy, tmp_path_factory):
+    path = tmp_path_factory.mktemp("export") / "policy.npz"
+    export.write_npz(path, export.policy_arrays(flax_policy, "test"))
+    return path
+
+
+# ---- the policy --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("oracle", [False, True])
+def test_numpy_policy_matches_flax(flax_policy, oracle, tmp_path):
+    """100 random observations (some entries past the clip): every output within 1e-5."""
+    policy = flax_policy.replace(oracle_velocity=oracle)
+    path = export.write_npz(tmp_path / "p.npz", export.policy_arrays(policy, "test"))
+    numpy_policy = rt.load(path)
+    rng = np.random.default_rng(1)
+    obs = {"state": rng.normal(0.0, 2.0, (100, 45)).astype(np.float32),
+           "history": rng.normal(0.0, 2.0, (100, 225)).astype(np.float32),
+           "velocity": rng.normal(0.0, 0.5, (100, 3)).astype(np.float32)}
+    ref = jax.jit(policy_lib.act)(policy, {k: jnp.asarray(v) for k, v in obs.items()})
+    out = numpy_policy.act(obs["state"], obs["history"], velocity=obs["velocity"])
+    nobs = (obs["history"] - np.asarray(policy.obs_mean["history"])) / np.asarray(policy.obs_std["history"])
+    assert np.mean(np.abs(nobs) > 3.0) > 0.05  # the clip binds on some inputs
+    for name in ("action", "q_ref", "q_r", "v_hat", "z"):
+        expected = np.asarray(getattr(ref, name))
+        assert getattr(out, name).shape == expected.shape
+        assert np.max(np.abs(getattr(out, name) - expected)) <= 1e-5, name
+    assert np.std(np.asarray(ref.action)) > 0.05  # the outputs are not trivially equal
+    # one observation at a time gives the same numbers (the robot calls it unbatched)
+    one = numpy_policy.act(obs["state"][7], obs["history"][7], velocity=obs["velocity"][7])
+    np.testing.assert_allclose(one.action, out.action[7], atol=1e-6)
+    if oracle:  # the actor reads the velocity, not v_hat
+        other = numpy_policy.act(obs["state"], obs["history"], velocity=obs["velocity"] + 1.0)
+        assert np.max(np.abs(other.action - out.action)) > 1e-3
+        with pytest.raises(ValueError, match="oracle_velocity"):
+            numpy_policy.act(obs["state"], obs["history"])
+
+
+def test_export_cli_writes_the_meta(tmp_path, capsys):
+    out = tmp_path / "sub" / "untrained.npz"
+    assert export.main(["--checkpoint", "untrained", "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert not list(out.parent.glob("*.tmp"))  # the temporary file was renamed
+    with np.load(out, allow_pickle=False) as f:
+        meta = json.loads(str(f[rt.META_KEY][()]))
+        assert f["encoder.0.kernel"].dtype == np.float32
+    assert meta["encoder_layers"] == [225, 128, 64, 47] and meta["actor_layers"] == [64, 512, 256, 128, 12]
+    assert meta["activation"] == "elu" and meta["latent_size"] == 16 and meta["oracle_velocity"] is False
+    assert meta["v_hat_scale"] == policy_lib.V_HAT_SCALE and meta["obs_clip"] is None
+    env = meta["env"]
+    assert (env["kp"], env["kd"], env["torque_limit"], env["action_scale"]) == (c.KP, c.KD, c.TORQUE_LIMIT, c.ACTION_SCALE)
+    assert env["command_scale"] == list(env_lib.COMMAND_SCALE) and env["history"] == env_lib.HISTORY
+    np.testing.assert_allclose(rt.load(out).q_default, c.Q_DEFAULT, atol=1e-7)
+
+
+def test_export_cli_bad_checkpoint_is_one_line(tmp_path, capsys):
+    assert export.main(["--checkpoint", str(tmp_path / "nothing"), "--out", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "nothing" in err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def _rewrite(npz, tmp_path, change):
+    with np.load(npz, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    change(arrays)
+    return export.write_npz(tmp_path / "bad.npz", arrays)
+
+
+@pytest.mark.parametrize("case", ["missing", "shape", "meta"])
+def test_bad_file_gives_a_one_line_error(npz, tmp_path, case, capsys):
+    if case == "missing":
+        bad = _rewrite(npz, tmp_path, lambda a: a.pop("actor.2.bias"))
+        expect = ["actor.2.bias", "missing", "(128,)"]
+    elif case == "shape":
+        bad = _rewrite(npz, tmp_path, lambda a: a.update({"encoder.1.kernel": np.zeros((128, 32), np.float32)}))
+        expect = ["encoder.1.kernel", "(128, 32)", "expected (128, 64)"]
+    else:
+        bad = _rewrite(npz, tmp_path, lambda a: a.pop(rt.META_KEY))
+        expect = [rt.META_KEY, "missing"]
+    with pytest.raises(ValueError) as info:
+        rt.load(bad)
+    msg = str(info.value)
+    assert "\n" not in msg and "re-export" in msg and str(bad) in msg, msg
+    for part in expect:
+        assert part in msg, (part, msg)
+    # the sim-to-sim CLI passes it on as one line
+    assert sim2sim.main(["--checkpoint", str(bad), "--seconds", "0.1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and expect[0] in err
+
+
+def test_numpy_runtime_imports_no_jax():
+    code = ("import sys; import rl2ac_jax.numpy_runtime; "
+            "bad = [m for m in ('jax', 'flax', 'brax', 'mujoco') if m in sys.modules]; assert not bad, bad")
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+# ---- the controller ----------------------------------------------------------------------------
+
+
+def _trajectory(n_steps: int = 2000, seed: int = 0) -> dict:
+    """Random substep inputs [T, 12]: targets, references, joints (now and then far from the target),
+    measured torque, stance that switches per leg (random period and phase, as gaits do)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_steps)[:, None]
+    action = c.Q_DEFAULT + 0.3 * np.sin(2 * np.pi * t / 400 + rng.uniform(0, 6, 12)) + rng.normal(0, 0.02, (n_steps, 12))
+    q_ref = action - rng.normal(0.0, 0.08, (n_steps, 12))
+    q = q_ref + rng.normal(0.0, 0.05, (n_steps, 12))
+    q[::97] -= 1.5  # now and then a target 1.5 rad away: Kp x 1.5 = 45 Nm, past the 33.5 Nm limit
+    qd = rng.normal(0.0, 2.0, (n_steps, 12))
+    tau_measured = rng.normal(0.0, 8.0, (n_steps, 12))
+    period, offset = rng.integers(150, 400, 4), rng.integers(0, 400, 4)
+    leg = ((t + offset) % period) < 0.6 * period  # [T, 4]
+    stance = np.repeat(leg, 3, axis=1).astype(np.float64)
+    return dict(action=action, q_ref=q_ref, q=q, qd=qd, tau_measured=tau_measured, stance=stance)
+
+
+def _rel(x, ref) -> float:
+    return float(np.max(np.abs(np.asarray(x, np.float64) - np.asarray(ref, np.float64))) / np.max(np.abs(ref)))
+
+
+def _jax_trajectory(params, inputs, dtype):
+    """controller.step in a jitted lax.scan over the inputs, in dtype; (tau, K_hat, Gamma, tau_comp) [T, ...]."""
+
+    def body(state, x):
+        state, tau = ctrl_lib.step(params, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"],
+                                   x["stance"])
+        return state, (tau, state.k_hat, state.gamma, state.tau_comp)
+
+    xs = {k: jnp.asarray(v, dtype) for k, v in inputs.items()}
+    state = jax.tree.map(lambda x: x.astype(dtype), ctrl_lib.init(params, 12))
+    _, out = jax.jit(lambda s: jax.lax.scan(body, s, xs))(state)
+    return [np.asarray(x) for x in out]
+
+
+@pytest.mark.parametrize("variant", ["diagonal", "full"])
+def test_numpy_rl2ac_matches_jax_over_2000_substeps(variant):
+    """The same 2000 substeps through controller.step (JAX) and numpy_runtime (float64).
+
+    Against JAX in float64 (jax.enable_x64): the same equations, so <= 1e-5 relative (measured
+    <= 8e-16). Against JAX in float32, as the env runs it: float32 rounding accumulated in K_hat
+    and Gamma, measured 1.2e-5 (both variants), so <= 1e-4. Relative = max |difference| / max
+    |JAX value| over the whole trajectory.
+    """
+    settings = dict(kp=c.KP, kd=c.KD, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0, dt=0.001, tau_limit=c.TORQUE_LIMIT,
+                    variant=variant)
+    params = ctrl_lib.Params(**settings)
+    inputs = _trajectory()
+    assert 0.3 < inputs["stance"].mean() < 0.8 and np.abs(np.diff(inputs["stance"], axis=0)).sum() > 20
+    with jax.enable_x64(True):
+        tau_j, k_j, g_j, comp_j = _jax_trajectory(params, inputs, jnp.float64)
+    assert k_j.dtype == np.float64
+    ref32 = _jax_trajectory(params, inputs, jnp.float32)
+    assert ref32[0].dtype == np.float32
+
+    rl2ac = rt.RL2AC(rt.ControllerParams(**settings))
+    out = {"tau": [], "k_hat": [], "gamma": [], "tau_comp": []}
+    for i in range(len(inputs["action"])):
+        tau = rl2ac.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance")))
+        out["tau"].append(tau)
+        out["k_hat"].append(rl2ac.state.k_hat)
+        out["gamma"].append(rl2ac.state.gamma)
+        out["tau_comp"].append(rl2ac.state.tau_comp)
+    out = {k: np.stack(v) for k, v in out.items()}
+
+    for name, ref, ref_32 in zip(("tau", "k_hat", "gamma", "tau_comp"), (tau_j, k_j, g_j, comp_j), ref32):
+        assert out[name].shape == ref.shape == ref_32.shape, name
+        assert _rel(out[name], ref) <= 1e-5, (name, _rel(out[name], ref))
+        assert _rel(out[name], ref_32) <= 1e-4, (name, _rel(out[name], ref_32))
+    # the run exercises the law: K_hat moved, Gamma forgot and stayed under k0, tau hit the limit
+    assert np.max(np.abs(k_j[-1])) > 0.05
+    assert np.all(np.abs(np.asarray(out["tau"])) <= c.TORQUE_LIMIT) and np.mean(np.abs(out["tau"]) == c.TORQUE_LIMIT) > 0
+    norm = np.abs(out["gamma"]) if variant == "diagonal" else np.linalg.norm(out["gamma"], axis=(1, 2))
+    assert np.all(norm < 20.0) and np.std(norm) > 1e-3
+    # swing joints receive no compensation
+    np.testing.assert_array_equal(out["tau_comp"][inputs["stance"] == 0], 0.0)
+
+
+def test_controller_params_check_like_jax():
+    with pytest.raises(ValueError, match="lambda0"):
+        rt.ControllerParams(lambda0=2000.0)
+    with pytest.raises(ValueError, match="variant"):
+        rt.ControllerParams(variant="block")
+    with pytest.raises(ValueError, match="Frobenius"):
+        rt.controller_init(rt.ControllerParams(gamma0=6.0, variant="full"))  # 6 sqrt(12) > 20
+    with pytest.raises(ValueError, match="Frobenius"):
+        ctrl_lib.init(ctrl_lib.Params(gamma0=6.0, variant="full"), 12)
+
+
+def test_actuator_model_matches_env():
+    rng = np.random.default_rng(2)
+    tau, qd = rng.normal(0, 30, 12), rng.normal(0, 1, 12)
+    strength, fric, damp = rng.uniform(0.8, 1.1, 12), rng.uniform(0, 1, 12), rng.uniform(0, 0.1, 12)
+    ref = actuator.deliver(*(jnp.asarray(x, jnp.float32) for x in (tau, qd, strength, fric, damp)), c.TORQUE_LIMIT)
+    np.testing.assert_allclose(sim2sim.deliver(tau, qd, strength, fric, damp, c.TORQUE_LIMIT), ref, rtol=1e-5, atol=1e-5)
+
+
+# ---- sim-to-sim against the MJX env ------------------------------------------------------------
+
+# payload, external joint torques, a push, friction, damping and weak motors at once
+DIST = D.payload(5.0, (0.02, -0.01, 0.03)).replace(
+    joint_torque=jnp.asarray([3.0, -2.0, 1.0] + [0.0] * 6 + [0.0, 1.5, -1.0], jnp.float32),
+    push_force=jnp.asarray([8.0, -5.0, 0.0], jnp.float32), joint_friction=jnp.full(12, 0.2, jnp.float32),
+    joint_damping=jnp.full(12, 0.02, jnp.float32), motor_strength=jnp.full(12, 0.95, jnp.float32))
+COMMAND = (0.5, 0.0, 0.1)
+
+
+@pytest.fixture(scope="module")
+def mjx_env():
+    env = env_lib.A1Env(controller="rl2ac", obs_noise=0.0, auto_reset=False)
+    model = a1_model.add_payload(env.mjx_model, DIST.payload_mass, DIST.payload_offset)
+    reset = jax.jit(lambda m, k: env.reset_with_model(m, k, DIST, command=jnp.asarray(COMMAND, jnp.float32)))
+    return env, model, reset(model, jax.random.PRNGKey(3)), jax.jit(env.step_with_model)
+
+
+@pytest.fixture(scope="module")
+def numpy_policy(npz):
+    return rt.load(npz)
+
+
+def _loop(policy, env, start):
+    p = env.ctrl_params  # the env's own RL2AC settings
+    return sim2sim.Loop(policy, sim2sim.numpy_disturbance(DIST), start, adapt=1.0, obs_noise=0.0, cfg=env.config,
+                        settings=dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0))
+
+
+def test_native_obs_matches_env_reset(mjx_env, numpy_policy):
+    env, _, state, _ = mjx_env
+    loop = _loop(numpy_policy, env, sim2sim.start_from_env(state))
+    assert np.max(np.abs(loop.history.flat - np.asarray(state.obs["history"]))) <= 1e-4
+    assert np.max(np.abs(loop.history.newest - np.asarray(state.obs["state"]))) <= 1e-4
+    assert np.abs(np.asarray(state.obs["state"])[9:21]).max() > 0.01  # joint noise: q - q_default is not 0
+
+
+def _standing(mj_model, seconds=0.5):
+    """MuJoCo C: PD to Q_DEFAULT from the home keyframe, then a random twist and joint speeds."""
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_resetDataKeyframe(mj_model, d, mj_model.key(c.HOME_KEYFRAME).id)
+    for _ in range(int(seconds / c.SIM_DT)):
+        d.ctrl[:] = np.clip(c.KP * (c.Q_DEFAULT - d.qpos[7:]) - c.KD * d.qvel[6:], -c.TORQUE_LIMIT, c.TORQUE_LIMIT)
+        mujoco.mj_step(mj_model, d)
+    rng = np.random.default_rng(0)
+    qvel = d.qvel.copy()
+    qvel[0:6] += rng.uniform(-0.1, 0.1, 6)
+    qvel[6:18] += rng.uniform(-0.5, 0.5, 12)
+    return d.qpos.copy(), qvel
+
+
+def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
+    """Standing on four feet (RL2AC adapting in stance) under DIST: one 20-substep policy step in
+    the MJX env and in sim2sim's native loop, the same policy action.
+
+    Measured: qpos 4e-5, qvel 4e-3 (rad/s, of 2.4), history 2e-4, delivered torque 3e-3 Nm,
+    K_hat 8e-6 (of 0.31), Gamma 6e-7: float32 MJX vs float64 C over 20 contact substeps (Newton,
+    1 iteration); the native loop alone, started 1e-7 away, already moves qvel by 4e-5. The
+    tolerances are 2.5-6x those (K_hat and Gamma: the law sees the same phi, s and eps).
+    """
+    env, model, state, step = mjx_env
+    qpos, qvel = _standing(env.mj_model)
+    data = jax.jit(mjx.forward)(model, state.pipeline_state.replace(
+        qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32)))  # contacts of this state
+    obs = env._policy_obs(data.qpos, data.qvel, state.info["command"], jnp.zeros(12))
+    loop = _loop(numpy_policy, env, sim2sim.start_from_env(state.replace(pipeline_state=data)))
+    assert np.max(np.abs(loop.history.newest - np.asarray(obs))) <= 1e-4  # the native o_t of this state
+    # older frames made distinct, in both, so that the stacking order shows after the step
+    older = np.random.default_rng(5).normal(0.0, 0.3, (env_lib.HISTORY - 1, 45)).astype(np.float32)
+    history = jnp.concatenate([obs[None], obs[None] + older], axis=0)
+    loop.history.frames = np.asarray(history)
+    state = state.replace(pipeline_state=data, info={**state.info, "history": history})
+
+    raw, a, q_ref = loop.act()
+    out = numpy_policy.act(loop.history.newest, loop.history.flat)
+    new = step(model, state, jnp.asarray(np.concatenate([out.action, out.q_r]), jnp.float32))
+    rec = loop.step(raw, a, q_ref)
+
+    d, ctrl = new.pipeline_state, new.info["ctrl"]
+    np.testing.assert_array_equal(rec["contact"], a1_model.foot_contact(model, d))
+    assert rec["contact"].sum() == 4
+    np.testing.assert_allclose(loop.sim.data.qpos, d.qpos, atol=2e-4)
+    np.testing.assert_allclose(loop.sim.data.qvel, d.qvel, atol=1e-2)
+    np.testing.assert_allclose(loop.history.flat, new.obs["history"], atol=1e-3)
+    np.testing.assert_allclose(loop.tau_meas, new.info["tau_meas"], atol=1e-2)
+    np.testing.assert_allclose(loop.ctrl.state.k_hat, ctrl.k_hat, atol=5e-5)
+    np.testing.assert_allclose(loop.ctrl.state.gamma, ctrl.gamma, atol=5e-6)
+    assert np.abs(np.asarray(ctrl.k_hat)).max() > 0.01  # it did adapt
+    assert np.abs(np.asarray(d.qpos) - qpos).max() > 0.01  # and the robot moved
+
+
+def test_one_mjx_step_matches_one_mujoco_c_step():
+    """From a standing state with four foot contacts and a random twist, ctrl = PD: mjx.step vs
+    mj_step (the MJCF's Newton, 1 iteration, 5 line-search steps, pyramidal cone).
+
+    Measured: qpos 7e-8, qvel 4e-6 (rad/s; the step changes qvel by 0.057), qacc 4e-3 (of 57):
+    float32 MJX vs float64 C, both after one Newton iteration. Tolerances: qpos 1e-6, qvel 1e-4,
+    qacc 0.04 (about 1e-3 relative, as tests/test_a1_model.py's 0.02 for qacc alone).
+    """
+    mj_model = a1_model.load_mj_model()
+    qpos, qvel = _standing(mj_model)
+    d = mujoco.MjData(mj_model)
+    d.qpos[:], d.qvel[:] = qpos, qvel
+    d.ctrl[:] = np.clip(c.KP * (c.Q_DEFAULT - qpos[7:]) - c.KD * qvel[6:], -c.TORQUE_LIMIT, c.TORQUE_LIMIT)
+    mujoco.mj_forward(mj_model, d)
+    d_mjx = mjx.put_data(mj_model, d)
+    out = jax.jit(mjx.step)(a1_model.load_mjx_model(mj_model), d_mjx)
+    mujoco.mj_step(mj_model, d)
+    assert d.ncon >= 4  # the feet touch
+    np.testing.assert_allclose(out.qpos, d.qpos, atol=1e-6)
+    np.testing.assert_allclose(out.qvel, d.qvel, atol=1e-4)
+    np.testing.assert_allclose(out.qacc, d.qacc, atol=0.04)
+    assert np.abs(d.qvel - qvel).max() > 1e-3  # the step changed the velocities
+
+
+def test_history_is_newest_first():
+    o = np.arange(5 * 45, dtype=np.float32).reshape(5, 45)
+    h = rt.History(o[0], length=5)
+    np.testing.assert_array_equal(h.flat, np.tile(o[0], 5))  # reset: H copies (the env's reset)
+    h.push(o[1])
+    h.push(o[2])
+    np.testing.assert_array_equal(h.flat, np.concatenate([o[2], o[1], o[0], o[0], o[0]]))
+    np.testing.assert_array_equal(h.newest, o[2])
+
+
+def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
+    payload = sim2sim.run(numpy_policy, "heavy_load", seconds=0.2, label="test")
+    rows = payload["rows"]
+    assert [r["mode"] for r in rows] == ["baseline", "proposed"]
+    for r in rows:
+        for k in ("vx", "fall", "mean_vx", "tracking_error", "fall_rate", "lateral_deviation", "yaw_drift", "height_gain"):
+            assert np.isfinite(r[k]), k
+        assert len(r["gait_frequency"]) == 4 and len(r["joint_amplitude"]) == 12
+        assert r["num_robots"] == 1 and r["simulator"] == "mujoco-c"
+    s = payload["settings"]
+    assert s["policy_step_us"] > 0 and s["controller_step_us"] > 0
+    # the CLI writes the same rows (untrained: the policy built as `python -m eval` builds it)
+    out = tmp_path / "m.json"
+    assert sim2sim.main(["--checkpoint", "untrained", "--seconds", "0.2", "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["rows"][0]["mode"] == "original" and np.isfinite(res["rows"][0]["vx"])
+
+
+def test_viewer_without_display_is_one_line(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert sim2sim.main(["--checkpoint", "untrained", "--viewer"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --viewer needs a display") and "\n" not in err
+
+
+def test_sim2sim_payload_is_the_envs(mjx_env):
+    """NativeA1 puts the env's add_payload fields into the MjModel (plus mj_setConst)."""
+    _, model, _, _ = mjx_env
+    sim = sim2sim.NativeA1(sim2sim.numpy_disturbance(DIST))
+    for f in a1_model.PAYLOAD_FIELDS:
+        np.testing.assert_allclose(getattr(sim.model, f), getattr(model, f), rtol=1e-5, atol=1e-6)
+    assert sim.model.body_mass.sum() == pytest.approx(c.MASS_TOTAL + 5.0, abs=1e-5)
