@@ -309,6 +309,10 @@ class ControllerParams:
             ("lambda0", self.dt * self.lambda0 <= 1.0, "dt * lambda0 must be <= 1"),
             ("gamma0", np.all(g0 > 0) if g0.ndim < 2 else bool(np.all(np.linalg.eigvalsh(g0) > 0)),
              "must be positive (definite)"),
+            ("gamma0", (np.linalg.norm(g0) if g0.ndim == 2 else np.max(np.abs(g0))) < self.k0,
+             f"norm(gamma0) must be < k0={self.k0}"),
+            ("k_hat_max", self.k_hat_max is None or self.k_hat_max > 0, "must be > 0 or None"),
+            ("tau_limit", self.tau_limit is None or np.all(np.asarray(self.tau_limit) > 0), "must be > 0 or None"),
         ]
         for name, ok, rule in rules:
             if not ok:

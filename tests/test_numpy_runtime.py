@@ -225,6 +225,11 @@ def test_controller_params_check_like_jax():
         rt.ControllerParams(lambda0=2000.0)
     with pytest.raises(ValueError, match="variant"):
         rt.ControllerParams(variant="block")
+    for bad in (dict(gamma0=25.0), dict(gamma0=-1.0), dict(kd=0.0), dict(tau_limit=-1.0)):
+        with pytest.raises(ValueError):
+            rt.ControllerParams(**bad)
+        with pytest.raises(ValueError):
+            ctrl_lib.Params(**bad)
     with pytest.raises(ValueError, match="Frobenius"):
         rt.controller_init(rt.ControllerParams(gamma0=6.0, variant="full"))  # 6 sqrt(12) > 20
     with pytest.raises(ValueError, match="Frobenius"):
