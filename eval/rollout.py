@@ -38,7 +38,10 @@ class Record:
 
 
 def k_hat_diagonal(ctrl) -> jax.Array:
-    """K_hat per joint [B, 12]: itself for "diagonal", its diagonal for "full" ([B, 12, 12])."""
+    """K_hat per joint [B, 12]: itself for "diagonal", its diagonal for "full" ([B, 12, 12]);
+    zeros for a law without one (rl2ac_jax/laws.py: pd, integral, dob)."""
+    if not hasattr(ctrl, "k_hat"):
+        return jnp.zeros_like(ctrl.tau_comp)
     return ctrl.k_hat if ctrl.k_hat.ndim == 2 else jnp.diagonal(ctrl.k_hat, axis1=-2, axis2=-1)
 
 

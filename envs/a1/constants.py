@@ -80,3 +80,11 @@ XML_PATH = Path(__file__).resolve().parent / "xmls" / "a1.xml"
 def xml_path() -> Path:
     """Absolute path of the A1 MJCF."""
     return XML_PATH
+
+
+# The alternative 1 kHz laws' settings on the A1 (issue 14; rl2ac_jax/integral.py, dob.py): the
+# starting points of the compensators experiment's gain grids, not tuned values.
+INTEGRAL_KI = 100.0  # Nm / (rad s): integral time Kp / Ki = 0.3 s at Kp 30
+INTEGRAL_TAU_MAX = 10.0  # Nm: anti-windup bound of the integral term
+DOB_CUTOFF = 30.0  # rad/s: the observer's low-pass (about 5 Hz, well under the 50 Hz policy)
+DOB_D_MAX = 15.0  # Nm: bound of the estimate

@@ -2,7 +2,7 @@
 
     policy action (50 Hz) ─► a = q_default + 0.25 clip(action) ─┐
                                                                  ▼   jax.lax.scan, 20 x 1 ms
-                               controller.step (PD or RL2AC) ─► actuator ─► mjx.step
+                               law.step (rl2ac_jax/laws.py) ─► actuator ─► mjx.step
 
 A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`), registered as "rl2ac_a1":
 `brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. `State.pipeline_state` is the
@@ -10,8 +10,9 @@ A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`), registered as "rl2
 
 Action layout (documented side input for q_ref):
 - controller "pd": action [12]; joint targets a = q_default + 0.25 * clip(action, +-10).
-- controller "rl2ac": action [24] = [policy action (12), q_r - q_default (12)], where q_r is the
-  CENet's estimate of q_{t+1} (radians, relative to the default pose; rl2ac_jax.policy returns it).
+- controller "rl2ac" (and every law that uses q_ref: "rl2ac_ungated", "integral", "dob"): action
+  [24] = [policy action (12), q_r - q_default (12)], where q_r is the CENet's estimate of q_{t+1}
+  (radians, relative to the default pose; rl2ac_jax.policy returns it).
 
 Observations (Section V-A), `state.obs` is a dict:
 - "state" [45]: o_t = [omega * 0.25, projected gravity, command * (2, 2, 0.25), q - q_default,
@@ -77,6 +78,9 @@ from envs.a1 import rewards
 from envs.a1.rewards import RewardConfig
 from envs.a1 import terrain as terrain_lib
 from rl2ac_jax import controller as ctrl_lib
+from rl2ac_jax import dob as dob_lib
+from rl2ac_jax import integral as integral_lib
+from rl2ac_jax import laws
 
 OBS_SIZE = 45
 HISTORY = 5  # H, Section V-A / DreamWaQ
@@ -99,7 +103,7 @@ PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
 class EnvConfig:
     """Env settings; defaults are legged_gym's A1 and the paper's."""
 
-    controller: str = "pd"  # "pd" (Eq. 2, training) or "rl2ac" (Eq. 9-15, deployment)
+    controller: str = "pd"  # rl2ac_jax/laws.py: "pd" (Eq. 2, training), "rl2ac" (Eq. 9-15), "integral", "dob", ...
     kp: float = c.KP  # Nm/rad, PD stiffness (constants.py says why 30, not legged_gym's 20)
     kd: float = c.KD  # Nm s/rad; alpha = kp / kd = 40 as legged_gym's
     variant: str = "diagonal"  # rl2ac_jax.controller variant
@@ -142,8 +146,8 @@ class EnvConfig:
         def bad(field, rule):
             raise ValueError(f"EnvConfig.{field}={getattr(self, field)!r}: {rule}")
 
-        if self.controller not in ("pd", "rl2ac"):
-            bad("controller", "must be 'pd' or 'rl2ac'")
+        if self.controller not in laws.NAMES:
+            bad("controller", f"must be one of {laws.NAMES}")
         if self.variant not in ctrl_lib.VARIANTS:
             bad("variant", f"must be one of {ctrl_lib.VARIANTS}")
         for f in ("episode_length", "n_substeps", "command_resample_steps"):
@@ -225,10 +229,14 @@ class A1Env(Env):
             mujoco.mj_resetDataKeyframe(self.mj_model, home, self.mj_model.key(c.HOME_KEYFRAME).id)
             mujoco.mj_kinematics(self.mj_model, home)
             self._home_feet = jnp.asarray(home.geom_xpos[self.ids.foot_geoms, :2] - home.qpos[:2], jnp.float32)  # [4, 2]
-        self.ctrl_params = ctrl_params or ctrl_lib.Params(
-            kp=config.kp, kd=config.kd, tau_limit=c.TORQUE_LIMIT, variant=config.variant
+        self.law = laws.get(config.controller)
+        self.ctrl_params = ctrl_params or self.law.make_params(
+            config.kp, config.kd, c.TORQUE_LIMIT, config.variant, **self._law_defaults()
         )
-        if self.ctrl_params.variant != config.variant:
+        if not isinstance(self.ctrl_params, self.law.params):
+            raise ValueError(f"ctrl_params is a {type(self.ctrl_params).__module__}.{type(self.ctrl_params).__name__}; "
+                             f"controller={config.controller!r} takes {self.law.params.__module__}.{self.law.params.__name__}")
+        if getattr(self.ctrl_params, "variant", config.variant) != config.variant:
             raise ValueError(
                 f"ctrl_params.variant={self.ctrl_params.variant!r} differs from EnvConfig.variant={config.variant!r}"
             )
@@ -249,6 +257,15 @@ class A1Env(Env):
             ]
         )
 
+    def _law_defaults(self) -> dict:
+        """The A1's settings of the alternative laws (issue 14's grids tune them): DOB's nominal
+        inertia J_n is the joint-space mass matrix diagonal at the home pose."""
+        if self.law.params is dob_lib.Params:
+            return dict(inertia=a1_model.nominal_inertia(self.mj_model), cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX)
+        if self.law.params is integral_lib.Params:
+            return dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX)
+        return {}
+
     # ---- sizes ----------------------------------------------------------------------------
     @property
     def dt(self) -> float:
@@ -256,7 +273,7 @@ class A1Env(Env):
 
     @property
     def action_size(self) -> int:
-        return 24 if self.config.controller == "rl2ac" else 12
+        return 24 if self.law.uses_q_ref else 12
 
     @property
     def observation_size(self):
@@ -369,7 +386,7 @@ class A1Env(Env):
             "foot_xy": a1_model.foot_positions(data, self.ids)[:, :2],
             "feet_air_time": jnp.zeros(4),
             "last_contact": jnp.ones(4),
-            "ctrl": ctrl_lib.init(keep["ctrl_params"], 12),
+            "ctrl": self.law.init(keep["ctrl_params"], 12),
             "ctrl_params": keep["ctrl_params"],
             "actuator": act,
             "disturbance": dist,
@@ -462,7 +479,7 @@ class A1Env(Env):
         cfg, info = self.config, state.info
         raw = jnp.clip(action[:12], -cfg.action_clip, cfg.action_clip)
         a = self.q_default + c.ACTION_SCALE * raw
-        q_ref = self.q_default + action[12:24] if cfg.controller == "rl2ac" else a
+        q_ref = self.q_default + action[12:24] if self.law.uses_q_ref else a
         tile = info["tile"]
         if self.terrain is not None and self._tile_friction is not None:
             model = terrain_lib.with_friction(model, self._tile_friction[tile[0], tile[1]])  # Fig. 22 tiles
@@ -530,7 +547,7 @@ class A1Env(Env):
 
     def substeps(self, model, data, info, a, q_ref):
         """The 1 kHz loop: n_substeps x (controller -> actuator -> mjx.step); (data, ctrl, tau_meas)."""
-        cfg = self.config
+        cfg, law = self.config, self.law
         act, dist = info["actuator"], info["disturbance"]
         kp, kd = cfg.kp * act.kp_factor, cfg.kd * act.kd_factor
         params = info["ctrl_params"].replace(kp=kp, kd=kd)
@@ -540,11 +557,13 @@ class A1Env(Env):
         def substep(carry, _):
             data, ctrl, tau_meas = carry
             q, qd = data.qpos[7:19], data.qvel[6:18]
-            if cfg.controller == "pd":
-                tau = ctrl_lib.pd_torque(kp, kd, a, q, qd)  # Eq. (2)
-            else:
+            if not law.needs_stance:  # PD: no contact test
+                stance = jnp.zeros(12)
+            elif law.gated:
                 stance = jnp.repeat(a1_model.foot_contact(model, data, ids=self.ids), 3) * info["adapt"]
-                ctrl, tau = ctrl_lib.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)
+            else:
+                stance = jnp.ones(12) * info["adapt"]
+            ctrl, tau = law.step(params, ctrl, a, q_ref, q, qd, tau_meas, stance)  # rl2ac_jax/laws.py
             tau = actuator.deliver(tau, qd, strength, dist.joint_friction, dist.joint_damping, c.TORQUE_LIMIT)
             data = mjx.step(model, data.replace(ctrl=tau))
             return (data, ctrl, tau + external), None

@@ -381,3 +381,17 @@ def foot_contact_forces(mjx_model: mjx.Model, data: mjx.Data, ids: Optional[A1Id
     match = _foot_contact_match(data, ids)  # [4, ncon]
     sign = jnp.where(geom[None, :, 1] == jnp.asarray(ids.foot_geoms)[:, None], 1.0, -1.0)  # [4, ncon]
     return jnp.einsum("fc,cx->fx", match * sign, forces)
+
+
+def nominal_inertia(mj_model: mujoco.MjModel) -> np.ndarray:
+    """J_n [12]: the joint-space mass matrix diagonal at the home pose (armature included), kg m^2,
+    the nominal per-joint inertia of the disturbance observer (rl2ac_jax/dob.py)."""
+    data = mujoco.MjData(mj_model)
+    mujoco.mj_resetDataKeyframe(mj_model, data, mj_model.key(c.HOME_KEYFRAME).id)
+    mujoco.mj_forward(mj_model, data)
+    full = np.zeros((mj_model.nv, mj_model.nv))
+    if hasattr(data, "qM"):  # mujoco 3: mj_fullM(m, dst, qM)
+        mujoco.mj_fullM(mj_model, full, data.qM)
+    else:  # mujoco 4: mj_fullM(m, d, dst)
+        mujoco.mj_fullM(mj_model, data, full)
+    return np.diag(full)[6:18].astype(np.float32)

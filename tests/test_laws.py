@@ -1,0 +1,98 @@
+"""The env's 1 kHz law as an object (issue 14, rl2ac_jax/laws.py): every law runs in the env,
+stance gating is the law's, the action layout comes from it, and bad choices are one-line errors.
+
+CPU, one robot held in the air or standing, 2 policy steps per law (MJX compiles dominate).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from envs.a1 import constants as c
+from envs.a1 import model as a1_model
+from envs.a1.env import A1Env
+from rl2ac_jax import controller as C
+from rl2ac_jax import dob, integral, laws
+
+QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0, auto_reset=False)
+OFFSET = 0.1  # rad: q_r - q_default the "policy" sends, so phi = a - q_ref and q_ref - q are nonzero
+
+
+def _run(name, z=None, steps=2):
+    """(env, state after `steps` policy steps) of one robot; z: trunk height (lifted into the air)."""
+    env = A1Env(controller=name, **QUIET)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    if z is not None:  # lifted once: 2 policy steps (40 ms) are too short to fall back to the floor
+        ps = state.pipeline_state  # forward: the contacts of the lifted pose, not the reset's
+        ps = jax.jit(mjx.forward)(env.mjx_model, ps.replace(qpos=ps.qpos.at[2].set(z)))
+        state = state.replace(pipeline_state=ps)
+    action = jnp.zeros(env.action_size)
+    if env.action_size == 24:
+        action = action.at[12:].set(OFFSET)
+    step = jax.jit(env.step)
+    for _ in range(steps):
+        state = step(state, action)
+    return env, state
+
+
+def test_action_layout_and_state_come_from_the_law():
+    sizes = {name: A1Env(controller=name, **QUIET).action_size for name in laws.NAMES}
+    assert sizes == {"pd": 12, "rl2ac": 24, "rl2ac_ungated": 24, "integral": 24, "dob": 24}
+    assert isinstance(A1Env(controller="integral", **QUIET).ctrl_params, integral.Params)
+    env = A1Env(controller="dob", **QUIET)
+    np.testing.assert_allclose(np.asarray(env.ctrl_params.inertia), a1_model.nominal_inertia(env.mj_model))
+    assert np.all((0.01 < env.ctrl_params.inertia) & (env.ctrl_params.inertia < 0.2))  # kg m^2, armature 0.01 + links
+
+
+def test_nominal_inertia_is_the_mass_matrix_diagonal():
+    import mujoco
+
+    m = a1_model.load_mj_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key(c.HOME_KEYFRAME).id)
+    mujoco.mj_forward(m, d)
+    # M e_j by inverse dynamics without contacts or gravity: qfrc_inverse(qacc = e_j) with qvel = 0
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    jn = a1_model.nominal_inertia(m)
+    for j in (0, 4, 11):
+        d.qacc[:] = 0.0
+        d.qacc[6 + j] = 1.0
+        mujoco.mj_inverse(m, d)
+        np.testing.assert_allclose(d.qfrc_inverse[6 + j], jn[j], rtol=1e-4)
+
+
+def test_gated_laws_do_nothing_in_the_air_ungated_rl2ac_adapts():
+    _, gated = _run("rl2ac", z=1.0)
+    _, ungated = _run("rl2ac_ungated", z=1.0)
+    _, integ = _run("integral", z=1.0)
+    np.testing.assert_array_equal(np.asarray(gated.info["ctrl"].k_hat), 0.0)
+    np.testing.assert_array_equal(np.asarray(integ.info["ctrl"].xi), 0.0)
+    assert np.all(np.abs(np.asarray(ungated.info["ctrl"].k_hat)) > 0)
+
+
+def test_integral_and_dob_compensate_a_standing_robot():
+    """A standing robot: the integral has accumulated q_ref - q in stance, the DOB's estimate
+    acts, each leg's compensation is all or nothing (stance is per leg), and the DOB's is -d_hat."""
+    for name in ("integral", "dob"):
+        _, s = _run(name)
+        ctrl = s.info["ctrl"]
+        comp = np.abs(np.asarray(ctrl.tau_comp)).reshape(4, 3)
+        on = np.all(comp > 1e-4, axis=1)
+        assert on.sum() >= 2, (name, comp)  # at least two legs down, compensated
+        np.testing.assert_array_equal(comp[~on], 0.0)  # the others not at all
+        if name == "integral":
+            assert np.all(np.abs(np.asarray(ctrl.xi)) > 0)  # every leg has been in stance
+        else:
+            gate = np.repeat(on, 3).astype(np.float32)
+            np.testing.assert_allclose(np.asarray(ctrl.tau_comp), -gate * np.asarray(ctrl.d_hat), rtol=1e-6)
+
+
+def test_bad_controller_choices_are_one_line_errors():
+    with pytest.raises(ValueError, match=r"controller.*must be one of \('pd', 'rl2ac'"):
+        A1Env(controller="pid")
+    with pytest.raises(ValueError, match=r"^ctrl_params is a rl2ac_jax.controller.Params; controller='dob' takes rl2ac_jax.dob.Params$"):
+        A1Env(controller="dob", ctrl_params=C.Params())
+    with pytest.raises(ValueError, match="unknown controller 'x'"):
+        laws.get("x")
