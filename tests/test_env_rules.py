@@ -423,6 +423,13 @@ def test_reset_foot_xy_is_where_the_feet_are(envs):
     np.testing.assert_allclose(np.asarray(state.info["foot_xy"]), feet, atol=1e-3)
 
 
+def test_reset_contacts_are_the_reset_poses(envs):
+    """The first substep's stance gating reads the contacts of the pose the episode starts in,
+    not those of the env's template data (a straight-legged pose with every foot down)."""
+    state = envs["reset"](_keys(4))
+    data = envs["forward"](state.pipeline_state)
+    np.testing.assert_allclose(np.asarray(state.pipeline_state._impl.contact.dist),
+                               np.asarray(data._impl.contact.dist), atol=1e-5)
 
 def test_init_base_vel_draws_the_base_twist(envs):
     """EnvConfig.init_base_vel: reset's base twist uniform in +-init_base_vel (legged_gym's

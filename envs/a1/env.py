@@ -370,6 +370,7 @@ class A1Env(Env):
             xfrc_applied=jnp.zeros((self.mj_model.nbody, 6)).at[self.ids.trunk_body, :3].set(dist.push_force),
         )
         data = mjx.kinematics(model, data)  # this pose's feet (foot_xy; reward's foot speed)
+        data = mjx.collision(model, data)  # and its contacts: the first substep's stance (not the template's)
         zeros12 = jnp.zeros(12)
         obs_now = self._policy_obs(qpos, qvel, command, zeros12)
         history = jnp.tile(obs_now, (HISTORY, 1))
