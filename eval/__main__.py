@@ -35,6 +35,10 @@ class Args:
     seed: int = 0
     variant: str = "diagonal"
     """RL2AC variant: diagonal or full."""
+    modes: Optional[str] = None
+    """Comma-separated modes for every condition that runs 'proposed' (eval/sweeps.py MODE_SPECS:
+    original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob);
+    default: each experiment's own."""
 
 
 def _error(msg: str) -> int:
@@ -59,6 +63,13 @@ def main(argv=None) -> int:
         return _error(f"--num-robots must be >= 1 (got {args.num_robots})")
     if args.variant not in ("diagonal", "full"):
         return _error(f"--variant must be 'diagonal' or 'full' (got {args.variant!r})")
+    if args.modes is not None:
+        from eval.sweeps import MODES
+
+        modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+        bad = [m for m in modes if m not in MODES]
+        if bad or not modes:
+            return _error(f"unknown mode {bad[0] if bad else args.modes!r}; choose from: {', '.join(MODES)}")
     gpu = jax.default_backend() != "cpu"
     args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
     sweeps = [n for n in todo if experiments.REGISTRY[n].run is None]

@@ -230,6 +230,68 @@ def _report_gains(groups, rows, out):
     ]
 
 
+def compensators():
+    """Issue 14: every law on the same robots and seeds, under the paper's disturbances. Each law
+    runs at its default and over a grid (one vmapped program per law), and the report compares
+    each at its best grid point, so no law is handicapped by a bad setting."""
+    conds = [_nominal()]
+    for name, (d, command, paper_key) in COMPENSATOR_DISTURBANCES.items():
+        s = dict(PAPER_SETTINGS[paper_key])
+        conds.append(sweeps.Condition(name, d, command=command, settings=s, modes=COMPENSATOR_MODES))
+        for kappa, lam in itertools.product(GRID_KAPPA, GRID_LAMBDA0):
+            conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}", d, command=command,
+                                          settings=dict(kappa=kappa, lambda0=lam, k0=20.0), modes=("proposed",)))
+        for ki, tmax in itertools.product(GRID_KI, GRID_TAU_I):
+            conds.append(sweeps.Condition(f"{name}|integral|ki{ki}|t{tmax}", d, command=command,
+                                          law_settings={"integral": dict(ki=ki, tau_i_max=tmax)}, modes=("integral",)))
+        for wc in GRID_CUTOFF:
+            conds.append(sweeps.Condition(f"{name}|dob|wc{wc}", d, command=command,
+                                          law_settings={"dob": dict(cutoff=wc)}, modes=("dob",)))
+    return conds
+
+
+COMPENSATOR_DISTURBANCES = {  # name: (disturbance, command, the paper's RL2AC settings for it)
+    "payload_19kg": (D.payload(19.0), (0.5, 0.0, 0.0), "heavy_load"),
+    "payload_10kg": (D.payload(10.0), (0.5, 0.0, 0.0), "heavy_load"),
+    "rf_torque": (D.leg_torque("FR"), (0.5, 0.0, 0.0), "leg_torque"),
+    "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0), "lateral_torque"),
+    "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0), "slow_motion"),
+}
+COMPENSATOR_MODES = ("baseline", "proposed", "no_composite", "no_forgetting", "ungated", "integral", "dob")
+GRID_KI = (25.0, 50.0, 100.0, 200.0, 400.0)  # Nm / (rad s)
+GRID_TAU_I = (5.0, 15.0)  # Nm
+GRID_CUTOFF = (5.0, 10.0, 20.0, 40.0, 80.0)  # rad/s
+
+
+def _report_compensators(groups, rows, out):
+    """Per disturbance: each law at its default and at its best grid point (least tracking error)."""
+    lines = ["", "| disturbance | law | setting | mean v_x (m/s) [95% CI] | fall rate | tracking error (m/s) |",
+             "|---|---|---|---|---:|---:|"]
+    best_rows = []
+    for name in COMPENSATOR_DISTURBANCES:
+        mine = [r for r in rows if r["condition"].split("|")[0] == name]
+        for law in ("baseline",) + COMPENSATOR_MODES[1:]:
+            default = [r for r in mine if r["condition"] == name and r["mode"] == law]
+            grid_law = {"proposed": "rl2ac"}.get(law, law)
+            grid = [r for r in mine if r["condition"].startswith(f"{name}|{grid_law}|")]
+            for label, cand in (("default", default), ("best of grid", grid)):
+                if not cand:
+                    continue
+                r = min(cand, key=lambda r: r["tracking_error"])
+                setting = "—" if r["settings"] is None else (
+                    ", ".join(f"{k}={v:g}" for k, v in sorted(r["settings"].items())) or "env defaults")
+                lines.append(f"| {name} | {law} ({label}) | {setting} | {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
+                             f"{r['vx_ci95'][1]:.3f}] | {r['fall_rate']:.2f} | {r['tracking_error']:.3f} |")
+                if label == "best of grid" or not grid:
+                    best_rows.append(dict(r, condition=name, mode=law))
+        plots.law_bars([b for b in best_rows if b["condition"] == name], out / f"{name}.png",
+                       f"{name}: tracking error per law (best setting)")
+    _csv_rows(rows, out / "compensators.csv")
+    lines += ["", "Grids: RL2AC κ × λ0 (k0 = 20) = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}; integral Ki × τ_i,max = "
+              f"{GRID_KI} × {GRID_TAU_I}; DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
+    return lines
+
+
 # ---- running -----------------------------------------------------------------------------------
 
 
@@ -264,7 +326,11 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     out = Path(args.out) / exp.name
     seconds = args.seconds if args.seconds is not None else exp.default_seconds
     t0 = time.perf_counter()
-    groups = sweeps.run(exp.conditions(), policy, num_robots=args.num_robots, seconds=seconds,
+    conditions = exp.conditions()
+    if getattr(args, "modes", None):  # --modes: every condition that runs "proposed" runs these
+        modes = tuple(m.strip() for m in args.modes.split(",") if m.strip())
+        conditions = [dataclasses.replace(c, modes=modes) if "proposed" in c.modes else c for c in conditions]
+    groups = sweeps.run(conditions, policy, num_robots=args.num_robots, seconds=seconds,
                         seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
@@ -312,6 +378,8 @@ REGISTRY: dict[str, Experiment] = {
         Experiment("mechanism", "what a - q encodes: tau_e vs J^T F per joint and phase (Fig. 2-3), Eq. (7) fits",
                    run=_mechanism, default_seconds=6.0,
                    paper="qualitative: normalized Kp(a - q) approximates normalized J^T F in stance (Fig. 3)"),
+        Experiment("compensators", "every 1 kHz law (RL2AC, its ablations, integral, DOB) under five disturbances, "
+                   "each tuned on a grid", compensators, _report_compensators, "not in the paper"),
         Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
                    gain_sweep, _report_gains, "not in the paper"),
     ]

@@ -11,7 +11,9 @@ import numpy as np  # noqa: E402
 from envs.a1 import constants as c  # noqa: E402
 from eval import io  # noqa: E402
 
-COLORS = {"original": "tab:green", "baseline": "tab:red", "proposed": "tab:blue"}
+COLORS = {"original": "tab:green", "baseline": "tab:red", "proposed": "tab:blue", "no_composite": "tab:cyan",
+          "no_forgetting": "tab:purple", "ungated": "tab:olive", "full": "tab:gray", "integral": "tab:orange",
+          "dob": "tab:brown"}  # every mode of eval/sweeps.py MODE_SPECS
 JOINTS = [f"{leg} {j}" for leg in c.LEG_NAMES for j in ("hip", "thigh", "calf")]
 
 
@@ -34,7 +36,7 @@ def velocity_vs_time(groups, dt, path, title, command=None):
 def series(rows, xlabel, path, title, metric="mean_vx", ylabel="mean v_x (m/s)", reference=None):
     """A metric against the condition's value, per mode, with 95% CI (Fig. 10, 21)."""
     fig, ax = plt.subplots(figsize=(7, 3.4))
-    for mode in ("baseline", "proposed"):
+    for mode in [m for m in COLORS if m != "original" and any(r["mode"] == m for r in rows)]:
         rs = sorted((r for r in rows if r["mode"] == mode and r["value"] is not None), key=lambda r: r["value"])
         if not rs:
             continue
@@ -128,5 +130,18 @@ def heatmap(matrix, xlabels, ylabels, path, title, cbar="score"):
             ax.text(j, i, f"{matrix[i, j]:.3f}", ha="center", va="center", fontsize=6, color="w")
     fig.colorbar(im, ax=ax, label=cbar)
     ax.set_title(title, fontsize=9)
+    io.save_figure(fig, path)
+    plt.close(fig)
+
+
+def law_bars(rows, path, title):
+    """Tracking error per law with its fall rate written on the bar (the compensators experiment)."""
+    fig, ax = plt.subplots(figsize=(1.2 + 0.7 * max(len(rows), 1), 3.2))
+    x = range(len(rows))
+    ax.bar(x, [r["tracking_error"] for r in rows], color=[COLORS.get(r["mode"], "tab:gray") for r in rows])
+    for i, r in enumerate(rows):
+        ax.text(i, r["tracking_error"], f"fall {r['fall_rate']:.2f}", ha="center", va="bottom", fontsize=6)
+    ax.set_xticks(list(x), [r["mode"] for r in rows], rotation=30, fontsize=7)
+    ax.set(ylabel="tracking error (m/s)", title=title)
     io.save_figure(fig, path)
     plt.close(fig)

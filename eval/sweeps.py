@@ -6,6 +6,12 @@ settings (kappa, lambda0, k0) to use for it. Each condition runs some of the mod
 the disturbance), each over `num_robots` robots with randomized initial states (joint angles,
 heading) and Table II actuator factors. All robots of all groups go into one batch (split into
 equal chunks if it exceeds max_batch), so one compiled program serves the whole experiment.
+
+Issue 14's modes run the alternatives on the same robots and seeds (`MODE_SPECS`): RL2AC's
+ablations "no_composite" (kappa = 0), "no_forgetting" (lambda0 = 0), "ungated" (no stance
+gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob"
+(rl2ac_jax/laws.py). Robots of the same (law, variant) share one program; the original,
+baseline, proposed and the settings-only ablations all run in the RL2AC program.
 """
 
 from __future__ import annotations
@@ -23,9 +29,36 @@ from envs.a1.env import A1Env, VmapEnv
 from eval import metrics
 from eval.rollout import make_rollout
 from rl2ac_jax import controller as ctrl_lib
+from rl2ac_jax import pytree_params
 from rl2ac_jax import sharding
 
-MODES = ("original", "baseline", "proposed")
+@dataclasses.dataclass(frozen=True)
+class ModeSpec:
+    """How a mode runs: the law (rl2ac_jax/laws.py), its variant (None: the run's), whether it
+    adapts (adapt flag) and carries the condition's disturbance, and settings it overrides."""
+
+    law: str = "rl2ac"
+    adapt: bool = True
+    disturbed: bool = True
+    variant: Optional[str] = None
+    overrides: tuple = ()  # ((field, value), ...) on top of the condition's settings
+
+
+MODE_SPECS = {
+    "original": ModeSpec(adapt=False, disturbed=False),
+    "baseline": ModeSpec(adapt=False),
+    "proposed": ModeSpec(),
+    "no_composite": ModeSpec(overrides=(("kappa", 0.0),)),
+    "no_forgetting": ModeSpec(overrides=(("lambda0", 0.0),)),
+    "ungated": ModeSpec(law="rl2ac_ungated"),
+    "full": ModeSpec(variant="full"),
+    "integral": ModeSpec(law="integral"),
+    "dob": ModeSpec(law="dob"),
+}
+MODES = tuple(MODE_SPECS)
+# Per-robot settings each law's Params takes from a condition (vmapped: one program, any grid).
+LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0"), "rl2ac_ungated": ("kappa", "lambda0", "k0"),
+              "integral": ("ki", "tau_i_max"), "dob": ("cutoff", "d_max")}
 CLIMB_HEIGHT = 0.3  # m: a robot "climbed" the stairs when its base rose two 0.15 m steps (Fig. 9)
 
 
@@ -35,6 +68,9 @@ class Condition:
     disturbance: dist_lib.Disturbance
     command: tuple[float, float, float] = (0.5, 0.0, 0.0)  # the paper's [0.5, 0, 0] m/s
     settings: dict = dataclasses.field(default_factory=lambda: dict(ctrl_lib.PAPER_SETTINGS["heavy_load"]))
+    # Settings of the other laws, {"integral": {"ki": ...}, "dob": {"cutoff": ...}}; missing
+    # fields keep the env's defaults (envs/a1/constants.py).
+    law_settings: dict = dataclasses.field(default_factory=dict)
     modes: tuple[str, ...] = ("baseline", "proposed")
     value: Optional[float] = None  # x-axis value of a series (payload kg, command m/s, ...)
     # (grid kind, tile type, level) of envs/a1/terrain.py, e.g. ("stairs", "stairs_up", -1) for
@@ -54,6 +90,15 @@ class Group:
     path: np.ndarray  # [T, R, 2] in the start frame
 
 
+def mode_settings(cond: Condition, mode: str) -> dict:
+    """The settings a (condition, mode)'s robots run with: the condition's RL2AC settings with the
+    mode's overrides, or the condition's settings of the mode's law."""
+    spec = MODE_SPECS[mode]
+    if spec.law.startswith("rl2ac"):
+        return {**cond.settings, **dict(spec.overrides)}
+    return dict(cond.law_settings.get(spec.law, {}))
+
+
 def _robots(conditions: Sequence[Condition], num_robots: int):
     """Flattened robot list: (group index, disturbance, adapt, command, settings)."""
     groups, rows = [], []
@@ -63,8 +108,9 @@ def _robots(conditions: Sequence[Condition], num_robots: int):
                 raise ValueError(f"condition {cond.name!r}: unknown mode {mode!r}; choose from {MODES}")
             gi = len(groups)
             groups.append((cond, mode))
-            d = dist_lib.none() if mode == "original" else cond.disturbance
-            rows += [(gi, d, 1.0 if mode == "proposed" else 0.0, cond.command, cond.settings, cond.terrain)] * num_robots
+            spec = MODE_SPECS[mode]
+            d = cond.disturbance if spec.disturbed else dist_lib.none()
+            rows += [(gi, d, 1.0 if spec.adapt else 0.0, cond.command, mode_settings(cond, mode), cond.terrain)] * num_robots
     return groups, rows
 
 
@@ -96,32 +142,56 @@ def run(
     if seconds <= 0:
         raise ValueError(f"seconds={seconds}: must be > 0")
     kind = _terrain_kind(conditions)
-    env = _env(variant, kind)
     groups, rows = _robots(conditions, num_robots)
+    B = len(rows)
+    # robots of one (law, variant) share a program; each program's robots run in chunks
+    by_program: dict = {}
+    for i, r in enumerate(rows):
+        spec = MODE_SPECS[groups[r[0]][1]]
+        by_program.setdefault((spec.law, spec.variant or variant), []).append(i)
+    dt = _env(variant, kind).dt
+    steps = int(round(seconds / dt))
+    order, records = [], []
+    for (law, var), members in by_program.items():
+        order += members
+        records.append(_run_program(law, var, kind, [rows[i] for i in members], checkpoint_policy, steps,
+                                    seed, max_batch, progress, shard))
+    rec = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1), *records)
+    inverse = np.argsort(np.asarray(order))
+    rec = jax.tree_util.tree_map(lambda x: x[:, inverse], rec)  # back to row order
+    return [_group(gi, cond, mode, rows, rec, dt, warmup) for gi, (cond, mode) in enumerate(groups)]
+
+
+def _law_params(env: A1Env, law: str, part) -> tuple:
+    """(Params with per-robot [chunk] settings, its vmap axes) for one chunk of rows."""
+    base = env.ctrl_params
+    fields = LAW_FIELDS.get(law, ())
+    defaults = {f: getattr(base, f) for f in fields}
+    per_robot = {f: jnp.asarray([float(r[4].get(f, defaults[f])) for r in part], jnp.float32) for f in fields}
+    params = base.replace(**per_robot)
+    return params, pytree_params.vmap_axes(params, *fields)
+
+
+def _run_program(law, variant, kind, rows, checkpoint_policy, steps, seed, max_batch, progress, shard):
+    """Records [T, len(rows), ...] of these rows' robots, all in the (law, variant) program."""
+    env = _env(variant, kind, law)
     B = len(rows)
     chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
     chunk = -(-chunk // jax.device_count()) * jax.device_count()  # splits evenly over devices
     n_chunks = -(-B // chunk)
-    steps = int(round(seconds / env.dt))
-    base = env.ctrl_params
     records = []
-    bar = tqdm(total=n_chunks, desc="rollouts", disable=not progress or n_chunks == 1, leave=False)
+    bar = tqdm(total=n_chunks, desc=f"rollouts ({law})", disable=not progress or n_chunks == 1, leave=False)
     for ci in range(n_chunks):
         idx = [min(i, B - 1) for i in range(ci * chunk, (ci + 1) * chunk)]  # pad the last chunk
         part = [rows[i] for i in idx]
         dists = dist_lib.stack([r[1] for r in part])
-        params = base.replace(
-            kappa=jnp.asarray([r[4]["kappa"] for r in part], jnp.float32),
-            lambda0=jnp.asarray([r[4]["lambda0"] for r in part], jnp.float32),
-            k0=jnp.asarray([r[4]["k0"] for r in part], jnp.float32),
-        )
-        axes = ctrl_lib.vmap_axes(params, "kappa", "lambda0", "k0")
+        params, axes = _law_params(env, law, part)
         model, in_axes = dist_lib.batch_model(env.mjx_model, dists)
         keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), ci), chunk)
         command = jnp.asarray([r[3] for r in part], jnp.float32)
         adapt = jnp.asarray([r[2] for r in part], jnp.float32)
         tiles = jnp.asarray([env.tile(r[5][1], r[5][2]) if r[5] else (0, 0) for r in part], jnp.int32)
-        reset_fn, rollout_fn = _programs(variant, kind, steps, in_axes, axes)
+        reset_fn, rollout_fn = _programs(variant, kind, steps, in_axes, axes, law)
         state = reset_fn(model, keys, dists, params, command, adapt, tiles)
         if shard:  # robots split over every device (one program, SPMD)
             model, state = sharding.shard_batch((model, state), chunk)
@@ -129,26 +199,32 @@ def run(
         records.append(jax.tree_util.tree_map(np.asarray, rec))
         bar.update(1)
     bar.close()
-    rec = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1)[:, :B], *records)
-    return [_group(gi, cond, mode, rows, rec, env.dt, warmup) for gi, (cond, mode) in enumerate(groups)]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1)[:, :B], *records)
 
 
 _ENVS: dict = {}
 _PROGRAMS: dict = {}
 
 
-def _env(variant: str, kind: str = "flat") -> A1Env:
-    if (variant, kind) not in _ENVS:
-        _ENVS[variant, kind] = A1Env(controller="rl2ac", variant=variant, terrain=kind, auto_reset=False,
-                                     episode_length=10**9)
-    return _ENVS[variant, kind]
+def _env(variant: str, kind: str = "flat", law: str = "rl2ac") -> A1Env:
+    if (variant, kind, law) not in _ENVS:
+        _ENVS[variant, kind, law] = A1Env(controller=law, variant=variant, terrain=kind, auto_reset=False,
+                                          episode_length=10**9)
+    return _ENVS[variant, kind, law]
 
 
-def _programs(variant, kind, steps, in_axes, axes):
-    """The jitted reset and rollout for (variant, terrain, steps), built once per process."""
-    key = (variant, kind, steps)
+def _axes_key(tree) -> tuple:
+    """A hashable key of a vmap in_axes pytree: its structure and its leaves (0 / None)."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree, is_leaf=lambda x: x is None)
+    return treedef, tuple(leaves)  # a PyTreeDef hashes and compares by structure and aux data
+
+
+def _programs(variant, kind, steps, in_axes, axes, law="rl2ac"):
+    """The jitted reset and rollout for (variant, terrain, steps, law, in_axes, axes), built once
+    per process: everything that changes the program is in the key."""
+    key = (variant, kind, steps, law, _axes_key(in_axes), _axes_key(axes))
     if key not in _PROGRAMS:
-        env = _env(variant, kind)
+        env = _env(variant, kind, law)
         flat = kind == "flat"
         reset = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(env, m, in_axes).reset(
             k, d, p, axes, cm, a, tile=None if flat else t))
@@ -217,5 +293,5 @@ def summary_row(g: Group) -> dict:
         "terrain": list(g.condition.terrain) if g.condition.terrain else None,
         "gait_frequency": g.per_robot["gait_frequency"].mean(0).tolist(),
         "joint_amplitude": g.per_robot["joint_amplitude"].mean(0).tolist(),
-        "settings": g.condition.settings if g.mode == "proposed" else None,
+        "settings": mode_settings(g.condition, g.mode) if MODE_SPECS[g.mode].adapt else None,
     }

@@ -9,7 +9,8 @@ import pytest
 from eval import __main__ as cli
 from eval import experiments, metrics, sweeps
 
-SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None]
+# compensators: ~190 groups, minutes on 2 CPU cores; its report is tested on synthetic rows below
+SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None and n != "compensators"]
 
 
 PER_ROBOT_VX: dict = {}  # experiment -> [per-robot mean v_x of each results row], caught on the way
@@ -32,7 +33,8 @@ def all_outputs(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(experiments, "run_experiment", run_spy)
         mp.setattr(sweeps, "summary_row", row_spy)
-        rc = cli.main(["--experiment", "all", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
+        rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant", "mechanism"]), "--checkpoint", "untrained",
+                       "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -45,7 +47,7 @@ def test_each_sweep_writes_well_formed_outputs(all_outputs, name):
     assert res["rows"], "no rows"
     assert len(PER_ROBOT_VX[name]) == len(res["rows"])
     for r, vx in zip(res["rows"], PER_ROBOT_VX[name]):
-        assert r["mode"] in ("original", "baseline", "proposed")
+        assert r["mode"] in sweeps.MODES
         assert r["num_robots"] == 2 and vx.shape == (2,)
         # the 95% Student-t interval of the mean of 2 robots, by hand: t(0.975, 1) = 12.706
         mean, half = vx.mean(), 12.706 * vx.std(ddof=1) / np.sqrt(2)
@@ -142,3 +144,31 @@ def test_stairs_and_terrain_sweeps_run_on_their_tiles(all_outputs):
     assert [r["value"] for r in stairs["rows"] if r["mode"] == "baseline"] == list(range(4, 18))
     terr = json.loads((all_outputs / "terrains" / "results.json").read_text())
     assert [r["terrain"][1] for r in terr["rows"] if r["mode"] == "proposed"] == list(experiments.FIG22_ORDER)
+
+
+def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
+    """The compensators experiment's conditions cover every law and grid point per disturbance,
+    and its report takes each law's least-tracking-error setting (rows made up here)."""
+    conds = experiments.compensators()
+    names = [c.name for c in conds]
+    assert len(names) == len(set(names))
+    per = len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
+        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1
+    assert len(conds) == 1 + per * len(experiments.COMPENSATOR_DISTURBANCES)
+    rng = np.random.default_rng(0)
+    rows = []
+    for c in conds:
+        for mode in c.modes:
+            err = float(rng.uniform(0.1, 0.5))
+            rows.append(dict(condition=c.name, mode=mode, value=None, num_robots=4, mean_vx=0.5 - err,
+                             vx_ci95=[0.4 - err, 0.6 - err], fall_rate=0.0, tracking_error=err,
+                             settings=sweeps.mode_settings(c, mode) if sweeps.MODE_SPECS[mode].adapt else None))
+    lines = experiments._report_compensators([], rows, tmp_path)
+    text = "\n".join(lines)
+    for name in experiments.COMPENSATOR_DISTURBANCES:
+        assert (tmp_path / f"{name}.png").exists()
+        grid = [r for r in rows if r["condition"].startswith(f"{name}|integral|")]
+        best = min(grid, key=lambda r: r["tracking_error"])
+        want = f"| {name} | integral (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
+        assert want in text, want
+        assert f"| {name} | integral (default) | env defaults |" in text
