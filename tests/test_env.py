@@ -106,6 +106,7 @@ def test_training_batch_shapes_no_nan_and_randomized_per_robot():
     state = jax.jit(venv.reset)(_keys(4))
     step = jax.jit(venv.step)
     for i in range(3):
+        prev = state
         state = step(state, 0.5 * jax.random.normal(jax.random.PRNGKey(i), (4, 12)))
     for name, x in state.obs.items():
         assert x.shape[0] == 4 and bool(jnp.all(jnp.isfinite(x))), name
@@ -118,8 +119,14 @@ def test_training_batch_shapes_no_nan_and_randomized_per_robot():
                         (act.motor_strength, randomize.MOTOR_STRENGTH_RANGE)):
         x = np.asarray(x)
         assert x.min() >= lo and x.max() <= hi and np.unique(x.round(6)).size > 1
-    # The history is o_t, o_{t-1}, ... newest first.
-    np.testing.assert_array_equal(np.asarray(state.obs["history"][:, :45]), np.asarray(state.obs["state"]))
+    # The history is o_t, o_{t-1}, ... newest first: the previous step's five observations
+    # shifted back by one (the oldest dropped), o_t in front (a robot just reset: o_t five times).
+    hist, prev_hist = np.asarray(state.obs["history"]), np.asarray(prev.obs["history"])
+    np.testing.assert_array_equal(hist[:, :45], np.asarray(state.obs["state"]))
+    done = np.asarray(state.done) > 0
+    np.testing.assert_array_equal(hist[~done, 45:], prev_hist[~done, :180])
+    np.testing.assert_array_equal(hist[done], np.tile(np.asarray(state.obs["state"])[done], 5))
+    assert not np.array_equal(hist[:, 45:90], hist[:, :45])  # the observations differ: the test can tell
 
 
 def test_table2_model_fields_in_range_and_differ():

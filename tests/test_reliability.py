@@ -225,6 +225,22 @@ def test_velocity_obs_is_the_velocimeter_for_yawed_pitched_moving_robots(runs):
     _check_velocity_obs(runs["env"], runs["final_ac"], range(B), gyro=False)  # the sweep env's
 
 
+def test_eval_records_gravity_yaw_and_velocity_by_hand(runs):
+    """eval/rollout.py's records (Fig. 12's projected gravity, the heading behind the yaw drift and
+    the start-frame path, v_body) against the rotation matrix, for yawed, pitched and rolled
+    robots: R^T (0, 0, -1), atan2(R_10, R_00), R^T v. The last record is the final state's."""
+    rec, final = runs["rec"], runs["final_ac"]
+    qpos, qvel = np.asarray(final.pipeline_state.qpos), np.asarray(final.pipeline_state.qvel)
+    for i in range(B):
+        r = _rot(qpos[i, 3:7])
+        np.testing.assert_allclose(rec.gravity[-1, i], r.T @ [0.0, 0.0, -1.0], atol=2e-6, err_msg=str(i))
+        np.testing.assert_allclose(rec.yaw[-1, i], np.arctan2(r[1, 0], r[0, 0]), atol=2e-6, err_msg=str(i))
+        np.testing.assert_allclose(rec.v_body[-1, i], r.T @ qvel[i, 0:3], atol=2e-5, err_msg=str(i))
+        np.testing.assert_array_equal(rec.pos[-1, i], qpos[i, 0:3])
+    for i in AIRS:  # tilted and turned: the test can tell R from R^T, and yaw from roll / pitch
+        assert np.abs(rec.gravity[-1, i, :2]).max() > 0.3 and abs(rec.yaw[-1, i]) > 0.5, i
+
+
 # ---- 2. stance gating and the adapt flag ----------------------------------------------------
 
 
@@ -394,6 +410,38 @@ def test_actuator_deliver_by_hand():
     # nominal motor, no friction: the clipped command
     ideal = actuator.deliver(jnp.asarray(tau), jnp.asarray(qd), 1.0, 0.0, 0.0, 33.5)
     np.testing.assert_array_equal(np.asarray(ideal), np.clip(tau, -33.5, 33.5))
+
+
+def test_env_delivers_the_actuator_models_torque_by_hand():
+    """The env's wiring of actuator.deliver: one 1 kHz substep per policy step, so the second
+    step's tau_meas is deliver(PD(Kp kp_factor, Kd kd_factor, a, q1, qd1), qd1, Table II strength
+    x the disturbance's, the disturbance's friction and damping) at the first step's q1, qd1.
+    Per-joint values, so swapping friction and damping (or dropping a factor) shows."""
+    env = A1Env(controller="pd", n_substeps=1, auto_reset=False, obs_noise=0.0, randomize_actuator=True)
+    ramp = lambda lo, hi: jnp.linspace(lo, hi, 12, dtype=jnp.float32)  # noqa: E731
+    dist = D.none().replace(joint_friction=ramp(0.2, 1.0), joint_damping=ramp(0.6, 0.05), motor_strength=ramp(0.7, 0.95))
+    step = jax.jit(env.step)
+    action = jnp.asarray(np.random.default_rng(1).uniform(-2.0, 2.0, 12), jnp.float32)
+    s1 = step(jax.jit(env.reset_with)(jax.random.PRNGKey(5), dist), action)
+    s2 = step(s1, action)
+    q1 = np.asarray(s1.pipeline_state.qpos[7:19], np.float64)
+    qd1 = np.asarray(s1.pipeline_state.qvel[6:18], np.float64)
+    act = s1.info["actuator"]
+    kp, kd = c.KP * float(act.kp_factor), c.KD * float(act.kd_factor)
+    assert abs(kp - c.KP) > 0.1 and abs(kd - c.KD) > 0.005  # Table II factors drawn
+    a = c.Q_DEFAULT + c.ACTION_SCALE * np.asarray(action, np.float64)
+    tau_cmd = kp * (a - q1) - kd * qd1
+    strength = np.asarray(act.motor_strength, np.float64) * np.asarray(dist.motor_strength, np.float64)
+    fric, damp = np.asarray(dist.joint_friction, np.float64), np.asarray(dist.joint_damping, np.float64)
+    deliver = lambda f, d, s: s * np.clip(tau_cmd, -c.TORQUE_LIMIT, c.TORQUE_LIMIT) - f * np.tanh(qd1 / actuator.V_STRIBECK) - d * qd1  # noqa: E731
+    want = deliver(fric, damp, strength)
+    got = np.asarray(s2.info["tau_meas"], np.float64)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-4)
+    # the test can tell: joints move, and each wrong wiring is off by far more than the tolerance
+    assert np.abs(qd1).max() > 0.2
+    for wrong in (deliver(damp, fric, strength), deliver(fric, damp, np.asarray(act.motor_strength, np.float64)),
+                  deliver(fric, damp, np.asarray(dist.motor_strength, np.float64)), deliver(0.0, 0.0, strength)):
+        assert np.abs(wrong - want).max() > 0.05
 
 
 # ---- 4. the sweeps: how Original / Baseline / Proposed are built ----------------------------
