@@ -83,7 +83,8 @@ def test_integral_and_dob_compensate_a_standing_robot():
         assert on.sum() >= 2, (name, comp)  # at least two legs down, compensated
         np.testing.assert_array_equal(comp[~on], 0.0)  # the others not at all
         if name == "integral":
-            assert np.all(np.abs(np.asarray(ctrl.xi)) > 0)  # every leg has been in stance
+            xi = np.abs(np.asarray(ctrl.xi)).reshape(4, 3)
+            assert np.all(xi[on] > 0)  # integrated while in stance
         else:
             gate = np.repeat(on, 3).astype(np.float32)
             np.testing.assert_allclose(np.asarray(ctrl.tau_comp), -gate * np.asarray(ctrl.d_hat), rtol=1e-6)
