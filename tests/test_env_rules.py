@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 from mujoco import mjx
+from rotations import rot as _rot
 
 from envs.a1 import constants as c
 from envs.a1 import model as a1_model
@@ -34,16 +35,6 @@ def _quat(axis, angle):
     q[0] = np.cos(angle / 2)
     q[1 + "xyz".index(axis)] = np.sin(angle / 2)
     return q
-
-
-def _rot(quat):
-    """Body -> world rotation matrix of a (w, x, y, z) unit quaternion (float64)."""
-    w, x, y, z = np.asarray(quat, np.float64) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def _qpos(z, quat=(1.0, 0.0, 0.0, 0.0), hip=0.0, thigh=0.8, calf=-1.5):

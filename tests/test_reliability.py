@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 from fake_env import FakeA1Env
 from mujoco import mjx
+from rotations import rot as _rot
 
 import train.__main__ as train_cli
 from envs.a1 import actuator
@@ -56,16 +57,6 @@ def _qmul(a, b):
         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
-
-
-def _rot(quat):
-    """Body -> world rotation matrix of a (w, x, y, z) quaternion (float64)."""
-    w, x, y, z = np.asarray(quat, np.float64) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ])
 
 
