@@ -143,13 +143,13 @@ def run(
         raise ValueError(f"seconds={seconds}: must be > 0")
     kind = _terrain_kind(conditions)
     groups, rows = _robots(conditions, num_robots)
-    B = len(rows)
     # robots of one (law, variant) share a program; each program's robots run in chunks
     by_program: dict = {}
     for i, r in enumerate(rows):
         spec = MODE_SPECS[groups[r[0]][1]]
         by_program.setdefault((spec.law, spec.variant or variant), []).append(i)
-    dt = _env(variant, kind).dt
+    first_law, first_variant = next(iter(by_program))
+    dt = _env(first_variant, kind, first_law).dt  # an env the sweep builds anyway
     steps = int(round(seconds / dt))
     order, records = [], []
     for (law, var), members in by_program.items():

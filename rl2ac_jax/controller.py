@@ -103,9 +103,6 @@ class Params:
     tau_limit: Any = None
     variant: str = "diagonal"  # static (pytree aux data)
 
-    def replace(self, **updates) -> "Params":
-        return dataclasses.replace(self, **updates)
-
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"Params.variant={self.variant!r}: must be one of {VARIANTS}")

@@ -55,9 +55,6 @@ class Params:
     tau_limit: Any = None
     nominal_load: bool = True  # static
 
-    def replace(self, **updates) -> "Params":
-        return dataclasses.replace(self, **updates)
-
     def __post_init__(self):
         pytree_params.check(self, positive=("kp", "kd", "inertia", "cutoff", "d_max", "dt"),
                             optional_positive=("tau_limit",))

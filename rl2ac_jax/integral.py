@@ -53,9 +53,6 @@ class Params:
     tau_limit: Any = None
     error: str = "q_ref"  # static
 
-    def replace(self, **updates) -> "Params":
-        return dataclasses.replace(self, **updates)
-
     def __post_init__(self):
         if self.error not in ERRORS:
             raise ValueError(f"Params.error={self.error!r}: must be one of {ERRORS}")

@@ -36,9 +36,6 @@ class PDParams:
     kd: Any = 0.5
     tau_limit: Any = None
 
-    def replace(self, **updates) -> "PDParams":
-        return dataclasses.replace(self, **updates)
-
     def __post_init__(self):
         pytree_params.check(self, positive=("kp", "kd"), optional_positive=("tau_limit",))
 

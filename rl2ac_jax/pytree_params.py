@@ -1,13 +1,15 @@
 """Settings dataclasses as pytrees that validate where a user builds them (issue 16).
 
 `register` makes a frozen dataclass a pytree whose numeric fields are leaves and whose string
-fields are static aux data; its unflatten rebuilds without running `__post_init__`, because JAX
-rebuilds with tracers, axis specs or batched [D, N, ...] leaves, not one robot's settings.
+fields are static aux data, and gives it `.replace(**updates)` (a validated copy); its unflatten
+rebuilds without running `__post_init__`, because JAX rebuilds with tracers, axis specs or
+batched [D, N, ...] leaves, not one robot's settings.
 `check` is the one-line validation a `__post_init__` calls on concrete values.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Optional, Sequence
 
 import jax
@@ -58,6 +60,7 @@ def register(cls: type, numeric: Sequence[str], static: Sequence[str] = ()) -> N
 
     jax.tree_util.register_pytree_with_keys(cls, flatten, unflatten)
     cls.NUMERIC_FIELDS = numeric
+    cls.replace = lambda self, **updates: dataclasses.replace(self, **updates)
 
 
 def vmap_axes(params: Any, *batched: str) -> Any:
