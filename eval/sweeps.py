@@ -12,6 +12,9 @@ ablations "no_composite" (kappa = 0), "no_forgetting" (lambda0 = 0), "ungated" (
 gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob"
 (rl2ac_jax/laws.py). Robots of the same (law, variant) share one program; the original,
 baseline, proposed and the settings-only ablations all run in the RL2AC program.
+
+Each robot is a `Row` (eval/batch.py, which stacks rows into a batch); the jitted programs come
+from eval/programs.py, keyed by the env config, the batch's shapes and in_axes and the steps.
 """
 
 from __future__ import annotations
@@ -20,17 +23,16 @@ import dataclasses
 from typing import Optional, Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
 from envs.a1 import disturbance as dist_lib
-from envs.a1.env import A1Env, VmapEnv
-from eval import metrics
-from eval.rollout import make_rollout
+from eval import batch as batch_lib
+from eval import metrics, programs
+from eval.batch import Row
 from rl2ac_jax import controller as ctrl_lib
-from rl2ac_jax import pytree_params
 from rl2ac_jax import sharding
+
 
 @dataclasses.dataclass(frozen=True)
 class ModeSpec:
@@ -56,9 +58,6 @@ MODE_SPECS = {
     "dob": ModeSpec(law="dob"),
 }
 MODES = tuple(MODE_SPECS)
-# Per-robot settings each law's Params takes from a condition (vmapped: one program, any grid).
-LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0"), "rl2ac_ungated": ("kappa", "lambda0", "k0"),
-              "integral": ("ki", "tau_i_max"), "dob": ("cutoff", "d_max")}
 CLIMB_HEIGHT = 0.3  # m: a robot "climbed" the stairs when its base rose two 0.15 m steps (Fig. 9)
 
 
@@ -99,9 +98,9 @@ def mode_settings(cond: Condition, mode: str) -> dict:
     return dict(cond.law_settings.get(spec.law, {}))
 
 
-def _robots(conditions: Sequence[Condition], num_robots: int):
-    """Flattened robot list: (group index, disturbance, adapt, command, settings)."""
-    groups, rows = [], []
+def rows(conditions: Sequence[Condition], num_robots: int) -> tuple[list, list[Row]]:
+    """(groups [(condition, mode)], rows): num_robots Rows per group, group by group."""
+    groups, out = [], []
     for cond in conditions:
         for mode in cond.modes:
             if mode not in MODES:
@@ -109,9 +108,10 @@ def _robots(conditions: Sequence[Condition], num_robots: int):
             gi = len(groups)
             groups.append((cond, mode))
             spec = MODE_SPECS[mode]
-            d = cond.disturbance if spec.disturbed else dist_lib.none()
-            rows += [(gi, d, 1.0 if spec.adapt else 0.0, cond.command, mode_settings(cond, mode), cond.terrain)] * num_robots
-    return groups, rows
+            row = Row(gi, cond.disturbance if spec.disturbed else dist_lib.none(), cond.command, adapt=spec.adapt,
+                      settings=mode_settings(cond, mode), tile=tuple(cond.terrain[1:]) if cond.terrain else None)
+            out += [row] * num_robots
+    return groups, out
 
 
 def _terrain_kind(conditions) -> str:
@@ -142,99 +142,54 @@ def run(
     if seconds <= 0:
         raise ValueError(f"seconds={seconds}: must be > 0")
     kind = _terrain_kind(conditions)
-    groups, rows = _robots(conditions, num_robots)
+    groups, rs = rows(conditions, num_robots)
     # robots of one (law, variant) share a program; each program's robots run in chunks
     by_program: dict = {}
-    for i, r in enumerate(rows):
-        spec = MODE_SPECS[groups[r[0]][1]]
-        by_program.setdefault((spec.law, spec.variant or variant), []).append(i)
-    first_law, first_variant = next(iter(by_program))
-    dt = _env(first_variant, kind, first_law).dt  # an env the sweep builds anyway
+    for i, r in enumerate(rs):
+        spec = MODE_SPECS[groups[r.group][1]]
+        by_program.setdefault(programs.eval_config(spec.law, spec.variant or variant, kind), []).append(i)
+    dt = programs.env(next(iter(by_program))).dt  # an env the sweep builds anyway
     steps = int(round(seconds / dt))
     order, records = [], []
-    for (law, var), members in by_program.items():
+    for config, members in by_program.items():
         order += members
-        records.append(_run_program(law, var, kind, [rows[i] for i in members], checkpoint_policy, steps,
-                                    seed, max_batch, progress, shard))
+        records.append(_run_program(config, [rs[i] for i in members], checkpoint_policy, steps, seed, max_batch,
+                                    progress, shard))
     rec = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1), *records)
     inverse = np.argsort(np.asarray(order))
     rec = jax.tree_util.tree_map(lambda x: x[:, inverse], rec)  # back to row order
-    return [_group(gi, cond, mode, rows, rec, dt, warmup) for gi, (cond, mode) in enumerate(groups)]
+    gidx = np.array([r.group for r in rs])
+    return [group(cond, mode, jax.tree_util.tree_map(lambda x: x[:, gidx == gi], rec), dt, warmup)
+            for gi, (cond, mode) in enumerate(groups)]
 
 
-def _law_params(env: A1Env, law: str, part) -> tuple:
-    """(Params with per-robot [chunk] settings, its vmap axes) for one chunk of rows."""
-    base = env.ctrl_params
-    fields = LAW_FIELDS.get(law, ())
-    defaults = {f: getattr(base, f) for f in fields}
-    per_robot = {f: jnp.asarray([float(r[4].get(f, defaults[f])) for r in part], jnp.float32) for f in fields}
-    params = base.replace(**per_robot)
-    return params, pytree_params.vmap_axes(params, *fields)
-
-
-def _run_program(law, variant, kind, rows, checkpoint_policy, steps, seed, max_batch, progress, shard):
-    """Records [T, len(rows), ...] of these rows' robots, all in the (law, variant) program."""
-    env = _env(variant, kind, law)
+def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, max_batch, progress, shard):
+    """Records [T, len(rows), ...] of these rows' robots, all in the program of env `config`."""
+    env = programs.env(config)
     B = len(rows)
     chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
     chunk = -(-chunk // jax.device_count()) * jax.device_count()  # splits evenly over devices
     n_chunks = -(-B // chunk)
     records = []
-    bar = tqdm(total=n_chunks, desc=f"rollouts ({law})", disable=not progress or n_chunks == 1, leave=False)
+    bar = tqdm(total=n_chunks, desc=f"rollouts ({config.controller})", disable=not progress or n_chunks == 1,
+               leave=False)
     for ci in range(n_chunks):
         idx = [min(i, B - 1) for i in range(ci * chunk, (ci + 1) * chunk)]  # pad the last chunk
-        part = [rows[i] for i in idx]
-        dists = dist_lib.stack([r[1] for r in part])
-        params, axes = _law_params(env, law, part)
-        model, in_axes = dist_lib.batch_model(env.mjx_model, dists)
         keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), ci), chunk)
-        command = jnp.asarray([r[3] for r in part], jnp.float32)
-        adapt = jnp.asarray([r[2] for r in part], jnp.float32)
-        tiles = jnp.asarray([env.tile(r[5][1], r[5][2]) if r[5] else (0, 0) for r in part], jnp.int32)
-        reset_fn, rollout_fn = _programs(variant, kind, steps, in_axes, axes, law)
-        state = reset_fn(model, keys, dists, params, command, adapt, tiles)
+        b = batch_lib.build(env, [rows[i] for i in idx], keys)
+        program = programs.compiled(config, b, steps)
+        model, state = b.model, program.start(b)
         if shard:  # robots split over every device (one program, SPMD)
             model, state = sharding.shard_batch((model, state), chunk)
-        _, rec = rollout_fn(sharding.replicate(checkpoint_policy) if shard else checkpoint_policy, model, state)
+        _, rec = program.rollout(sharding.replicate(checkpoint_policy) if shard else checkpoint_policy, model, state)
         records.append(jax.tree_util.tree_map(np.asarray, rec))
         bar.update(1)
     bar.close()
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1)[:, :B], *records)
 
 
-_ENVS: dict = {}
-_PROGRAMS: dict = {}
-
-
-def _env(variant: str, kind: str = "flat", law: str = "rl2ac") -> A1Env:
-    if (variant, kind, law) not in _ENVS:
-        _ENVS[variant, kind, law] = A1Env(controller=law, variant=variant, terrain=kind, auto_reset=False,
-                                          episode_length=10**9)
-    return _ENVS[variant, kind, law]
-
-
-def _axes_key(tree) -> tuple:
-    """A hashable key of a vmap in_axes pytree: its structure and its leaves (0 / None)."""
-    leaves, treedef = jax.tree_util.tree_flatten(tree, is_leaf=lambda x: x is None)
-    return treedef, tuple(leaves)  # a PyTreeDef hashes and compares by structure and aux data
-
-
-def _programs(variant, kind, steps, in_axes, axes, law="rl2ac"):
-    """The jitted reset and rollout for (variant, terrain, steps, law, in_axes, axes), built once
-    per process: everything that changes the program is in the key."""
-    key = (variant, kind, steps, law, _axes_key(in_axes), _axes_key(axes))
-    if key not in _PROGRAMS:
-        env = _env(variant, kind, law)
-        flat = kind == "flat"
-        reset = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(env, m, in_axes).reset(
-            k, d, p, axes, cm, a, tile=None if flat else t))
-        _PROGRAMS[key] = (reset, make_rollout(env, in_axes, steps))
-    return _PROGRAMS[key]
-
-
-def _group(gi, cond, mode, rows, rec, dt, warmup) -> Group:
-    sel = np.array([i for i, r in enumerate(rows) if r[0] == gi])
-    r = jax.tree_util.tree_map(lambda x: x[:, sel], rec)
+def group(cond: Condition, mode: str, r, dt: float, warmup: float) -> Group:
+    """The Group of one (condition, mode) from its robots' records r (rollout.Record [T, R, ...])."""
     cmd = np.asarray(cond.command, np.float64)
     alive = r.alive
     per_robot = {

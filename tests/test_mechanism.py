@@ -1,114 +1,22 @@
-"""Tests of eval/mechanism.py (Section IV analysis): J^T F against MuJoCo C for a standing robot,
-the stance/swing split and stance phase on crafted contacts, the Eq. (7) fit on synthetic data,
-and the experiment end to end (2 robots x 0.2 s, untrained policy)."""
+"""Tests of the mechanism study (Section IV analysis; eval/mechanism.py, mechanism_stats.py,
+mechanism_report.py): the stance/swing split and stance phase on crafted contacts, the statistics
+and the Eq. (7) fit on synthetic data, a standing robot through the study's own rollout, and the
+experiment end to end (2 robots x 0.2 s, untrained policy). J^T F itself is tested against
+MuJoCo C in tests/test_contact.py."""
 
 import json
 
 import jax
-import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from envs.a1 import constants as c
 from envs.a1 import disturbance as D
-from envs.a1 import model as a1_model
 from eval import __main__ as cli
 from eval import experiments
 from eval import mechanism as mech
+from eval import mechanism_stats as stats
 from eval import policies
-
-G = 9.81
-
-
-def _pd(d):
-    return c.KP * (c.Q_DEFAULT - d.qpos[7:19]) - c.KD * d.qvel[6:18]
-
-
-@pytest.fixture(scope="module")
-def standing():
-    """A robot that has stood under PD at the default pose for 3 s (MuJoCo C), forward'ed."""
-    mj = a1_model.load_mj_model()
-    d = mujoco.MjData(mj)
-    mujoco.mj_resetDataKeyframe(mj, d, mj.key(c.HOME_KEYFRAME).id)
-    for _ in range(3000):
-        d.ctrl[:] = _pd(d)
-        mujoco.mj_step(mj, d)
-    d.ctrl[:] = _pd(d)
-    mujoco.mj_forward(mj, d)
-    return mj, d
-
-
-@pytest.fixture(scope="module")
-def mjx_terms():
-    """jit(data -> (F [4, 3], tau_m [12], per-contact force, J, qfrc_constraint)) after mjx.forward."""
-
-    def fn(m, d):
-        d = mjx.forward(m, d)
-        feet, tau_m = mech.contact_torque(m, d)
-        force, jac, _ = mech.contact_terms(m, d)
-        return feet, tau_m, force, jac, d.qfrc_constraint, d._impl.contact.geom
-
-    return jax.jit(fn)
-
-
-def _c_contacts(mj, d):
-    """MuJoCo C: ground force on each foot [4, 3] (world) and -sum J^T f over the joints [12]."""
-    ids = a1_model.default_ids()
-    feet, tau = np.zeros((4, 3)), np.zeros(12)
-    f6, jacp = np.zeros(6), np.zeros((3, mj.nv))
-    for i in range(d.ncon):
-        con = d.contact[i]
-        mujoco.mj_contactForce(mj, d, i, f6)  # contact frame, force on geom2
-        foot_geom, sign = (con.geom2, 1.0) if con.geom2 in ids.foot_geoms else (con.geom1, -1.0)
-        f = sign * con.frame.reshape(3, 3).T @ f6[:3]
-        feet[list(ids.foot_geoms).index(foot_geom)] += f
-        mujoco.mj_jac(mj, d, jacp, None, con.pos, mj.geom_bodyid[foot_geom])
-        tau -= jacp[:, 6:18].T @ f
-    return feet, tau
-
-
-def test_standing_contact_forces_balance_weight_and_match_mujoco_c(standing, mjx_terms):
-    mj, d = standing
-    assert np.abs(d.qvel).max() < 0.2, "not standing still"
-    m = a1_model.load_mjx_model(mj)
-    feet, tau_m, force, jac, qfrc_constraint, geom = (np.asarray(x) for x in mjx_terms(m, mjx.put_data(mj, d)))
-    weight = mj.body_subtreemass[0] * G  # 12.453 kg
-    assert feet[:, 2].sum() == pytest.approx(weight, rel=0.02)  # measured 0.4 %
-    assert np.all(feet[:, 2] > 0.15 * weight)  # every foot carries load
-    c_feet, c_tau = _c_contacts(mj, d)
-    np.testing.assert_allclose(feet, c_feet, atol=0.5)  # N; measured <= 0.09 N
-    np.testing.assert_allclose(tau_m, c_tau, atol=0.05)  # Nm; measured <= 0.012 Nm
-    np.testing.assert_allclose(c_tau, -d.qfrc_constraint[6:18], atol=1e-9)  # C: only the feet constrain
-    np.testing.assert_allclose(tau_m, -qfrc_constraint[6:18], atol=1e-3)  # the same identity in MJX
-    # Sign: in static stance the PD torque balances tau_m plus the leg's own gravity (qfrc_bias).
-    np.testing.assert_allclose(d.ctrl, tau_m + d.qfrc_bias[6:18], atol=0.1)  # measured <= 0.015 Nm
-    assert np.all(tau_m[2::3] > 3.0)  # calves: the knee must extend against the ground reaction
-    # A foot's force loads only its own leg's joints; the knee spheres' contacts (in the contact
-    # list, not touching while standing) carry no force into J^T F.
-    ids = a1_model.default_ids()
-    assert jac.shape[0] == 8  # 4 foot and 4 knee sphere-plane contacts
-    for i in range(jac.shape[0]):
-        feet_here = [k for k in range(4) if ids.foot_geoms[k] in geom[i]]
-        if not feet_here:
-            assert set(geom[i].tolist()) & set(ids.knee_geoms.tolist()), geom[i]
-            np.testing.assert_array_equal(force[i], 0.0)
-            continue
-        foot = feet_here[0]
-        other = np.ones(12, bool)
-        other[3 * foot:3 * foot + 3] = False
-        assert np.abs(jac[i][:, other]).max() == 0.0 and np.abs(jac[i][:, ~other]).max() > 0.01
-
-
-def test_no_contact_torque_in_the_air(standing, mjx_terms):
-    mj, d0 = standing
-    d = mujoco.MjData(mj)
-    d.qpos[:], d.qvel[:] = d0.qpos, 0.0
-    d.qpos[2] += 0.5
-    feet, tau_m = (np.asarray(x) for x in mjx_terms(a1_model.load_mjx_model(mj), mjx.put_data(mj, d))[:2])
-    np.testing.assert_allclose(feet, 0.0, atol=1e-6)
-    np.testing.assert_allclose(tau_m, 0.0, atol=1e-6)
-
 
 # ---- stance / swing split on crafted contacts ----------------------------------------------------
 
@@ -118,14 +26,14 @@ def test_stance_mask_and_phase_from_crafted_contacts():
     contact = np.zeros((9, 1, 4))
     contact[:, 0, 1] = seq  # FL walks; FR, RR, RL in the air
     contact[:, 0, 2] = [1, 1, 0, 0, 0, 0, 0, 1, 1]  # RR: runs cut by both window ends
-    stance = mech.stance_mask(contact)
+    stance = stats.stance_mask(contact)
     assert stance.shape == (9, 1, 12)
     np.testing.assert_array_equal(stance[:, 0, 3:6], np.repeat(seq[:, None] > 0.5, 3, 1))  # FL's 3 joints
     assert not stance[:, 0, :3].any() and not stance[:, 0, 9:].any()
-    phase = mech.stance_phase(contact)[:, 0]
+    phase = stats.stance_phase(contact)[:, 0]
     np.testing.assert_allclose(phase[:, 1], [np.nan, 0, 1 / 3, 2 / 3, np.nan, np.nan, 0, 0.5, np.nan])
     assert np.isnan(phase[:, 2]).all() and np.isnan(phase[:, 0]).all()  # cut runs and swing: unknown
-    td = mech.touchdown_mask(contact)[:, 0]
+    td = stats.touchdown_mask(contact)[:, 0]
     np.testing.assert_array_equal(np.flatnonzero(td[:, 1]), [1, 6])
     np.testing.assert_array_equal(np.flatnonzero(td[:, 2]), [7])  # t = 0 is not a touch-down
 
@@ -144,7 +52,7 @@ def test_joint_stats_split_stance_and_swing():
     rng = np.random.default_rng(0)
     contact = np.zeros((T, R, 4))
     contact[::2] = 1.0  # every other sample in stance, all feet
-    on = mech.stance_mask(contact)
+    on = stats.stance_mask(contact)
     q = rng.normal(size=(T, R, 12)) * 0.1
     gap = rng.uniform(0.05, 0.15, size=(T, R, 12))
     a = q + np.where(on, gap, 0.0)  # tracks in swing, a gap in stance
@@ -152,7 +60,7 @@ def test_joint_stats_split_stance_and_swing():
     alive = np.ones((T, R))
     alive[30:, 1] = 0.0  # robot 1 falls: its later samples do not count
     rec = _record(T, R, a=a, q=q, tau_m=tau_m, contact=contact, alive=alive)
-    rows = {(r["phase"], r["joint"]): r for r in mech.joint_stats(rec, np.arange(R), 4, "crafted")}
+    rows = {(r["phase"], r["joint"]): r for r in stats.joint_stats(rec, np.arange(R), 4, "crafted")}
     assert len(rows) == 36
     st, sw = rows[("stance", "RL_calf")], rows[("swing", "RL_calf")]
     assert rows[("stance_after_touchdown", "RL_calf")]["n"] == 0  # every stance sample is a touch-down here
@@ -177,7 +85,7 @@ def test_standing_policy_shows_tau_e_equals_tau_m_plus_leg_gravity():
     policy = policy.replace(actor_params=jax.tree_util.tree_map(np.zeros_like, policy.actor_params))
     rec, gidx, dt = mech.simulate(policy, mech.groups()[:1], 4, 2.0)
     assert rec.alive[-1].min() == 1.0 and rec.contact[50:].min() == 1.0  # all four feet down
-    rows = [r for r in mech.joint_stats(rec, np.arange(4), int(round(1.0 / dt)), "stand") if r["phase"] == "stance"]
+    rows = [r for r in stats.joint_stats(rec, np.arange(4), int(round(1.0 / dt)), "stand") if r["phase"] == "stance"]
     for r in rows:
         assert r["n"] == 200
         assert r["corr"] > 0.95 and 0.9 < r["slope"] < 1.15 and r["r2_identity_with_bias"] > 0.9, r
@@ -185,9 +93,9 @@ def test_standing_policy_shows_tau_e_equals_tau_m_plus_leg_gravity():
 
 def test_agreement_identity():
     x = np.linspace(-1, 1, 50)
-    ag = mech.agreement(x, x)
+    ag = stats.agreement(x, x)
     assert ag["corr"] == pytest.approx(1.0) and ag["slope"] == pytest.approx(1.0) and ag["r2_identity"] == pytest.approx(1.0)
-    assert mech.agreement(x, -x)["corr"] == pytest.approx(-1.0)
+    assert stats.agreement(x, -x)["corr"] == pytest.approx(-1.0)
 
 
 # ---- Eq. (7) fit -----------------------------------------------------------------------------------
@@ -199,12 +107,12 @@ def test_fit_recovers_known_gain():
     phi = rng.normal(0.05, 0.1, size=(2000, 3))
     dtau = phi * k_true + rng.normal(0, 0.1, size=phi.shape)
     for j in range(3):
-        fit = mech.fit_gain(phi[:, j], dtau[:, j])
+        fit = stats.fit_gain(phi[:, j], dtau[:, j])
         assert fit["k_u"] == pytest.approx(k_true[j], rel=0.02)
         assert fit["r2"] > 0.95 and fit["corr"] * np.sign(k_true[j]) > 0.95 and fit["n"] == 2000
-    const = mech.fit_gain(np.full(10, 0.2), np.full(10, 3.0))  # a constant torque, constant phi
+    const = stats.fit_gain(np.full(10, 0.2), np.full(10, 3.0))  # a constant torque, constant phi
     assert const["k_u"] == pytest.approx(15.0) and const["r2"] == pytest.approx(1.0) and const["corr"] is None
-    none = mech.fit_gain(phi[:, 0], np.zeros(2000))
+    none = stats.fit_gain(phi[:, 0], np.zeros(2000))
     assert none["k_u"] == pytest.approx(0.0) and none["r2"] is None
 
 
@@ -215,14 +123,54 @@ def test_demanded_torque_joint_torque_and_payload():
     tau_m = np.zeros((T, R, 12))
     tau_m[1:5, 0, :] = np.arange(4)[:, None] * 1.0 + 10.0
     nominal = _record(T, R, tau_m=tau_m, contact=contact)
-    profile = mech.nominal_profile(nominal, np.arange(R), 0)
+    profile = stats.nominal_profile(nominal, np.arange(R), 0)
     np.testing.assert_allclose(profile[1], 11.5)  # overall stance mean
-    leg = mech.demanded_torque(nominal, np.arange(R), D.leg_torque("FR"), profile)
+    leg = stats.demanded_torque(nominal, np.arange(R), D.leg_torque("FR"), profile)
     np.testing.assert_allclose(leg[3, 0, :3], [10.3, -4.82, -5.88], rtol=1e-6)  # -tau_d
     np.testing.assert_allclose(leg[3, 0, 3:], 0.0)
     loaded = _record(T, R, tau_m=tau_m + 5.0 * (contact.repeat(3, -1) > 0), contact=contact)
-    dtau = mech.demanded_torque(loaded, np.arange(R), D.payload(10.0), profile)
+    dtau = stats.demanded_torque(loaded, np.arange(R), D.payload(10.0), profile)
     np.testing.assert_allclose(dtau[1:5, 0], 5.0, atol=1e-9)  # phase-matched: exactly the extra 5 Nm
+
+
+def test_the_studys_statistics_come_from_its_records_alone():
+    """mechanism.analyse on crafted records of every group (no simulation): all feet step with a
+    period of 8 samples (stance 4); nominal tau_m = 10 + (sample in the stance run); every payload
+    robot has 7 Nm more in stance; a - q_r = 0.1 rad; K_hat = 3 for RL2AC. By hand: the payloads'
+    Delta_tau is 7 Nm on every joint, so K_u = 7 / 0.1 = 70 with R^2 = 1; the RF torque's is
+    -tau_d on the FR leg (K_u = 10.3 / 0.1 = 103 at its hip) and 0 elsewhere; 16 of the 36
+    samples after t0 = 4 are stance (duty 4/9)."""
+    gs = mech.groups()
+    gidx = np.array([r.group for r in mech.rows(gs, 2)])
+    T, B, t0 = 40, gidx.size, 4
+    pos = np.arange(T) % 8
+    on = (pos < 4).astype(float)[:, None, None] * np.ones((1, B, 4))
+    stance = np.repeat(on, 3, axis=-1) > 0  # [T, B, 12]
+    disturbed = np.array([gs[g].mode != "original" for g in gidx])
+    tau_m = np.where(stance, 10.0 + pos[:, None, None] + 7.0 * disturbed[None, :, None], 0.0)
+    q_ref = np.full((T, B, 12), 0.2)
+    proposed = np.array([gs[g].mode == "proposed" for g in gidx])
+    k_hat = np.broadcast_to(3.0 * proposed[None, :, None], (T, B, 12))
+    rec = _record(T, B, a=q_ref + 0.1, q_ref=q_ref, tau_m=tau_m, contact=on, k_hat=k_hat, vx=np.full((T, B), 0.25))
+    res = mech.analyse(rec, gidx, gs, t0, 0.02)
+    assert [r["condition"] for r in res["rows"]] == [g.name for g in gs]
+    for r in res["rows"]:
+        assert r["mean_vx"] == pytest.approx(0.25) and r["fall_rate"] == 0.0
+        np.testing.assert_allclose(r["duty_factor"], 16 / 36)
+    assert all(r["n"] == 5 * 2 * 16 for r in res["pooled"] if r["phase"] == "stance")  # Part A robots only
+    eq7 = {(r["disturbance"], r["joint"]): r for r in res["eq7"]}
+    assert len(eq7) == 12 * len(mech.disturbances())
+    for name in ("payload_19kg", "dumbbell_3kg_right"):
+        for j in stats.JOINTS:
+            r = eq7[name, j]
+            for mode in ("baseline", "proposed"):
+                assert r[f"dtau_mean_{mode}"] == pytest.approx(7.0)
+                assert r[f"k_u_{mode}"] == pytest.approx(70.0) and r[f"r2_{mode}"] == pytest.approx(1.0)
+            assert r["k_hat_final"] == pytest.approx(3.0)
+    for j, tau_d in zip(("FR_hip", "FR_thigh", "FR_calf"), D.RF_LEG_TORQUE):
+        assert eq7["rf_torque", j]["dtau_mean_baseline"] == pytest.approx(-tau_d, rel=1e-6)
+        assert eq7["rf_torque", j]["k_u_baseline"] == pytest.approx(-tau_d / 0.1, rel=1e-6)
+    assert eq7["rf_torque", "RL_calf"]["k_u_baseline"] == 0.0 and eq7["rf_torque", "RL_calf"]["r2_baseline"] is None
 
 
 # ---- the experiment ------------------------------------------------------------------------------
@@ -248,15 +196,15 @@ def test_experiment_end_to_end(tmp_path):
     d = tmp_path / "mechanism"
     res = json.loads((d / "results.json").read_text())
     assert res["experiment"] == "mechanism" and "untrained" in res["settings"]["policy"]
-    assert res["joints"] == mech.JOINTS
+    assert res["joints"] == stats.JOINTS
     n_groups = len(mech.COMMANDS) + 2 * len(mech.disturbances())
     assert len(res["rows"]) == n_groups and all(r["num_robots"] == 2 for r in res["rows"])
     assert {r["mode"] for r in res["rows"]} == {"original", "baseline", "proposed"}
-    per_group = 12 * len(mech.PHASES)
+    per_group = 12 * len(stats.PHASES)
     assert len(res["pooled"]) == per_group and len(res["per_joint"]) == per_group * n_groups
     keys = {"phase", "joint", "n", "gap_mean", "tau_e_rms", "tau_m_rms", "corr", "slope", "r2_fit", "r2_identity"}
     for r in res["pooled"] + res["per_joint"]:
-        assert keys <= set(r) and r["phase"] in mech.PHASES
+        assert keys <= set(r) and r["phase"] in stats.PHASES
         assert r["gap_mean"] is None or r["gap_mean"] >= 0.0
         assert r["corr"] is None or -1.0 - 1e-9 <= r["corr"] <= 1.0 + 1e-9
     assert sum(r["n"] for r in res["pooled"]) > 0

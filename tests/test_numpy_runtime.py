@@ -1,5 +1,6 @@
 """The deployment path without JAX (issue 15): rl2ac_jax/numpy_runtime.py against the JAX code,
-eval/export.py's file and its errors, and eval/sim2sim.py's native MuJoCo loop against the MJX env.
+eval/export.py's file and its errors, and the native MuJoCo loop (eval/native_a1.py, run by
+eval/sim2sim.py) against the MJX env.
 
 CPU, one robot; the MJX programs (env reset, env step, mjx.step) are jitted once per module.
 """
@@ -21,7 +22,7 @@ from envs.a1 import constants as c
 from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
-from eval import export, policies, sim2sim
+from eval import export, native_a1, policies, sim2sim
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax import policy as policy_lib
@@ -241,7 +242,7 @@ def test_actuator_model_matches_env():
     tau, qd = rng.normal(0, 30, 12), rng.normal(0, 1, 12)
     strength, fric, damp = rng.uniform(0.8, 1.1, 12), rng.uniform(0, 1, 12), rng.uniform(0, 0.1, 12)
     ref = actuator.deliver(*(jnp.asarray(x, jnp.float32) for x in (tau, qd, strength, fric, damp)), c.TORQUE_LIMIT)
-    np.testing.assert_allclose(sim2sim.deliver(tau, qd, strength, fric, damp, c.TORQUE_LIMIT), ref, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(native_a1.deliver(tau, qd, strength, fric, damp, c.TORQUE_LIMIT), ref, rtol=1e-5, atol=1e-5)
 
 
 # ---- sim-to-sim against the MJX env ------------------------------------------------------------
@@ -269,13 +270,13 @@ def numpy_policy(npz):
 
 def _loop(policy, env, start):
     p = env.ctrl_params  # the env's own RL2AC settings
-    return sim2sim.Loop(policy, sim2sim.numpy_disturbance(DIST), start, adapt=1.0, obs_noise=0.0, cfg=env.config,
+    return native_a1.Loop(policy, native_a1.numpy_disturbance(DIST), start, adapt=1.0, obs_noise=0.0, cfg=env.config,
                         settings=dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0))
 
 
 def test_native_obs_matches_env_reset(mjx_env, numpy_policy):
     env, _, state, _ = mjx_env
-    loop = _loop(numpy_policy, env, sim2sim.start_from_env(state))
+    loop = _loop(numpy_policy, env, native_a1.start_from_env(state))
     assert np.max(np.abs(loop.history.flat - np.asarray(state.obs["history"]))) <= 1e-4
     assert np.max(np.abs(loop.history.newest - np.asarray(state.obs["state"]))) <= 1e-4
     assert np.abs(np.asarray(state.obs["state"])[9:21]).max() > 0.01  # joint noise: q - q_default is not 0
@@ -309,7 +310,7 @@ def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
     data = jax.jit(mjx.forward)(model, state.pipeline_state.replace(
         qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32)))  # contacts of this state
     obs = env._policy_obs(data.qpos, data.qvel, state.info["command"], jnp.zeros(12))
-    loop = _loop(numpy_policy, env, sim2sim.start_from_env(state.replace(pipeline_state=data)))
+    loop = _loop(numpy_policy, env, native_a1.start_from_env(state.replace(pipeline_state=data)))
     assert np.max(np.abs(loop.history.newest - np.asarray(obs))) <= 1e-4  # the native o_t of this state
     # older frames made distinct, in both, so that the stacking order shows after the step
     older = np.random.default_rng(5).normal(0.0, 0.3, (env_lib.HISTORY - 1, 45)).astype(np.float32)
@@ -399,7 +400,7 @@ def test_viewer_without_display_is_one_line(monkeypatch, capsys):
 def test_sim2sim_payload_is_the_envs(mjx_env):
     """NativeA1 puts the env's add_payload fields into the MjModel (plus mj_setConst)."""
     _, model, _, _ = mjx_env
-    sim = sim2sim.NativeA1(sim2sim.numpy_disturbance(DIST))
+    sim = native_a1.NativeA1(native_a1.numpy_disturbance(DIST))
     for f in a1_model.PAYLOAD_FIELDS:
         np.testing.assert_allclose(getattr(sim.model, f), getattr(model, f), rtol=1e-5, atol=1e-6)
     assert sim.model.body_mass.sum() == pytest.approx(c.MASS_TOTAL + 5.0, abs=1e-5)

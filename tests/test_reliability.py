@@ -37,7 +37,8 @@ from envs.a1 import disturbance as D
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
 from envs.a1.env import A1Env, VmapEnv
-from eval import policies, sweeps
+from eval import batch as batch_lib
+from eval import policies, programs, sweeps
 from eval.rollout import make_rollout
 from rl2ac_jax import checkpoint_io
 from rl2ac_jax import controller as C
@@ -135,7 +136,8 @@ def runs():
     """The sweep program's RL2AC rollout (obs noise on, measured torque without the external
     torque) and the PD auto-reset env's steps (no obs noise, measured_torque_includes_external,
     per-robot kappa), from the same initial states with the same actions."""
-    env = sweeps._env("diagonal")
+    config = programs.eval_config()
+    env = programs.env(config)
     ar = A1Env(controller="pd", episode_length=EPISODE, random_initial_step=False, obs_noise=0.0,
                measured_torque_includes_external=True)
     model, axes = D.batch_model(env.mjx_model, DISTS)
@@ -144,9 +146,12 @@ def runs():
     params = base.replace(kappa=jnp.asarray(KAPPA), lambda0=jnp.full(B, s["lambda0"], jnp.float32),
                           k0=jnp.full(B, s["k0"], jnp.float32))
     p_axes = C.vmap_axes(params, "kappa", "lambda0", "k0")
-    reset, rollout_fn = sweeps._programs("diagonal", "flat", STEPS, axes, p_axes)
     keys = jax.random.split(jax.random.PRNGKey(7), B)
-    args = (model, keys, DISTS, params, jnp.asarray(COMMANDS), jnp.asarray(ADAPT), jnp.zeros((B, 2), jnp.int32))
+    batch = batch_lib.Batch(model=model, in_axes=axes, disturbance=DISTS, keys=keys, command=jnp.asarray(COMMANDS),
+                            adapt=jnp.asarray(ADAPT), params=params, axes=p_axes, tiles=jnp.zeros((B, 2), jnp.int32))
+    program = programs.compiled(config, batch, STEPS)
+    reset, rollout_fn = program.reset, program.rollout
+    args = batch.reset_args()
     s_ac = reset(*args)
     # (built as the sweeps build theirs: the same reset program, one compile for both)
     s_ar = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(ar, m, axes).reset(k, d, p, p_axes, cm, a))(*args)
@@ -444,14 +449,14 @@ SWEEP_MODES = ("original", "baseline", "proposed")
 
 def test_sweep_rows_give_each_mode_its_disturbance_and_adapt_flag():
     cond = sweeps.Condition("rf", SWEEP_DIST, modes=SWEEP_MODES)
-    groups, rows = sweeps._robots([cond], 2)
+    groups, rows = sweeps.rows([cond], 2)
     assert [m for _, m in groups] == list(SWEEP_MODES)
-    assert [r[0] for r in rows] == [0, 0, 1, 1, 2, 2]
-    for gi, d, adapt, command, settings, terrain in rows:
-        mode = SWEEP_MODES[gi]
-        assert _tree_equal(d, D.none() if mode == "original" else SWEEP_DIST), mode
-        assert adapt == (1.0 if mode == "proposed" else 0.0), mode
-        assert command == cond.command and settings == cond.settings and terrain is None
+    assert [r.group for r in rows] == [0, 0, 1, 1, 2, 2]
+    for r in rows:
+        mode = SWEEP_MODES[r.group]
+        assert _tree_equal(r.disturbance, D.none() if mode == "original" else SWEEP_DIST), mode
+        assert r.adapt == (mode == "proposed"), mode
+        assert r.command == cond.command and r.settings == cond.settings and r.tile is None
 
 
 @pytest.fixture(scope="module")
@@ -459,23 +464,23 @@ def sweep_run(request):
     """One tiny sweep (2 robots x 3 modes x 0.2 s, untrained policy); the reset state, the model
     and the final state of its rollout are caught on their way."""
     seen = {}
-    real = sweeps._programs
+    real = programs.compiled
 
     def spy(*args):
-        reset, rollout_fn = real(*args)
+        program = real(*args)
 
         def reset_spy(model, *rest):
-            seen["model"], seen["reset"] = model, reset(model, *rest)
+            seen["model"], seen["reset"] = model, program.reset(model, *rest)
             return seen["reset"]
 
         def rollout_spy(policy, model, state):
-            seen["final"], rec = rollout_fn(policy, model, state)
+            seen["final"], rec = program.rollout(policy, model, state)
             return seen["final"], rec
 
-        return reset_spy, rollout_spy
+        return programs.Program(reset_spy, rollout_spy)
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(sweeps, "_programs", spy)
+    mp.setattr(programs, "compiled", spy)
     request.addfinalizer(mp.undo)
     cond = sweeps.Condition("rf", SWEEP_DIST, modes=SWEEP_MODES, settings=dict(C.PAPER_SETTINGS["leg_torque"]))
     policy = jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))  # random weights, as --checkpoint untrained
@@ -498,7 +503,7 @@ def test_sweep_original_has_no_disturbance_baseline_k_hat_zero_proposed_adapts(s
     qfrc = np.asarray(seen["final"].pipeline_state.qfrc_applied)[:, 6:18]
     np.testing.assert_array_equal(qfrc[orig], 0.0)
     np.testing.assert_array_equal(qfrc[~orig], tau[~orig])
-    trunk = sweeps._env("diagonal").ids.trunk_body
+    trunk = programs.env(programs.eval_config()).ids.trunk_body
     mass = np.asarray(seen["model"].body_mass)[:, trunk]
     np.testing.assert_allclose(mass[orig], c.MASS_TRUNK, rtol=1e-6)
     np.testing.assert_allclose(mass[~orig], c.MASS_TRUNK + 3.0, rtol=1e-6)

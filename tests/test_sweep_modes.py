@@ -1,17 +1,16 @@
 """Issue 14's sweep modes (eval/sweeps.py MODE_SPECS): RL2AC's ablations and the other laws on
-the same robots and seeds, each (law, variant) in its own program, rows back in order; and the
-program cache keyed by everything that changes the program (issue 17).
+the same robots and seeds, each (law, variant) in its own program, rows back in order (the
+program cache itself: tests/test_programs.py).
 
 CPU: 2 robots x 6 modes x 0.1 s with the untrained policy (four programs compile).
 """
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from envs.a1 import disturbance as D
-from eval import policies, sweeps
+from eval import policies, programs, sweeps
 from rl2ac_jax import controller as C
 from rl2ac_jax import dob, integral
 
@@ -21,20 +20,20 @@ MODES = ("baseline", "proposed", "no_composite", "ungated", "integral", "dob")
 @pytest.fixture(scope="module")
 def swept(request):
     finals = {}
-    real = sweeps._programs
+    real = programs.compiled
 
-    def spy(variant, kind, steps, in_axes, axes, law="rl2ac"):
-        reset, rollout_fn = real(variant, kind, steps, in_axes, axes, law)
+    def spy(config, batch, steps, record=None):
+        program = real(config, batch, steps, record)
 
         def rollout_spy(policy, model, state):
-            final, rec = rollout_fn(policy, model, state)
-            finals[law] = final
+            final, rec = program.rollout(policy, model, state)
+            finals[config.controller] = final
             return final, rec
 
-        return reset, rollout_spy
+        return programs.Program(program.reset, rollout_spy)
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(sweeps, "_programs", spy)
+    mp.setattr(programs, "compiled", spy)
     request.addfinalizer(mp.undo)
     cond = sweeps.Condition("lt", D.leg_torque("FR"), modes=MODES, settings=dict(C.PAPER_SETTINGS["leg_torque"]),
                             law_settings={"integral": {"ki": 50.0}, "dob": {"cutoff": 20.0}})
@@ -75,27 +74,9 @@ def test_each_law_ran_with_its_settings(swept):
                                       np.broadcast_to(np.asarray(cond.disturbance.joint_torque)[:3], (2, 3)))
 
 
-def test_program_cache_keys_on_in_axes_and_law():
-    env = sweeps._env("diagonal")
-    _, axes1 = D.batch_model(env.mjx_model, D.stack([D.none(), D.none()]))  # per-robot body masses
-    axes2 = jax.tree_util.tree_map(lambda x: None, axes1, is_leaf=lambda x: x is None)  # one shared model
-    params = env.ctrl_params.replace(kappa=jnp.ones(2))
-    p_axes = C.vmap_axes(params, "kappa")
-    def program(*args):  # the cached reset program (the module fixture may wrap the rollout)
-        return sweeps._programs(*args)[0]
-
-    a = program("diagonal", "flat", 3, axes1, p_axes)
-    assert program("diagonal", "flat", 3, axes1, p_axes) is a
-    leaves = lambda t: jax.tree_util.tree_leaves(t, is_leaf=lambda x: x is None)  # noqa: E731
-    assert leaves(axes1) != leaves(axes2)
-    assert program("diagonal", "flat", 3, axes2, p_axes) is not a
-    assert program("diagonal", "flat", 3, axes1, C.vmap_axes(params)) is not a
-    assert program("diagonal", "flat", 3, axes1, p_axes, "rl2ac_ungated") is not a
-
-
 def test_unknown_mode_is_a_one_line_error():
     with pytest.raises(ValueError, match=r"unknown mode 'pid'"):
-        sweeps._robots([sweeps.Condition("x", D.none(), modes=("pid",))], 1)
+        sweeps.rows([sweeps.Condition("x", D.none(), modes=("pid",))], 1)
 
 
 def test_cli_modes_run_every_law_on_one_experiment(tmp_path, capsys):

@@ -1,0 +1,89 @@
+"""The evaluation's jitted programs, built once per process and keyed by all that changes them.
+
+A Program is the jitted batched reset (PITFALLS.md: jit the batched reset before its output feeds
+another jit) and the jitted rollout (eval/rollout.py, Algorithm 1 at 50 Hz / 1 kHz) for one
+batch. What a program closes over, and therefore its cache key:
+
+- the env's whole EnvConfig (frozen, hashable: law, variant, terrain, actuator randomization,
+  noise, ...); the env itself is built here from it and cached under the same config;
+- the batch's shapes and dtypes (its B, its Params structure);
+- the batch's model `in_axes` and the law Params' vmap `axes` (static: a program vmapped over one
+  set of batched fields is wrong for another);
+- the number of policy steps and the per-step record factory (rollout.record by default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Optional
+
+import jax
+import numpy as np
+
+from envs.a1.env import A1Env, EnvConfig, VmapEnv
+from eval import rollout as rollout_lib
+from eval.batch import Batch
+
+_ENVS: dict = {}
+_PROGRAMS: dict = {}
+
+
+def eval_config(law: str = "rl2ac", variant: str = "diagonal", terrain: str = "flat", **overrides) -> EnvConfig:
+    """The evaluation env: one episode per robot (no auto-reset, no time limit), the law to test."""
+    return EnvConfig(controller=law, variant=variant, terrain=terrain, auto_reset=False, episode_length=10**9,
+                     **overrides)
+
+
+def env(config: EnvConfig) -> A1Env:
+    """The A1Env of `config`, built once per process."""
+    if config not in _ENVS:
+        _ENVS[config] = A1Env(config)
+    return _ENVS[config]
+
+
+def axes_key(tree) -> tuple:
+    """A hashable key of a vmap in_axes pytree: its structure and its leaves (0 / None)."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree, is_leaf=lambda x: x is None)
+    return treedef, tuple(leaves)  # a PyTreeDef hashes and compares by structure and aux data
+
+
+def shapes_key(tree) -> tuple:
+    """A hashable key of a pytree of arrays (and Python scalars): its structure and each leaf's
+    shape and dtype."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    return treedef, tuple((np.shape(x), str(getattr(x, "dtype", type(x).__name__))) for x in leaves)
+
+
+@dataclasses.dataclass(frozen=True)
+class Program:
+    reset: Callable  # jit(model, keys, disturbance, params, command, adapt, tiles) -> State [B]
+    rollout: Callable  # jit(policy, model, state) -> (final State, records [T, B, ...])
+
+    def start(self, batch: Batch):
+        """The batch's initial states [B]."""
+        return self.reset(*batch.reset_args())
+
+
+def key(config: EnvConfig, batch: Batch, steps: int, record: Optional[Callable] = None) -> tuple:
+    """Everything the program of (config, batch, steps, record) depends on."""
+    return (config, shapes_key(batch.reset_args()), axes_key(batch.in_axes), axes_key(batch.axes), int(steps),
+            record)
+
+
+def compiled(config: EnvConfig, batch: Batch, steps: int, record: Optional[Callable] = None) -> Program:
+    """The Program for `batch` on env `config` over `steps` policy steps, built once per key.
+
+    record: (env, in_axes) -> record_fn (rollout.make_rollout's), e.g. rollout.record (default).
+    """
+    record = record or rollout_lib.record
+    k = key(config, batch, steps, record)
+    if k not in _PROGRAMS:
+        _PROGRAMS[k] = _build(env(config), batch.in_axes, batch.axes, steps, record)
+    return _PROGRAMS[k]
+
+
+def _build(e: A1Env, in_axes: Any, axes: Any, steps: int, record: Callable) -> Program:
+    flat = e.config.terrain == "flat"
+    reset = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(e, m, in_axes).reset(
+        k, d, p, axes, cm, a, tile=None if flat else t))
+    return Program(reset, rollout_lib.make_rollout(e, in_axes, steps, record(e, in_axes)))
