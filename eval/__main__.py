@@ -3,6 +3,7 @@
     python -m eval --list
     python -m eval --experiment heavy_load --num-robots 256 --out results
     python -m eval --experiment all --checkpoint checkpoints/rl2ac_a1
+    python -m eval --experiment tune --disturbance heavy_load
 """
 
 from __future__ import annotations
@@ -39,6 +40,14 @@ class Args:
     """Comma-separated modes for every condition that runs 'proposed' (eval/sweeps.py MODE_SPECS:
     original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob);
     default: each experiment's own."""
+    disturbance: str = "heavy_load"
+    """--experiment tune: the disturbance to tune on (heavy_load, leg_torque, lateral_torque, slow_motion)."""
+    tune_steps: int = 30
+    """--experiment tune: Adam steps on the settings (each on a fresh batch of robots)."""
+    tune_lr: float = 0.1
+    """--experiment tune: Adam's learning rate on log(kappa, lambda0, k0, gamma0)."""
+    tune_window: int = 0
+    """--experiment tune: policy steps per truncated-gradient window (0: the whole rollout)."""
 
 
 def _error(msg: str) -> int:
@@ -70,6 +79,9 @@ def main(argv=None) -> int:
         bad = [m for m in modes if m not in MODES]
         if bad or not modes:
             return _error(f"unknown mode {bad[0] if bad else args.modes!r}; choose from: {', '.join(MODES)}")
+    if args.tune_steps < 1 or not args.tune_lr > 0 or args.tune_window < 0:
+        return _error(f"--tune-steps must be >= 1, --tune-lr > 0, --tune-window >= 0 (got {args.tune_steps}, "
+                      f"{args.tune_lr}, {args.tune_window})")
     gpu = jax.default_backend() != "cpu"
     args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
     sweeps = [n for n in todo if experiments.REGISTRY[n].run is None]

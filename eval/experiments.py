@@ -357,6 +357,29 @@ def _mechanism(args) -> dict:
     return mechanism.run(args)
 
 
+# Disturbances `--experiment tune` tunes on: the experiment whose "proposed" condition it takes.
+TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
+
+
+def _tune(args) -> dict:
+    from eval import policies, tune
+
+    name = getattr(args, "disturbance", "heavy_load")
+    if name not in TUNE_DISTURBANCES:
+        raise SystemExit(f"error: unknown --disturbance {name!r}; choose from: {', '.join(TUNE_DISTURBANCES)}")
+    conds = [c for c in REGISTRY[name].conditions() if "proposed" in c.modes]
+    cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
+    policy, label = policies.resolve_or_exit(args.checkpoint)
+    seconds = args.seconds if args.seconds is not None else 5.0
+    grid = [(float(a), float(b), float(c)) for a, b, c in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0)]
+    payload = tune.run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
+                       seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
+                       seed=args.seed, variant=args.variant, grid=grid)
+    print("\n".join(tune.report(payload)))
+    print(f"wrote {args.out}/tune_{name}/ (results.json, learning_curve.png, table.md)")
+    return payload
+
+
 REGISTRY: dict[str, Experiment] = {
     e.name: e
     for e in [
@@ -382,5 +405,7 @@ REGISTRY: dict[str, Experiment] = {
                    "each tuned on a grid", compensators, _report_compensators, "not in the paper"),
         Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
                    gain_sweep, _report_gains, "not in the paper"),
+        Experiment("tune", "κ, λ0, k0, Γ0 tuned by gradient of a disturbed rollout (--disturbance), vs the grid "
+                   "and the paper on held-out robots", run=_tune, default_seconds=5.0, paper="not in the paper"),
     ]
 }

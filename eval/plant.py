@@ -19,22 +19,25 @@ Q_R = np.array([0.1, 0.8, -1.5])  # hip, thigh, calf of one leg (rad)
 PHI0 = np.array([0.4, -0.3, 0.35])  # a - q_r the nominal policy holds (rad)
 
 
-def rollout(params, d: jax.Array, adapt: bool, seconds: float, law=C):
+def rollout(params, d: jax.Array, adapt: bool, seconds: float, law=C, strength=1.0):
     """One plant under disturbance d [3]; returns (q - q_r [T, 3], tau_comp [T, 3], k_hat [T, ...]).
 
     law: a 1 kHz law module with the controller's API (rl2ac_jax.controller, .integral, .dob)
-    and `params` its Params; laws without a K_hat report tau_comp in its place."""
+    and `params` its Params; laws without a K_hat report tau_comp in its place.
+    strength: the motor delivers strength * tau (Table II's motor strength factor) and measures
+    it, so the prediction error eps of Eq. (11) is nonzero (1: eps = 0, kappa has no effect)."""
     a, q_r, phi0 = jnp.asarray(Q_R + PHI0), jnp.asarray(Q_R), jnp.asarray(PHI0)
     stance = jnp.full(3, 1.0 if adapt else 0.0)
 
     def body(carry, _):
         q, qd, state, tau_meas = carry
         state, tau = law.step(params, state, a, q_r, q, qd, tau_meas, stance)
+        tau = strength * tau  # delivered and measured
         qd = qd + params.dt * (tau - params.kp * phi0 + d)
         q = q + params.dt * qd
         return (q, qd, state, tau), (q - q_r, state.tau_comp, getattr(state, "k_hat", state.tau_comp))
 
-    carry = (q_r, jnp.zeros(3), law.init(params, 3), jnp.zeros(3))
+    carry = (q_r, jnp.zeros_like(q_r), law.init(params, 3), jnp.zeros_like(q_r))
     return jax.lax.scan(body, carry, None, int(round(seconds / params.dt)))[1]
 
 

@@ -47,3 +47,17 @@ def resolve(checkpoint: str | None) -> tuple[policy_lib.Policy, str]:
         return untrained_policy(jax.random.PRNGKey(0)), "untrained (random weights)"
     path = pathlib.Path(checkpoint) if checkpoint else policy_lib.DEFAULT_CHECKPOINT
     return policy_lib.load_policy(path, q_default=c.Q_DEFAULT), str(path)
+
+
+def resolve_or_exit(checkpoint: str | None) -> tuple[policy_lib.Policy, str]:
+    """resolve for a `python -m eval` runner: a bad checkpoint is a one-line error and exit 2."""
+    import sys
+
+    from rl2ac_jax.checkpoint_io import CheckpointError
+
+    try:
+        return resolve(checkpoint)
+    except (CheckpointError, FileNotFoundError, ValueError) as e:
+        print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__} "
+              "(pass --checkpoint PATH, or --checkpoint untrained for a smoke run)", file=sys.stderr)
+        raise SystemExit(2)

@@ -188,16 +188,17 @@ class State:
 def init(params: Params, num_joints: int) -> State:
     """Initial state: K_hat = 0, Gamma = Gamma0, no previous torque."""
     n = num_joints
-    g0 = jnp.asarray(params.gamma0, dtype=jnp.float32)
+    dtype = jnp.result_type(float)  # float32; float64 under jax.enable_x64 (gradient checks)
+    g0 = jnp.asarray(params.gamma0, dtype=dtype)
     if params.variant == "diagonal":
         if g0.ndim == 2:
             g0 = jnp.diagonal(g0)
-        gamma = jnp.broadcast_to(g0, (n,)).astype(jnp.float32)
-        k_hat = jnp.zeros((n,), jnp.float32)
+        gamma = jnp.broadcast_to(g0, (n,)).astype(dtype)
+        k_hat = jnp.zeros((n,), dtype)
     else:
         gamma = g0 if g0.ndim == 2 else jnp.diag(jnp.broadcast_to(g0, (n,)))
-        gamma = gamma.astype(jnp.float32)
-        k_hat = jnp.zeros((n, n), jnp.float32)
+        gamma = gamma.astype(dtype)
+        k_hat = jnp.zeros((n, n), dtype)
         g_np = _concrete(gamma)
         k0 = _concrete(params.k0)
         if g_np is not None and k0 is not None and np.linalg.norm(g_np) >= np.min(k0):
@@ -206,7 +207,7 @@ def init(params: Params, num_joints: int) -> State:
                 f"{np.linalg.norm(g_np):.3g} >= k0={params.k0}; use a smaller gamma0 "
                 f"(gamma0 * sqrt({n}) < k0 for a scalar)"
             )
-    zeros = jnp.zeros((n,), jnp.float32)
+    zeros = jnp.zeros((n,), dtype)
     return State(k_hat=k_hat, gamma=gamma, tau_prev=zeros, tau_comp=zeros)
 
 

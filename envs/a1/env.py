@@ -133,6 +133,9 @@ class EnvConfig:
     reward: RewardConfig = RewardConfig()  # weights and clipping (rewards.py)
     measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
     auto_reset: bool = True
+    # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
+    # mjx.Data per substep and recompute the step's internals (eval/tune.py); no effect forward.
+    remat_substeps: bool = False
     # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
     terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "fig22"
     terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
@@ -569,6 +572,8 @@ class A1Env(Env):
             data = mjx.step(model, data.replace(ctrl=tau))
             return (data, ctrl, tau + external), None
 
+        if cfg.remat_substeps:
+            substep = jax.checkpoint(substep)
         carry = (data, info["ctrl"], info["tau_meas"])
         (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
         return data, ctrl, tau_meas

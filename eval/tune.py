@@ -1,0 +1,204 @@
+"""`python -m eval --experiment tune --disturbance heavy_load`: RL2AC's settings tuned by gradient.
+
+Issue 18. The paper hand-tunes kappa, lambda0 and k0 per experiment (Sections VI-VII); here they
+and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed rollout
+(eval/tune_loss.py), and compared on held-out robots with two other ways of choosing them:
+
+1. **gradient**: `steps` Adam steps on theta = log(kappa, lambda0, k0, gamma0), from the paper's
+   settings; every step draws a fresh batch of training robots (initial states, Table II
+   actuator factors), so the gradient is averaged over robots and over steps.
+2. **grid**: the gain sweep's kappa x lambda0 x k0 grid (eval/experiments.py), each point scored
+   by the same loss, forward only, on the first step's training robots; the lowest wins.
+3. **paper**: the paper's settings for that disturbance.
+
+The held-out comparison runs the three settings (and PD, "baseline") as one sweep
+(eval/sweeps.py) with another seed: mean v_x with its 95% CI, fall rate, tracking error. The
+cost of each way is the wall time of its rollouts on this machine.
+
+Writes OUT/tune_<disturbance>/results.json, learning_curve.png and table.md.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from eval import batch as batch_lib
+from eval import io, sweeps
+from eval import tune_loss as T
+
+HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
+
+
+def _batch(env, cond: sweeps.Condition, num_robots: int, seed: int):
+    """(model, in_axes, keys, dists, command, adapt) of num_robots robots of one condition, built as
+    the sweeps build theirs (eval/batch.py: robot i of a seed is the same robot everywhere)."""
+    rows = [batch_lib.Row(group=0, disturbance=cond.disturbance, command=cond.command, adapt=True, robot=i)
+            for i in range(num_robots)]
+    b = batch_lib.build(env, rows, seed)
+    return b.model, b.in_axes, b.keys, b.disturbance, b.command, b.adapt
+
+
+def _timed(fn, *args):
+    """(fn(*args) with every leaf on the host, wall seconds)."""
+    t0 = time.perf_counter()
+    out = jax.tree_util.tree_map(np.asarray, fn(*args))
+    return out, time.perf_counter() - t0
+
+
+def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, clip=1.0):
+    """Adam on theta from cond.settings; returns (theta [4], curve rows, cost seconds, bad steps)."""
+    theta = T.encode(cond.settings)
+    opt = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
+    opt_state = opt.init(theta)
+    grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
+    dt = float(env.ctrl_params.dt)
+    curve, cost, skipped = [], 0.0, 0
+    for it in range(steps):
+        model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed + it)
+        ((loss, aux), grad), wall = _timed(grad_fn, theta, policy, model, keys, dists, command, adapt)
+        cost += wall if it else 0.0  # the first call compiles; its wall time is in "compile_s"
+        compile_s = wall if it == 0 else None
+        finite = bool(np.all(np.isfinite(grad)))
+        curve.append({"step": it, "loss": float(loss), "grad": [float(g) for g in grad], "finite": finite,
+                      "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"])),
+                      "settings": T.settings_of(theta, dt), "wall_s": round(wall, 3),
+                      **({"compile_s": round(compile_s, 1)} if compile_s is not None else {})})
+        if not finite:  # contact can make a gradient non-finite: skip that batch, keep theta
+            skipped += 1
+            continue
+        updates, opt_state = opt.update(jnp.asarray(grad), opt_state, theta)
+        theta = optax.apply_updates(theta, updates)
+    if steps > 1:  # count the compiled step's cost for the first one too
+        cost *= steps / (steps - 1)
+    return theta, curve, cost, skipped
+
+
+def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed):
+    """The grid's points scored by the loss on the first step's robots; (best, rows, cost seconds)."""
+    model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed)
+    fn = jax.jit(params_loss)
+    rows, cost = [], 0.0
+    for i, (kappa, lambda0, k0) in enumerate(grid):
+        params = env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0)
+        (loss, aux), wall = _timed(fn, params, policy, model, keys, dists, command, adapt)
+        cost += wall if i else 0.0
+        rows.append({"kappa": kappa, "lambda0": lambda0, "k0": k0, "loss": float(loss),
+                     "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"]))})
+    if len(grid) > 1:
+        cost *= len(grid) / (len(grid) - 1)
+    best = min(rows, key=lambda r: r["loss"])
+    return {k: best[k] for k in ("kappa", "lambda0", "k0")}, rows, cost
+
+
+def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
+    """One sweep: PD and each candidate's settings on held-out robots; summary rows by name."""
+    conds = [sweeps.Condition(f"{cond.name}|pd", cond.disturbance, command=cond.command, modes=("baseline",))]
+    conds += [sweeps.Condition(f"{cond.name}|{name}", cond.disturbance, command=cond.command, settings=s,
+                               modes=("proposed",)) for name, s in candidates.items()]
+    groups = sweeps.run(conds, policy, num_robots=num_robots, seconds=seconds, seed=seed, variant=variant,
+                        warmup=min(1.0, seconds / 4), progress=False)
+    return {g.condition.name.split("|", 1)[1]: sweeps.summary_row(g) for g in groups}
+
+
+def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out: Path, num_robots: int,
+        seconds: float, steps: int, lr: float, window: int, seed: int, variant: str,
+        grid: Sequence[tuple[float, float, float]]) -> dict:
+    """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md."""
+    if not 1 <= steps < HELD_OUT_SEED_OFFSET:
+        raise ValueError(f"tune: --tune-steps={steps} must be in [1, {HELD_OUT_SEED_OFFSET}) (step i draws "
+                         f"the robots of seed + i; the held-out robots are seed + {HELD_OUT_SEED_OFFSET})")
+    if not lr > 0:
+        raise ValueError(f"tune: --tune-lr={lr} must be > 0")
+    if window < 0:
+        raise ValueError(f"tune: --tune-window={window} must be >= 0 (0: the whole horizon)")
+    env = T.tuning_env(remat=True, variant=variant)
+    num_steps = max(1, int(round(seconds / env.dt)))
+    if window and num_steps % window:
+        raise ValueError(f"tune: {seconds:g} s is {num_steps} policy steps, not a multiple of "
+                         f"--tune-window={window}; pick a window that divides it")
+    cfg = T.LossConfig(window=window)
+    model, in_axes = _batch(env, cond, num_robots, seed)[:2]
+    loss_fn = T.make_loss(env, in_axes, num_steps, cfg)
+    params_loss = T.make_params_loss(env, in_axes, num_steps, cfg)
+    theta, curve, grad_cost, skipped = gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed)
+    grid_best, grid_rows, grid_cost = grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed)
+    tuned = T.settings_of(theta, float(env.ctrl_params.dt))
+    gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for paper and grid
+    candidates = {"paper": {"gamma0": gamma0, **cond.settings}, "grid_best": {**grid_best, "gamma0": gamma0},
+                  "tuned": tuned}
+    rows = held_out(cond, candidates, policy, num_robots, seconds, seed + HELD_OUT_SEED_OFFSET, variant)
+    payload = {
+        "experiment": f"tune_{disturbance}",
+        "disturbance": disturbance,
+        "condition": cond.name,
+        "tuned": tuned,
+        "grid_best": grid_best,
+        "paper": dict(cond.settings),
+        "held_out": rows,
+        "curve": curve,
+        "grid": grid_rows,
+        "cost_s": {"gradient": round(grad_cost, 2), "grid": round(grid_cost, 2)},
+        "skipped_steps": skipped,
+        "settings": {"policy": policy_label, "num_robots": num_robots, "seconds": seconds, "steps": steps,
+                     "lr": lr, "window": window, "seed": seed, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
+                     "variant": variant, "device": jax.devices()[0].device_kind},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    io.write_json(out / "results.json", payload)
+    plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance}")
+    io.write_text(out / "table.md", "\n".join(report(payload)) + "\n")
+    return payload
+
+
+def report(payload: dict) -> list[str]:
+    """table.md: the held-out comparison and what each way of tuning cost."""
+    s = payload["settings"]
+    lines = [f"# tune_{payload['disturbance']}: RL2AC settings by gradient vs grid vs paper", "",
+             f"Policy: {s['policy']}. Tuned on {s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
+             f"(seed {s['seed']}, window {s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
+             f"{s['held_out_seed']}. Device: {s['device']}.", "",
+             "| settings | kappa | lambda0 | k0 | gamma0 | mean v_x (m/s) | 95% CI | fall rate | tracking error |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, row in payload["held_out"].items():
+        st = row["settings"] or {}
+        cell = lambda k: f"{st[k]:.3g}" if k in st else "—"  # noqa: E731
+        lines.append(f"| {name} | {cell('kappa')} | {cell('lambda0')} | {cell('k0')} | {cell('gamma0')} | "
+                     f"{row['mean_vx']:.3f} | [{row['vx_ci95'][0]:.3f}, {row['vx_ci95'][1]:.3f}] | "
+                     f"{row['fall_rate']:.2f} | {row['tracking_error']:.3f} |")
+    c = payload["cost_s"]
+    lines += ["", f"Cost on this device: gradient {c['gradient']:.1f} s ({s['steps']} gradient steps), grid "
+              f"{c['grid']:.1f} s ({len(payload['grid'])} forward rollouts); compile time excluded. "
+              f"Non-finite gradients skipped: {payload['skipped_steps']}."]
+    return lines
+
+
+def plot_curve(curve: list[dict], path, title: str) -> None:
+    """Loss, training v_x and the four settings per gradient step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["step"] for r in curve]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    axes[0].plot(steps, [r["loss"] for r in curve], marker="o", ms=3)
+    axes[0].set(xlabel="gradient step", ylabel="loss (training robots)", title="loss")
+    axes[1].plot(steps, [r["mean_vx"] for r in curve], marker="o", ms=3, label="mean v_x")
+    axes[1].plot(steps, [r["fall_rate"] for r in curve], marker="x", ms=3, label="fall rate")
+    axes[1].set(xlabel="gradient step", title="training robots")
+    axes[1].legend()
+    for k in T.TUNED:
+        axes[2].semilogy(steps, [r["settings"][k] for r in curve], label=k)
+    axes[2].set(xlabel="gradient step", title="settings")
+    axes[2].legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    io.save_figure(fig, path)
+    plt.close(fig)

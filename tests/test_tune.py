@@ -1,0 +1,138 @@
+"""Issue 18: gradients of a disturbed rollout with respect to RL2AC's settings (eval/tune_loss.py)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.a1 import disturbance as D
+from eval import plant
+from eval import tune_loss as T
+from eval.policies import untrained_policy
+from rl2ac_jax import controller as C
+
+
+def _plant_loss(theta, strength=0.8):
+    """Mean squared q - q_r of the toy plant under a disturbance, settings from theta [4]."""
+    base = C.Params(kp=20.0, kd=2.0, kappa=1.0, lambda0=3.0, k0=50.0, gamma0=5.0)
+    err, _, _ = plant.rollout(T.with_theta(base, theta), jnp.array([3.0, -2.0, 4.0]), True, 0.5, strength=strength)
+    return jnp.mean(err ** 2)
+
+
+def test_plant_gradient_matches_central_differences():
+    """d loss / d log(kappa, lambda0, k0, gamma0) through 500 substeps of Eq. (9)-(15), in float64."""
+    with jax.enable_x64(True):
+        theta = jnp.log(jnp.array([1.0, 3.0, 50.0, 5.0]))
+        grad = np.asarray(jax.jit(jax.grad(_plant_loss))(theta))
+        h = 1e-4
+        fd = np.array([(_plant_loss(theta.at[i].add(h)) - _plant_loss(theta.at[i].add(-h))) / (2 * h)
+                       for i in range(4)])
+    assert np.all(np.abs(fd) > 1e-6), fd  # every setting matters on this plant (kappa through eps)
+    np.testing.assert_allclose(grad, fd, rtol=1e-3)
+
+
+def test_plant_kappa_has_no_gradient_without_a_prediction_error():
+    """strength 1: the measured torque is the commanded one, eps = 0 (Eq. 11), kappa does nothing."""
+    with jax.enable_x64(True):
+        grad = jax.grad(lambda th: _plant_loss(th, strength=1.0))(jnp.log(jnp.array([1.0, 3.0, 50.0, 5.0])))
+    assert grad[0] == 0.0 and np.all(np.asarray(grad[1:]) != 0.0), grad
+
+
+def test_settings_stay_positive_and_bounded():
+    theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0))
+    np.testing.assert_allclose(list(T.settings_of(theta, 0.001).values()), [1.2, 3.0, 20.0, 1.0], rtol=1e-6)
+    wild = T.settings_of(jnp.array([-30.0, 10.0, 0.0, 5.0]), 0.001)  # lambda0 e^10, gamma0 e^5 > k0 = 1
+    assert wild["kappa"] > 0 and wild["lambda0"] == pytest.approx(1000.0) and wild["gamma0"] == pytest.approx(0.95)
+    C.Params(**wild)  # the controller accepts what decode gives (dt lambda0 <= 1, |gamma0| < k0)
+    with pytest.raises(ValueError, match="kappa=0.0 must be > 0"):
+        T.encode(dict(kappa=0.0, lambda0=3.0, k0=20.0))
+    with pytest.raises(ValueError, match="window"):
+        T.LossConfig(window=-1)
+
+
+# ---- through the A1 env (MJX): one robot, a few policy steps ----------------------------------
+
+STEPS = 3
+
+
+@pytest.fixture(scope="module")
+def a1():
+    env = T.tuning_env()
+    dists = D.stack([D.payload(19.0)])
+    model, in_axes = D.batch_model(env.mjx_model, dists)
+    loss = T.make_loss(env, in_axes, STEPS)
+    args = (untrained_policy(jax.random.PRNGKey(0)), model, jax.random.split(jax.random.PRNGKey(1), 1), dists,
+            jnp.array([[0.5, 0.0, 0.0]]))
+    # a large Gamma0 and k0: K_hat moves within 60 ms, so the settings change the loss
+    theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=50.0, gamma0=20.0))
+    return dict(loss=jax.jit(loss), grad=jax.jit(jax.value_and_grad(loss, has_aux=True)), args=args, theta=theta)
+
+
+def test_a1_gradient_is_finite_and_agrees_in_sign_with_differences(a1):
+    (value, aux), grad = a1["grad"](a1["theta"], *a1["args"], jnp.ones(1))
+    grad = np.asarray(grad)
+    assert np.isfinite(value) and np.all(np.isfinite(grad)), grad
+    assert aux["costs"].shape == (STEPS,) and aux["fell"].shape == (1,)
+    fd = {h: np.array([T.finite_difference(a1["loss"], a1["theta"], i, h, *a1["args"], jnp.ones(1))
+                       for i in range(4)]) for h in (0.1, 0.05)}
+    # where two step sizes agree on the sign and the difference is above float32 and contact noise
+    # (~5e-6 here), the gradient must have that sign; at least two of the four settings qualify
+    robust = (np.sign(fd[0.1]) == np.sign(fd[0.05])) & (np.abs(fd[0.05]) > 5e-6)
+    assert robust.sum() >= 2, fd
+    assert np.all(np.sign(grad[robust]) == np.sign(fd[0.05][robust])), (grad, fd)
+    top = np.argmax(np.abs(fd[0.05]))  # the setting that matters most (gamma0 here): its size too
+    np.testing.assert_allclose(grad[top], fd[0.05][top], rtol=0.25)
+
+
+def test_a1_gradient_is_zero_when_the_adapt_gate_is_off(a1):
+    """adapt = 0: the compensation is off (stance * K_hat phi = 0), the settings cannot matter."""
+    (value, _), grad = a1["grad"](a1["theta"], *a1["args"], jnp.zeros(1))
+    assert np.isfinite(value)
+    np.testing.assert_array_equal(np.asarray(grad), np.zeros(4))
+
+
+# ---- the experiment's glue: its report and its command line -------------------------------------
+
+
+def _row(mode, vx, settings):
+    return {"mode": mode, "mean_vx": vx, "vx_ci95": [vx - 0.01, vx + 0.01], "fall_rate": 0.25,
+            "tracking_error": 0.5 - vx, "settings": settings}
+
+
+def test_report_lists_every_way_of_tuning_with_its_cost():
+    from eval import tune
+
+    tuned = dict(kappa=2.0, lambda0=1.5, k0=30.0, gamma0=3.0)
+    payload = {"disturbance": "heavy_load", "skipped_steps": 1, "grid": [{}] * 45,
+               "cost_s": {"gradient": 12.5, "grid": 40.0},
+               "settings": {"policy": "p", "num_robots": 4, "steps": 3, "seconds": 1.0, "window": 0, "seed": 0,
+                            "held_out_seed": 1000, "device": "cpu"},
+               "held_out": {"pd": _row("baseline", 0.1, None),
+                            "paper": _row("proposed", 0.2, dict(kappa=1.2, lambda0=3.0, k0=20.0)),
+                            "grid_best": _row("proposed", 0.25, dict(kappa=4.5, lambda0=1.0, k0=50.0)),
+                            "tuned": _row("proposed", 0.3, tuned)}}
+    md = "\n".join(tune.report(payload))
+    lines = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| ") and "---" not in line}
+    assert set(lines) >= {"pd", "paper", "grid_best", "tuned"}
+    assert "| 2 | 1.5 | 30 | 3 | 0.300 | [0.290, 0.310] | 0.25 |" in lines["tuned"]
+    assert "| — | — | — | — |" in lines["pd"]  # PD has no settings
+    assert "gradient 12.5 s (3 gradient steps), grid 40.0 s (45 forward rollouts)" in md
+    assert "Non-finite gradients skipped: 1" in md
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--experiment", "tune", "--tune-steps", "0"], "--tune-steps must be >= 1"),
+    (["--experiment", "tune", "--tune-window", "-2"], "--tune-window >= 0"),
+])
+def test_cli_rejects_bad_tuning_settings(argv, message, capsys):
+    from eval.__main__ import main
+
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_rejects_an_unknown_disturbance():
+    from eval.__main__ import main
+
+    with pytest.raises(SystemExit, match="unknown --disturbance 'ice'; choose from: heavy_load"):
+        main(["--experiment", "tune", "--disturbance", "ice", "--checkpoint", "untrained"])
