@@ -136,6 +136,10 @@ class EnvConfig:
     # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
     # mjx.Data per substep and recompute the step's internals (eval/tune.py); no effect forward.
     remat_substeps: bool = False
+    # Contact solver (the XML's Newton 1 iteration / 5 line-search steps by default). Dynamic gaits
+    # need >= 3 iterations to match a converged solve (benchmarks/solver_convergence.py).
+    solver_iterations: int = 1
+    ls_iterations: int = 5
     # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
     terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "fig22"
     terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
@@ -153,7 +157,7 @@ class EnvConfig:
             bad("controller", f"must be one of {laws.NAMES}")
         if self.variant not in ctrl_lib.VARIANTS:
             bad("variant", f"must be one of {ctrl_lib.VARIANTS}")
-        for f in ("episode_length", "n_substeps", "command_resample_steps"):
+        for f in ("episode_length", "n_substeps", "command_resample_steps", "solver_iterations", "ls_iterations"):
             if int(getattr(self, f)) <= 0:
                 bad(f, "must be a positive integer")
         for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd"):
@@ -218,6 +222,8 @@ class A1Env(Env):
             config.terrain, config.terrain_levels, config.terrain_tile_size, config.terrain_scale, config.terrain_seed)
         self.mj_model = a1_model.load_mj_model() if self.terrain is None else terrain_lib.mj_model(self.terrain)
         self.ids = a1_model.model_ids(self.mj_model)
+        self.mj_model.opt.iterations = config.solver_iterations
+        self.mj_model.opt.ls_iterations = config.ls_iterations
         if not config.knee_collision:  # feet-only contacts, as before (ablation / benchmarks)
             self.mj_model.geom_contype[self.ids.knee_geoms] = 0
             self.mj_model.geom_conaffinity[self.ids.knee_geoms] = 0
