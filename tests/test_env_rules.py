@@ -549,3 +549,12 @@ def test_random_initial_step_with_auto_reset_only(envs):
     assert np.unique(steps).size >= 6, steps  # spread over the episode, not all the same
     assert not env.config.auto_reset and env.config.random_initial_step
     np.testing.assert_array_equal(np.asarray(envs["reset"](_keys(11)).info["step"]), 0)  # auto_reset=False
+
+
+def test_solver_iterations_reach_the_mjx_model():
+    """EnvConfig.solver_iterations / ls_iterations set the contact solve MJX runs (static fields)."""
+    env = A1Env(solver_iterations=3, ls_iterations=7)
+    assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (3, 7)
+    assert A1Env().mjx_model.opt.iterations == 1  # the XML's default
+    with pytest.raises(ValueError, match="solver_iterations=0: must be a positive integer"):
+        A1Env(solver_iterations=0)
