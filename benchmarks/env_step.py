@@ -3,6 +3,9 @@
     python -m benchmarks.env_step --num-robots 4096 16384 --out benchmarks/out/env_step.json
     python -m benchmarks.env_step --terrain rough --num-robots 4096 16384   # flat and rough, same run
 
+`--solver-iterations 3 4` also times PD with that many Newton iterations per substep
+(EnvConfig.solver_iterations; the env's default is 1): "pd_iter3_vs_pd" is the cost ratio.
+
 `--feet-only` (default on) also times PD with the knee spheres' contacts off, as the env was
 before they collided: "pd_vs_feet_only" is their cost, same run, same device.
 
@@ -40,6 +43,7 @@ class Args:
     variant: str = "diagonal"
     terrain: str = "flat"  # also time this terrain kind beside flat (envs/a1/terrain.py KINDS)
     feet_only: bool = True  # also time PD with the knee spheres not colliding (the old contacts)
+    solver_iterations: tuple[int, ...] = ()  # also time PD with these Newton iterations (EnvConfig)
     out: str = "benchmarks/out/env_step.json"
 
 
@@ -59,6 +63,7 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out = {}
     key = jax.random.PRNGKey(0)
     kinds = [("pd", {}), ("rl2ac", {})] + ([("pd_feet_only", dict(knee_collision=False))] if args.feet_only else [])
+    kinds += [(f"pd_iter{k}", dict(solver_iterations=k)) for k in args.solver_iterations]
     for name, extra in kinds:
         env = A1Env(controller=name.split("_")[0], variant=args.variant, terrain=terrain, **extra)
         venv = training_env(env, n, key)
@@ -90,6 +95,8 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out["pd_vs_raw"] = round(out["pd"]["physics_steps_per_s"] / raw_rate, 4)
     if args.feet_only:  # knee spheres' cost: feet + knees over feet only
         out["pd_vs_feet_only"] = round(out["pd"]["physics_steps_per_s"] / out["pd_feet_only"]["physics_steps_per_s"], 4)
+    for k in args.solver_iterations:  # a converged contact solve's cost (benchmarks/solver_convergence.py)
+        out[f"pd_iter{k}_vs_pd"] = round(out[f"pd_iter{k}"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
     return out
 
 
