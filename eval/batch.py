@@ -1,6 +1,7 @@
 """One batch of robots for one jitted rollout: rows -> the arrays `VmapEnv.reset` takes.
 
-A Row is one robot of an experiment: the group it reports to, its disturbance (data,
+A Row is one robot of an experiment: the group it reports to, its index within that group, its
+disturbance (data,
 envs/a1/disturbance.py), its fixed command (vx, vy, yaw rate), its adapt flag (False: the law's
 compensation is off, so the robot runs the PD law of Eq. 2 exactly, Section VI's Original /
 Baseline; True: Proposed, Eq. 15), the per-robot settings of its law (RL2AC: kappa of Eq. 12,
@@ -10,6 +11,12 @@ its in_axes, the reset keys [B, 2], commands [B, 3], adapt flags [B], the law's 
 per-robot fields [B] and their vmap axes, and the tiles [B, 2]. eval/sweeps.py and
 eval/mechanism.py both build their batches here; eval/programs.py compiles the programs that
 run them.
+
+Paired robots: a row's reset key is fold_in(PRNGKey(seed), robot), a function of the seed and
+the robot's index within its group only, not of its batch, chunk or program. Robot i of every
+group (every condition and mode, whatever law it runs) therefore starts from the same initial
+joint angles and heading, with the same Table II actuator factors and the same observation-noise
+stream, so per-robot differences between groups are paired differences.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from envs.a1.env import A1Env
 from rl2ac_jax import pytree_params
 
 # Per-robot settings each law's Params takes from a row (vmapped: one program serves any grid).
-LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0"), "rl2ac_ungated": ("kappa", "lambda0", "k0"),
+LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0"), "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0"),
               "integral": ("ki", "tau_i_max"), "dob": ("cutoff", "d_max"), "pd": ()}
 
 
@@ -39,6 +46,7 @@ class Row:
     adapt: bool = False
     settings: dict = dataclasses.field(default_factory=dict)  # LAW_FIELDS of its law; missing: the env's
     tile: Optional[tuple[str, int]] = None  # (tile type, level) of the env's terrain grid; None: flat
+    robot: int = 0  # index within its group: the same robot (reset key) in every group
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,15 +88,23 @@ def law_params(env: A1Env, rows: Sequence[Row]) -> tuple:
     return params, pytree_params.vmap_axes(params, *fields)
 
 
-def build(env: A1Env, rows: Sequence[Row], keys: jax.Array) -> Batch:
-    """The Batch of `rows` on `env` (its law, terrain grid and nominal model), with reset keys [B, 2]."""
+def robot_keys(seed: int, robots: Sequence[int]) -> jax.Array:
+    """Reset keys [B, 2]: fold_in(PRNGKey(seed), robot) per row (paired robots, module doc)."""
+    if any(int(r) < 0 for r in robots):
+        raise ValueError(f"robot indices must be >= 0 (got {min(int(r) for r in robots)})")
+    index = jnp.asarray([int(r) for r in robots], jnp.uint32)
+    return jax.vmap(jax.random.fold_in, in_axes=(None, 0))(jax.random.PRNGKey(seed), index)
+
+
+def build(env: A1Env, rows: Sequence[Row], seed: int = 0) -> Batch:
+    """The Batch of `rows` on `env` (its law, terrain grid and nominal model); keys from
+    (seed, row.robot) alone (robot_keys)."""
     if not rows:
         raise ValueError("build: no rows")
-    if keys.shape[0] != len(rows):
-        raise ValueError(f"build: {keys.shape[0]} keys for {len(rows)} rows")
+    keys = robot_keys(seed, [r.robot for r in rows])
+    params, axes = law_params(env, rows)  # checks the settings before the model is batched
     dists = dist_lib.stack([r.disturbance for r in rows])
     model, in_axes = dist_lib.batch_model(env.mjx_model, dists)
-    params, axes = law_params(env, rows)
     return Batch(
         model=model,
         in_axes=in_axes,

@@ -30,8 +30,9 @@ stance / swing, Delta_tau and the fits, defined there) and its figures and table
   substep, i.e. 1 ms before q (mjx.step computes them before integrating; envs/a1/model.py).
 - Robots: nominal actuator (no Table II Kp / Kd / strength factors, so tau_e is exactly the P
   part of the torque sent to the motors), random initial joint angles and heading, observation
-  noise as in training. The first `warmup` seconds (min(1 s, seconds / 4)) and everything after a
-  robot's fall are left out.
+  noise as in training. Paired: robot i of every group starts the same (eval/batch.py), so the
+  baseline and proposed robots of a disturbance differ by the adaptation alone. The first
+  `warmup` seconds (min(1 s, seconds / 4)) and everything after a robot's fall are left out.
 
 Results with the untrained policy (`--checkpoint untrained`) exercise the pipeline only and say
 nothing about the paper's claims; results.json and table.md name the policy that ran.
@@ -168,10 +169,11 @@ def env_config(variant: str = "diagonal"):
 
 
 def rows(gs: Sequence[Group], num_robots: int) -> list[batch_lib.Row]:
-    """num_robots rows per group, group by group; "original" robots carry no disturbance."""
+    """num_robots rows per group, group by group; "original" robots carry no disturbance. Robot i
+    of every group is the same robot (batch.robot_keys: paired)."""
     return [batch_lib.Row(gi, g.disturbance if g.mode != "original" else D.none(), g.command,
-                          adapt=g.mode == "proposed", settings=g.settings)
-            for gi, g in enumerate(gs) for _ in range(num_robots)]
+                          adapt=g.mode == "proposed", settings=g.settings, robot=i)
+            for gi, g in enumerate(gs) for i in range(num_robots)]
 
 
 def simulate(policy, gs: Sequence[Group], num_robots: int, seconds: float, seed: int = 0, variant: str = "diagonal"):
@@ -181,7 +183,7 @@ def simulate(policy, gs: Sequence[Group], num_robots: int, seconds: float, seed:
     env = programs.env(config)
     rs = rows(gs, num_robots)
     steps = max(1, int(round(seconds / env.dt)))
-    b = batch_lib.build(env, rs, jax.random.split(jax.random.PRNGKey(seed), len(rs)))
+    b = batch_lib.build(env, rs, seed)
     program = programs.compiled(config, b, steps, record)
     _, rec = program.rollout(policy, b.model, program.start(b))
     return jax.tree_util.tree_map(np.asarray, rec), np.array([r.group for r in rs]), env.dt
@@ -226,7 +228,8 @@ def _figures(rec, gidx, gs, t0, dt, out: Path, label: str, eq7) -> int:
             r0 = int(np.flatnonzero(gidx == gi)[0])
             report.figure_tau(rec, r0, t0, dt, out / f"fig3_tau_{g.name}.png",
                               f"normalized τ_e vs τ_m, command {g.name} {g.command} (Fig. 3); policy: {label}")
-    report.figure_scatter(rec, gidx, gs, t0, out / "fig3_scatter.png", f"τ_m vs τ_e in stance, all commands; policy: {label}")
+    report.figure_scatter(rec, gidx, gs, t0, out / "fig3_scatter.png",
+                          f"τ_m vs τ_e in stance, all commands; policy: {label}")
     report.figure_eq7(eq7, out / "eq7_gains.png", f"Eq. (7): fitted K_u vs RL2AC's K̂; policy: {label}")
     return robot0
 
@@ -245,7 +248,8 @@ def run_mechanism(policy, policy_label: str, out, num_robots: int = 8, seconds: 
     robot0 = _figures(rec, gidx, gs, t0, dt, out, policy_label, results["eq7"])
     settings = dict(seconds=seconds, warmup_s=warmup, num_robots=num_robots, seed=seed, variant=variant,
                     policy=policy_label, terrain="flat", sample_rate_hz=1.0 / dt, wall_s=None,
-                    simulate_s=round(sim_s, 2), commands={n: list(cm) for n, cm in COMMANDS}, phase_bins=PHASE_BINS)
+                    simulate_s=round(sim_s, 2), commands={n: list(cm) for n, cm in COMMANDS}, phase_bins=PHASE_BINS,
+                    paired=True)  # robot i of every group is the same robot (eval/batch.py)
     payload = dict(experiment=NAME, paper=PAPER, settings=settings, method=METHOD, joints=JOINTS, **results)
     report.write_csvs(out, payload, rec, robot0, t0, dt)
     settings["wall_s"] = round(time.perf_counter() - t_start, 2)

@@ -7,6 +7,13 @@ the disturbance), each over `num_robots` robots with randomized initial states (
 heading) and Table II actuator factors. All robots of all groups go into one batch (split into
 equal chunks if it exceeds max_batch), so one compiled program serves the whole experiment.
 
+The robots are paired: robot i of every group (every condition and mode, in whichever program
+and chunk it runs) is the same robot, its reset key fold_in(PRNGKey(seed), i) (eval/batch.py),
+so it starts from the same joint angles and heading with the same Table II actuator factors and
+observation noise. A difference between two groups' per-robot metrics (`Group.per_robot`,
+robot i against robot i) is a paired difference: the disturbance, mode or law is all that
+differs.
+
 Issue 14's modes run the alternatives on the same robots and seeds (`MODE_SPECS`): RL2AC's
 ablations "no_composite" (kappa = 0), "no_forgetting" (lambda0 = 0), "ungated" (no stance
 gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob"
@@ -99,7 +106,8 @@ def mode_settings(cond: Condition, mode: str) -> dict:
 
 
 def rows(conditions: Sequence[Condition], num_robots: int) -> tuple[list, list[Row]]:
-    """(groups [(condition, mode)], rows): num_robots Rows per group, group by group."""
+    """(groups [(condition, mode)], rows): num_robots Rows per group, group by group; row.robot is
+    the robot's index within its group (the same robot in every group)."""
     groups, out = [], []
     for cond in conditions:
         for mode in cond.modes:
@@ -110,7 +118,7 @@ def rows(conditions: Sequence[Condition], num_robots: int) -> tuple[list, list[R
             spec = MODE_SPECS[mode]
             row = Row(gi, cond.disturbance if spec.disturbed else dist_lib.none(), cond.command, adapt=spec.adapt,
                       settings=mode_settings(cond, mode), tile=tuple(cond.terrain[1:]) if cond.terrain else None)
-            out += [row] * num_robots
+            out += [dataclasses.replace(row, robot=i) for i in range(num_robots)]
     return groups, out
 
 
@@ -175,8 +183,7 @@ def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, ma
                leave=False)
     for ci in range(n_chunks):
         idx = [min(i, B - 1) for i in range(ci * chunk, (ci + 1) * chunk)]  # pad the last chunk
-        keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), ci), chunk)
-        b = batch_lib.build(env, [rows[i] for i in idx], keys)
+        b = batch_lib.build(env, [rows[i] for i in idx], seed)  # keys from (seed, row.robot): paired
         program = programs.compiled(config, b, steps)
         model, state = b.model, program.start(b)
         if shard:  # robots split over every device (one program, SPMD)
@@ -249,4 +256,5 @@ def summary_row(g: Group) -> dict:
         "gait_frequency": g.per_robot["gait_frequency"].mean(0).tolist(),
         "joint_amplitude": g.per_robot["joint_amplitude"].mean(0).tolist(),
         "settings": mode_settings(g.condition, g.mode) if MODE_SPECS[g.mode].adapt else None,
+        "paired": True,  # robot i here is robot i of every row (module doc): paired differences hold
     }

@@ -18,32 +18,50 @@ MODES = ("baseline", "proposed", "no_composite", "ungated", "integral", "dob")
 
 
 @pytest.fixture(scope="module")
-def swept(request):
-    finals = {}
+def caught(request):
+    """The sweeps' programs, spied on for this module: {"final": {law: last final State},
+    "resets": {law: [reset State per chunk]}}."""
+    seen = {"final": {}, "resets": {}}
     real = programs.compiled
 
     def spy(config, batch, steps, record=None):
         program = real(config, batch, steps, record)
+        law = config.controller
+
+        def reset_spy(*args):
+            state = program.reset(*args)
+            seen["resets"].setdefault(law, []).append(state)
+            return state
 
         def rollout_spy(policy, model, state):
             final, rec = program.rollout(policy, model, state)
-            finals[config.controller] = final
+            seen["final"][law] = final
             return final, rec
 
-        return programs.Program(program.reset, rollout_spy)
+        return programs.Program(reset_spy, rollout_spy)
 
     mp = pytest.MonkeyPatch()
     mp.setattr(programs, "compiled", spy)
     request.addfinalizer(mp.undo)
+    return seen
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
+
+
+@pytest.fixture(scope="module")
+def swept(caught, policy):
     cond = sweeps.Condition("lt", D.leg_torque("FR"), modes=MODES, settings=dict(C.PAPER_SETTINGS["leg_torque"]),
                             law_settings={"integral": {"ki": 50.0}, "dob": {"cutoff": 20.0}})
-    policy = jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
     groups = sweeps.run([cond], policy, num_robots=2, seconds=0.1, warmup=0.02, progress=False)
-    return cond, groups, finals
+    resets = {law: list(states) for law, states in caught["resets"].items()}
+    return cond, groups, dict(caught["final"]), resets
 
 
 def test_every_mode_gets_its_rows_in_order(swept):
-    cond, groups, finals = swept
+    cond, groups, finals, _ = swept
     assert [g.mode for g in groups] == list(MODES)
     rows = [sweeps.summary_row(g) for g in groups]
     for g, r in zip(groups, rows):
@@ -58,7 +76,7 @@ def test_every_mode_gets_its_rows_in_order(swept):
 
 
 def test_each_law_ran_with_its_settings(swept):
-    cond, _, finals = swept
+    cond, _, finals, _ = swept
     p = finals["rl2ac"].info["ctrl_params"]  # robots: baseline x2, proposed x2, no_composite x2 (+2 pad)
     np.testing.assert_allclose(np.asarray(p.kappa)[:6], [1.2, 1.2, 1.2, 1.2, 0.0, 0.0], rtol=1e-6)
     adapt = np.asarray(finals["rl2ac"].info["adapt"])[:6]
@@ -95,3 +113,54 @@ def test_cli_modes_run_every_law_on_one_experiment(tmp_path, capsys):
     assert cli.main(argv[:-4] + ["--modes", "baseline,pid", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown mode 'pid'") and "\n" not in err
+
+
+# ---- paired robots (issue 14): robot i of every group is the same robot -------------------------
+
+
+def _start(state, i):
+    """Robot i's initial base orientation and joint angles [16] and Table II factors [14]."""
+    act = state.info["actuator"]
+    parts = (state.pipeline_state.qpos[i, 3:19], act.kp_factor[i], act.kd_factor[i], act.motor_strength[i])
+    return np.concatenate([np.atleast_1d(np.asarray(x)) for x in parts])
+
+
+def test_robot_i_starts_the_same_in_every_group_and_program(swept):
+    """The RL2AC program's rows: baseline 0-1, proposed 2-3, no_composite 4-5 (6-7 pad); the
+    ungated, integral and dob programs hold robots 0-1 each. Robot i starts alike in all of them
+    (before issue 14 the keys went by position in the chunk); robots 0 and 1 differ."""
+    _, _, _, resets = swept
+    rl2ac = resets["rl2ac"][0]
+    for i in (0, 1):
+        want = _start(rl2ac, i)
+        for j in (2 + i, 4 + i):
+            np.testing.assert_array_equal(_start(rl2ac, j), want)
+        for law in ("rl2ac_ungated", "integral", "dob"):
+            np.testing.assert_array_equal(_start(resets[law][0], i), want)
+    assert np.abs(_start(rl2ac, 0) - _start(rl2ac, 1)).max() > 1e-3
+
+
+def test_robot_i_is_the_same_across_chunks(caught, policy):
+    """Two conditions in the integral program with max_batch 2: one chunk each (the swept
+    fixture's compiled program), robot i starting alike in both."""
+    caught["resets"].pop("integral", None)
+    conds = [sweeps.Condition(name, d, modes=("integral",)) for name, d in (("a", D.none()), ("b", D.payload(2.0)))]
+    sweeps.run(conds, policy, num_robots=2, seconds=0.1, warmup=0.02, max_batch=2, progress=False)
+    first, second = caught["resets"]["integral"]  # one reset per chunk
+    for i in (0, 1):
+        np.testing.assert_array_equal(_start(second, i), _start(first, i))
+    assert np.abs(_start(first, 0) - _start(first, 1)).max() > 1e-3
+
+
+def test_two_modes_with_identical_settings_give_identical_robots(policy):
+    """Original and baseline under no disturbance are the same experiment twice (PD, adapt 0):
+    robot i of one is robot i of the other, trajectory for trajectory. 4 robots x 2 modes fill
+    the RL2AC program of the swept fixture (8 robots, 5 steps): no new compile."""
+    cond = sweeps.Condition("none", D.none(), modes=("original", "baseline"))
+    original, baseline = sweeps.run([cond], policy, num_robots=4, seconds=0.1, warmup=0.02, progress=False)
+    np.testing.assert_array_equal(original.path, baseline.path)  # [T, 4, 2] per robot
+    for name, x in original.per_robot.items():
+        np.testing.assert_array_equal(x, baseline.per_robot[name], err_msg=name)
+    for name, x in original.sample.items():
+        np.testing.assert_array_equal(x, baseline.sample[name], err_msg=name)
+    assert np.abs(original.path[-1, 0] - original.path[-1, 1]).max() > 1e-4  # the robots differ
