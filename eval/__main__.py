@@ -48,6 +48,13 @@ class Args:
     """--experiment tune: Adam's learning rate on log(kappa, lambda0, k0, gamma0)."""
     tune_window: int = 0
     """--experiment tune: policy steps per truncated-gradient window (0: the whole rollout)."""
+    tune_method: str = "ad"
+    """--experiment tune: 'ad' (pathwise gradient, reverse mode) or 'es' (smoothed-loss gradient
+    from antithetic forward rollouts)."""
+    tune_sigma: float = 0.1
+    """--experiment tune, es: perturbation scale in log-settings."""
+    tune_pairs: int = 8
+    """--experiment tune, es: antithetic pairs per gradient step."""
 
 
 def _error(msg: str) -> int:
@@ -79,6 +86,9 @@ def main(argv=None) -> int:
         bad = [m for m in modes if m not in MODES]
         if bad or not modes:
             return _error(f"unknown mode {bad[0] if bad else args.modes!r}; choose from: {', '.join(MODES)}")
+    if args.tune_method not in ("ad", "es") or not args.tune_sigma > 0 or args.tune_pairs < 1:
+        return _error(f"--tune-method must be 'ad' or 'es', --tune-sigma > 0, --tune-pairs >= 1 (got "
+                      f"{args.tune_method!r}, {args.tune_sigma}, {args.tune_pairs})")
     if args.tune_steps < 1 or not args.tune_lr > 0 or args.tune_window < 0:
         return _error(f"--tune-steps must be >= 1, --tune-lr > 0, --tune-window >= 0 (got {args.tune_steps}, "
                       f"{args.tune_lr}, {args.tune_window})")

@@ -374,7 +374,8 @@ def _tune(args) -> dict:
     grid = [(float(a), float(b), float(c)) for a, b, c in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0)]
     payload = tune.run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
                        seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
-                       seed=args.seed, variant=args.variant, grid=grid)
+                       seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,
+                       sigma=args.tune_sigma, pairs=args.tune_pairs)
     print("\n".join(tune.report(payload)))
     print(f"wrote {args.out}/tune_{name}/ (results.json, learning_curve.png, table.md)")
     return payload

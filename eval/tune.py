@@ -6,7 +6,10 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
 
 1. **gradient**: `steps` Adam steps on theta = log(kappa, lambda0, k0, gamma0), from the paper's
    settings; every step draws a fresh batch of training robots (initial states, Table II
-   actuator factors), so the gradient is averaged over robots and over steps.
+   actuator factors), so the gradient is averaged over robots and over steps. The gradient is
+   the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
+   smoothed over theta (`es`: antithetic perturbations, forward rollouts only), which contact's
+   jumps in the loss do not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
 2. **grid**: the gain sweep's kappa x lambda0 x k0 grid (eval/experiments.py), each point scored
    by the same loss, forward only, on the first step's training robots; the lowest wins.
 3. **paper**: the paper's settings for that disturbance.
@@ -52,24 +55,39 @@ def _timed(fn, *args):
     return out, time.perf_counter() - t0
 
 
-def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, clip=1.0):
-    """Adam on theta from cond.settings; returns (theta [4], curve rows, cost seconds, bad steps)."""
+def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, clip=1.0, method="ad",
+                    sigma=0.1, pairs=8):
+    """Adam on theta from cond.settings; returns (theta [4], curve rows, cost seconds, bad steps).
+
+    method "ad": the pathwise gradient (reverse mode through the rollout); "es": the gradient of
+    the loss smoothed at scale sigma, from `pairs` antithetic pairs of forward rollouts
+    (tune_loss.es_gradient), plus one rollout at theta for the curve."""
+    if method not in ("ad", "es"):
+        raise ValueError(f"tune: --tune-method={method!r} must be 'ad' or 'es'")
     theta = T.encode(cond.settings)
     opt = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
     opt_state = opt.init(theta)
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
+    fwd = jax.jit(loss_fn)
     dt = float(env.ctrl_params.dt)
     curve, cost, skipped = [], 0.0, 0
     for it in range(steps):
         model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed + it)
-        ((loss, aux), grad), wall = _timed(grad_fn, theta, policy, model, keys, dists, command, adapt)
+        args = (policy, model, keys, dists, command, adapt)
+        t0 = time.perf_counter()
+        if method == "ad":
+            (loss, aux), grad = jax.tree_util.tree_map(np.asarray, grad_fn(theta, *args))
+        else:
+            loss, aux = jax.tree_util.tree_map(np.asarray, fwd(theta, *args))
+            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(jax.random.PRNGKey(seed), it), sigma, pairs, *args)
+            grad = np.asarray(grad)
+        wall = time.perf_counter() - t0
         cost += wall if it else 0.0  # the first call compiles; its wall time is in "compile_s"
-        compile_s = wall if it == 0 else None
         finite = bool(np.all(np.isfinite(grad)))
         curve.append({"step": it, "loss": float(loss), "grad": [float(g) for g in grad], "finite": finite,
                       "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"])),
                       "settings": T.settings_of(theta, dt), "wall_s": round(wall, 3),
-                      **({"compile_s": round(compile_s, 1)} if compile_s is not None else {})})
+                      **({"compile_s": round(wall, 1)} if it == 0 else {})})
         if not finite:  # contact can make a gradient non-finite: skip that batch, keep theta
             skipped += 1
             continue
@@ -109,7 +127,7 @@ def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant)
 
 def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out: Path, num_robots: int,
         seconds: float, steps: int, lr: float, window: int, seed: int, variant: str,
-        grid: Sequence[tuple[float, float, float]]) -> dict:
+        grid: Sequence[tuple[float, float, float]], method: str = "ad", sigma: float = 0.1, pairs: int = 8) -> dict:
     """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md."""
     if not 1 <= steps < HELD_OUT_SEED_OFFSET:
         raise ValueError(f"tune: --tune-steps={steps} must be in [1, {HELD_OUT_SEED_OFFSET}) (step i draws "
@@ -127,7 +145,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     model, in_axes = _batch(env, cond, num_robots, seed)[:2]
     loss_fn = T.make_loss(env, in_axes, num_steps, cfg)
     params_loss = T.make_params_loss(env, in_axes, num_steps, cfg)
-    theta, curve, grad_cost, skipped = gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed)
+    theta, curve, grad_cost, skipped = gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed,
+                                                       method=method, sigma=sigma, pairs=pairs)
     grid_best, grid_rows, grid_cost = grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed)
     tuned = T.settings_of(theta, float(env.ctrl_params.dt))
     gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for paper and grid
@@ -147,7 +166,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         "cost_s": {"gradient": round(grad_cost, 2), "grid": round(grid_cost, 2)},
         "skipped_steps": skipped,
         "settings": {"policy": policy_label, "num_robots": num_robots, "seconds": seconds, "steps": steps,
-                     "lr": lr, "window": window, "seed": seed, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
+                     "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
                      "variant": variant, "device": jax.devices()[0].device_kind},
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -162,7 +181,7 @@ def report(payload: dict) -> list[str]:
     s = payload["settings"]
     lines = [f"# tune_{payload['disturbance']}: RL2AC settings by gradient vs grid vs paper", "",
              f"Policy: {s['policy']}. Tuned on {s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
-             f"(seed {s['seed']}, window {s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
+             f"(gradient {_method(s)}, seed {s['seed']}, window {s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
              f"{s['held_out_seed']}. Device: {s['device']}.", "",
              "| settings | kappa | lambda0 | k0 | gamma0 | mean v_x (m/s) | 95% CI | fall rate | tracking error |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -177,6 +196,12 @@ def report(payload: dict) -> list[str]:
               f"{c['grid']:.1f} s ({len(payload['grid'])} forward rollouts); compile time excluded. "
               f"Non-finite gradients skipped: {payload['skipped_steps']}."]
     return lines
+
+
+def _method(s: dict) -> str:
+    if s.get("method", "ad") == "ad":
+        return "pathwise (reverse mode)"
+    return f"smoothed, sigma {s['sigma']:g}, {s['pairs']} antithetic pairs"
 
 
 def plot_curve(curve: list[dict], path, title: str) -> None:

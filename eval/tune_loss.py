@@ -20,8 +20,11 @@ Memory: with `remat` the policy step is a `jax.checkpoint` (its 20 substeps are 
 backward pass) and so is each substep (EnvConfig.remat_substeps): the backward pass stores one
 env state per policy step and one mjx.Data per substep of the step it is in, not every
 intermediate of every `mjx.step`. Contact makes long-horizon gradients unreliable (a foot
-touching down a millisecond earlier is a jump in the force): `window` cuts the horizon into
-truncated windows (the state's gradient is stopped between them; the settings' is not).
+touching down a millisecond earlier is a jump in the force, and over a longer horizon a jump in
+the loss): `window` cuts the horizon into truncated windows (the state's gradient is stopped
+between them; the settings' is not), and `es_gradient` estimates the gradient of the loss
+smoothed over theta (antithetic Gaussian perturbations, forward rollouts only), which sees the
+jumps that a pathwise gradient misses (benchmarks/tune_reliability.py measures both).
 """
 
 from __future__ import annotations
@@ -131,14 +134,15 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
 
         body = jax.checkpoint(policy_step) if cfg.remat else policy_step
 
-        def run_window(carry, _):
+        def run_window(carry, i):
             state, alive = carry
-            if window < num_steps:  # truncate: the state's gradient stops here, the settings' not
-                state = _stop_state_gradient(state, params)
+            if window < num_steps:  # truncate after the first window: the state's gradient stops, the settings' not
+                cut = _stop_state_gradient(state, params)
+                state = jax.tree_util.tree_map(lambda a, b: jnp.where(i > 0, a, b), cut, state)
             return jax.lax.scan(body, (state, alive), None, window)
 
         carry = (state, jnp.ones(keys.shape[0]))
-        (_, alive), ys = jax.lax.scan(run_window, carry, None, num_steps // window)
+        (_, alive), ys = jax.lax.scan(run_window, carry, jnp.arange(num_steps // window))
         costs, vx, alive_t = (y.reshape(num_steps, -1) for y in ys)  # [T, B]
         aux = {"mean_vx": vx.sum(0) / jnp.maximum(alive_t.sum(0), 1.0), "fell": 1.0 - alive,
                "costs": costs.mean(1)}
@@ -161,3 +165,21 @@ def finite_difference(loss_fn, theta, i: int, h: float, *args) -> float:
     e[i] = h
     up, down = loss_fn(theta + e, *args)[0], loss_fn(theta - e, *args)[0]
     return float((up - down) / (2 * h))
+
+
+def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args):
+    """Antithetic Gaussian-smoothing estimate of d/dtheta E[loss(theta + sigma eps)] ([4]).
+
+    sum_i (L(theta + sigma eps_i) - L(theta - sigma eps_i)) eps_i / (2 sigma pairs), eps_i ~ N(0, I):
+    the gradient of the loss smoothed at scale sigma (in log-settings), from 2 pairs forward
+    rollouts; unbiased for that smoothed loss, whatever jumps contact puts into the loss itself.
+    loss_fn: a jitted (theta, *args) -> (loss, aux). Returns (estimate, mean loss of the pairs)."""
+    if not sigma > 0 or pairs < 1:
+        raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
+    eps = jax.random.normal(key, (pairs,) + np.shape(theta))
+    grad, total = jnp.zeros(np.shape(theta)), 0.0
+    for e in eps:
+        up, down = loss_fn(theta + sigma * e, *args)[0], loss_fn(theta - sigma * e, *args)[0]
+        grad = grad + (up - down) * e / (2.0 * sigma * pairs)
+        total += float(up + down)
+    return grad, total / (2 * pairs)

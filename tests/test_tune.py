@@ -136,3 +136,25 @@ def test_cli_rejects_an_unknown_disturbance():
 
     with pytest.raises(SystemExit, match="unknown --disturbance 'ice'; choose from: heavy_load"):
         main(["--experiment", "tune", "--disturbance", "ice", "--checkpoint", "untrained"])
+
+
+def test_es_gradient_of_a_smooth_loss_is_its_gradient():
+    """On a quadratic, smoothing changes nothing: the antithetic estimate converges to the gradient."""
+    target = jnp.array([0.5, -1.0, 2.0, 0.0])
+    loss = jax.jit(lambda th: (jnp.sum((th - target) ** 2 * jnp.arange(1.0, 5.0)), None))
+    theta = jnp.zeros(4)
+    est, mean_loss = T.es_gradient(loss, theta, jax.random.PRNGKey(0), 0.05, 400)
+    exact = np.asarray(jax.grad(lambda th: loss(th)[0])(theta))
+    assert np.linalg.norm(np.asarray(est) - exact) < 0.15 * np.linalg.norm(exact), (est, exact)
+    assert mean_loss == pytest.approx(float(loss(theta)[0]), rel=0.01)
+    with pytest.raises(ValueError, match="sigma"):
+        T.es_gradient(loss, theta, jax.random.PRNGKey(0), 0.0, 4)
+
+
+def test_es_gradient_sees_a_step_a_pathwise_gradient_cannot():
+    """A loss with a jump (contact's kind): its pathwise gradient is 0, the smoothed one points down the step."""
+    loss = jax.jit(lambda th: (jnp.where(th[0] > 0.0, 1.0, 0.0) + 0.0 * jnp.sum(th), None))
+    theta = jnp.array([0.01, 0.0, 0.0, 0.0])
+    assert float(jax.grad(lambda th: loss(th)[0])(theta)[0]) == 0.0
+    est, _ = T.es_gradient(loss, theta, jax.random.PRNGKey(1), 0.1, 200)
+    assert float(est[0]) > 1.0  # d/dx of the smoothed step, ~ 1 / (sigma sqrt(2 pi)) = 4
