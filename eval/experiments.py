@@ -357,28 +357,10 @@ def _mechanism(args) -> dict:
     return mechanism.run(args)
 
 
-# Disturbances `--experiment tune` tunes on: the experiment whose "proposed" condition it takes.
-TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
-
-
 def _tune(args) -> dict:
-    from eval import policies, tune
+    from eval import tune
 
-    name = getattr(args, "disturbance", "heavy_load")
-    if name not in TUNE_DISTURBANCES:
-        raise SystemExit(f"error: unknown --disturbance {name!r}; choose from: {', '.join(TUNE_DISTURBANCES)}")
-    conds = [c for c in REGISTRY[name].conditions() if "proposed" in c.modes]
-    cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
-    policy, label = policies.resolve_or_exit(args.checkpoint)
-    seconds = args.seconds if args.seconds is not None else 5.0
-    grid = [(float(a), float(b), float(c)) for a, b, c in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0)]
-    payload = tune.run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
-                       seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
-                       seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,
-                       sigma=args.tune_sigma, pairs=args.tune_pairs)
-    print("\n".join(tune.report(payload)))
-    print(f"wrote {args.out}/tune_{name}/ (results.json, learning_curve.png, table.md)")
-    return payload
+    return tune.main(args)
 
 
 REGISTRY: dict[str, Experiment] = {

@@ -23,6 +23,7 @@ Writes OUT/tune_<disturbance>/results.json, learning_curve.png and table.md.
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from typing import Sequence
@@ -36,6 +37,8 @@ from eval import batch as batch_lib
 from eval import io, sweeps
 from eval import tune_loss as T
 
+# Disturbances `--experiment tune` tunes on: the experiment whose "proposed" condition it takes.
+TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
 HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
 
 
@@ -227,3 +230,26 @@ def plot_curve(curve: list[dict], path, title: str) -> None:
     fig.tight_layout()
     io.save_figure(fig, path)
     plt.close(fig)
+
+
+def main(args) -> dict:
+    """The `python -m eval --experiment tune` runner (Experiment.run): the condition of
+    --disturbance's experiment, the gain sweep's grid, the policy of --checkpoint."""
+    from eval import experiments, policies
+
+    name = getattr(args, "disturbance", "heavy_load")
+    if name not in TUNE_DISTURBANCES:
+        raise SystemExit(f"error: unknown --disturbance {name!r}; choose from: {', '.join(TUNE_DISTURBANCES)}")
+    conds = [c for c in experiments.REGISTRY[name].conditions() if "proposed" in c.modes]
+    cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
+    policy, label = policies.resolve_or_exit(args.checkpoint)
+    seconds = args.seconds if args.seconds is not None else 5.0
+    grid = [(float(a), float(b), float(c)) for a, b, c in
+            itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0)]
+    payload = run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
+                  seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
+                  seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,
+                  sigma=args.tune_sigma, pairs=args.tune_pairs)
+    print("\n".join(report(payload)))
+    print(f"wrote {args.out}/tune_{name}/ (results.json, learning_curve.png, table.md)")
+    return payload

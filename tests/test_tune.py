@@ -158,3 +158,24 @@ def test_es_gradient_sees_a_step_a_pathwise_gradient_cannot():
     assert float(jax.grad(lambda th: loss(th)[0])(theta)[0]) == 0.0
     est, _ = T.es_gradient(loss, theta, jax.random.PRNGKey(1), 0.1, 200)
     assert float(est[0]) > 1.0  # d/dx of the smoothed step, ~ 1 / (sigma sqrt(2 pi)) = 4
+
+
+def test_tune_experiment_end_to_end(tmp_path):
+    """`python -m eval --experiment tune`: Adam steps, the grid, the held-out sweep and the report
+    (the smoothed gradient here: forward rollouts only, the cheapest program to compile)."""
+    import json
+
+    from eval.__main__ import main
+
+    argv = ["--experiment", "tune", "--checkpoint", "untrained", "--num-robots", "1", "--seconds", "0.04",
+            "--tune-steps", "2", "--tune-method", "es", "--tune-pairs", "1", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = tmp_path / "tune_heavy_load"
+    payload = json.loads((out / "results.json").read_text())
+    assert set(payload["held_out"]) == {"pd", "paper", "grid_best", "tuned"}
+    assert payload["held_out"]["tuned"]["settings"] == pytest.approx(payload["tuned"])  # gamma0 reached the sweep
+    assert len(payload["curve"]) == 2 and len(payload["grid"]) == 45
+    start = payload["curve"][0]["settings"]
+    assert any(abs(payload["tuned"][k] - start[k]) > 1e-4 for k in start)  # Adam moved theta
+    assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0}
+    assert (out / "learning_curve.png").stat().st_size > 0 and "| tuned |" in (out / "table.md").read_text()
