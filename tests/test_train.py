@@ -312,9 +312,12 @@ def test_rollout_metrics_report_why_episodes_ended():
         "vx": jnp.full((2, 4), 0.3),
     }
     extras = {"state_extras": {"episode_done": done, "episode_metrics": episode, "truncation": jnp.zeros((2, 4))}}
-    data = types.Transition(observation=None, action=None, reward=jnp.zeros((2, 4)),
+    reward = jnp.array([[0.0, 0.5, 0.0, 0.0], [0.2, 0.0, 0.0, 0.1]])  # 3 of 8 steps carry a signal
+    data = types.Transition(observation=None, action=None, reward=reward,
                             discount=None, next_observation=None, extras=extras)
     m = rollout.rollout_metrics(data)
+    np.testing.assert_allclose(float(m["step/reward_positive"]), 3 / 8)
+    np.testing.assert_allclose(float(m["step/reward"]), 0.8 / 8)
     assert float(m["episode/count"]) == 3
     np.testing.assert_allclose(float(m["episode/fall"]), 2 / 3)
     np.testing.assert_allclose(float(m["termination/tilt"]), 1 / 3)

@@ -73,7 +73,9 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     finished episodes (0 when none finished: see episode/count); episode/fall and
     termination/<rule> are the fractions of the finished episodes that ended in a fall / by that
     rule (the env's 0/1 metrics, summed over an episode); step/reward is the mean per-step
-    reward of the whole unroll.
+    reward of the whole unroll, step/reward_positive the share of its steps with a reward > 0:
+    under only_positive clipping the others carry no signal (benchmarks/reward_at_init.py: at
+    the initial action std of 1.0 about 2% of steps do).
     """
     extras = data.extras["state_extras"]
     finished = extras["episode_done"]  # [T, B]
@@ -88,6 +90,7 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
         "episode/reward": over_finished(episode["sum_reward"]),
         "episode/length": over_finished(episode["length"]),
         "step/reward": jnp.mean(data.reward),
+        "step/reward_positive": jnp.mean((data.reward > 0).astype(jnp.float32)),
     }
     for name, value in episode.items():
         if name.startswith(("reward/", "termination/")):
