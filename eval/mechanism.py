@@ -41,7 +41,6 @@ nothing about the paper's claims; results.json and table.md name the policy that
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from pathlib import Path
 from typing import Sequence
@@ -261,14 +260,8 @@ def run_mechanism(policy, policy_label: str, out, num_robots: int = 8, seconds: 
 def run(args) -> dict:
     """The `python -m eval --experiment mechanism` runner (Experiment.run)."""
     from eval import policies
-    from rl2ac_jax.checkpoint_io import CheckpointError
 
-    try:
-        policy, label = policies.resolve(args.checkpoint)
-    except (CheckpointError, FileNotFoundError, ValueError) as e:
-        print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__} "
-              "(pass --checkpoint PATH, or --checkpoint untrained for a smoke run)", file=sys.stderr)
-        raise SystemExit(2)
+    policy, label = policies.resolve_or_exit(args.checkpoint)
     seconds = args.seconds if args.seconds is not None else DEFAULT_SECONDS
     num_robots = args.num_robots or 8
     out = Path(args.out) / NAME
