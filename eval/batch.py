@@ -82,9 +82,11 @@ def law_params(env: A1Env, rows: Sequence[Row]) -> tuple:
     if unknown:
         raise ValueError(f"settings {unknown} are not per-robot fields of law {law!r}; choose from {fields}")
     base = env.ctrl_params
-    per_robot = {f: jnp.asarray([float(r.settings.get(f, getattr(base, f))) for r in rows], jnp.float32)
-                 for f in fields}
-    params = base.replace(**per_robot)
+    values = [{f: float(r.settings.get(f, getattr(base, f))) for f in fields} for r in rows]
+    for v in {tuple(sorted(v.items())) for v in values}:  # each robot's settings, validated as one robot's
+        base.replace(**dict(v))
+    per_robot = {f: jnp.asarray([v[f] for v in values], jnp.float32) for f in fields}
+    params = pytree_params.replace_unchecked(base, **per_robot)  # [B] leaves: not one robot's settings
     return params, pytree_params.vmap_axes(params, *fields)
 
 

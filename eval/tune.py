@@ -39,6 +39,7 @@ from eval import tune_loss as T
 
 # Disturbances `--experiment tune` tunes on: the experiment whose "proposed" condition it takes.
 TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
+ES_STREAM = 0x7E5  # fold_in tag of the smoothed gradient's perturbations
 HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
 
 
@@ -67,12 +68,13 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
     (tune_loss.es_gradient), plus one rollout at theta for the curve."""
     if method not in ("ad", "es"):
         raise ValueError(f"tune: --tune-method={method!r} must be 'ad' or 'es'")
-    theta = T.encode(cond.settings)
+    theta = T.encode({"gamma0": float(env.ctrl_params.gamma0), **cond.settings})
     opt = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
     opt_state = opt.init(theta)
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
     fwd = jax.jit(loss_fn)
-    dt = float(env.ctrl_params.dt)
+    dt, variant = float(env.ctrl_params.dt), env.config.variant
+    es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
     curve, cost, skipped = [], 0.0, 0
     for it in range(steps):
         model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed + it)
@@ -82,22 +84,23 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
             (loss, aux), grad = jax.tree_util.tree_map(np.asarray, grad_fn(theta, *args))
         else:
             loss, aux = jax.tree_util.tree_map(np.asarray, fwd(theta, *args))
-            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(jax.random.PRNGKey(seed), it), sigma, pairs, *args)
+            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args)
             grad = np.asarray(grad)
         wall = time.perf_counter() - t0
         cost += wall if it else 0.0  # the first call compiles; its wall time is in "compile_s"
         finite = bool(np.all(np.isfinite(grad)))
-        curve.append({"step": it, "loss": float(loss), "grad": [float(g) for g in grad], "finite": finite,
+        curve.append({"step": it, "loss": _finite_or_none(loss), "grad": [_finite_or_none(g) for g in grad],
+                      "finite": finite,
                       "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"])),
-                      "settings": T.settings_of(theta, dt), "wall_s": round(wall, 3),
+                      "settings": T.settings_of(theta, dt, variant), "wall_s": round(wall, 3),
                       **({"compile_s": round(wall, 1)} if it == 0 else {})})
         if not finite:  # contact can make a gradient non-finite: skip that batch, keep theta
             skipped += 1
             continue
         updates, opt_state = opt.update(jnp.asarray(grad), opt_state, theta)
         theta = optax.apply_updates(theta, updates)
-    if steps > 1:  # count the compiled step's cost for the first one too
-        cost *= steps / (steps - 1)
+    # the compiled steps' mean cost for every step (None: one step, all compile)
+    cost = cost * steps / (steps - 1) if steps > 1 else None
     return theta, curve, cost, skipped
 
 
@@ -112,8 +115,7 @@ def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed):
         cost += wall if i else 0.0
         rows.append({"kappa": kappa, "lambda0": lambda0, "k0": k0, "loss": float(loss),
                      "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"]))})
-    if len(grid) > 1:
-        cost *= len(grid) / (len(grid) - 1)
+    cost = cost * len(grid) / (len(grid) - 1) if len(grid) > 1 else None
     best = min(rows, key=lambda r: r["loss"])
     return {k: best[k] for k in ("kappa", "lambda0", "k0")}, rows, cost
 
@@ -151,28 +153,30 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     theta, curve, grad_cost, skipped = gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed,
                                                        method=method, sigma=sigma, pairs=pairs)
     grid_best, grid_rows, grid_cost = grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed)
-    tuned = T.settings_of(theta, float(env.ctrl_params.dt))
+    tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
     gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for paper and grid
-    candidates = {"paper": {"gamma0": gamma0, **cond.settings}, "grid_best": {**grid_best, "gamma0": gamma0},
+    candidates = {"paper": {**cond.settings, "gamma0": gamma0}, "grid_best": {**grid_best, "gamma0": gamma0},
                   "tuned": tuned}
-    rows = held_out(cond, candidates, policy, num_robots, seconds, seed + HELD_OUT_SEED_OFFSET, variant)
     payload = {
         "experiment": f"tune_{disturbance}",
         "disturbance": disturbance,
         "condition": cond.name,
         "tuned": tuned,
-        "grid_best": grid_best,
-        "paper": dict(cond.settings),
-        "held_out": rows,
+        "grid_best": candidates["grid_best"],
+        "paper": candidates["paper"],
+        "held_out": None,  # filled below; written first so a failing sweep loses no tuning
         "curve": curve,
         "grid": grid_rows,
-        "cost_s": {"gradient": round(grad_cost, 2), "grid": round(grid_cost, 2)},
+        "cost_s": {"gradient": _round(grad_cost), "grid": _round(grid_cost)},
         "skipped_steps": skipped,
         "settings": {"policy": policy_label, "num_robots": num_robots, "seconds": seconds, "steps": steps,
-                     "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
-                     "variant": variant, "device": jax.devices()[0].device_kind},
+                     "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed,
+                     "held_out_seed": seed + HELD_OUT_SEED_OFFSET, "variant": variant,
+                     "device": jax.devices()[0].device_kind},
     }
-    out.mkdir(parents=True, exist_ok=True)
+    io.write_json(out / "results.json", payload)
+    payload["held_out"] = held_out(cond, candidates, policy, num_robots, seconds, seed + HELD_OUT_SEED_OFFSET,
+                                   variant)
     io.write_json(out / "results.json", payload)
     plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance}")
     io.write_text(out / "table.md", "\n".join(report(payload)) + "\n")
@@ -195,10 +199,21 @@ def report(payload: dict) -> list[str]:
                      f"{row['mean_vx']:.3f} | [{row['vx_ci95'][0]:.3f}, {row['vx_ci95'][1]:.3f}] | "
                      f"{row['fall_rate']:.2f} | {row['tracking_error']:.3f} |")
     c = payload["cost_s"]
-    lines += ["", f"Cost on this device: gradient {c['gradient']:.1f} s ({s['steps']} gradient steps), grid "
-              f"{c['grid']:.1f} s ({len(payload['grid'])} forward rollouts); compile time excluded. "
+    secs = lambda x: "n/a (one call: compile only)" if x is None else f"{x:.1f} s"  # noqa: E731
+    lines += ["", f"Cost on this device: gradient {secs(c['gradient'])} ({s['steps']} gradient steps), grid "
+              f"{secs(c['grid'])} ({len(payload['grid'])} forward rollouts); compile time excluded. "
               f"Non-finite gradients skipped: {payload['skipped_steps']}."]
     return lines
+
+
+def _finite_or_none(x):
+    """A float for results.json, None where not finite (strict JSON has no NaN)."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _round(x):
+    return None if x is None else round(x, 2)
 
 
 def _method(s: dict) -> str:

@@ -45,7 +45,7 @@ GAMMA0_MARGIN = 0.95  # gamma0 <= 0.95 k0
 
 
 def encode(settings: dict) -> jax.Array:
-    """theta [4] = log of (kappa, lambda0, k0, gamma0); a missing gamma0 is the Params default."""
+    """theta [4] = log of (kappa, lambda0, k0, gamma0); a missing one is the Params default."""
     values = [float(settings.get(k, getattr(ctrl_lib.Params, k))) for k in TUNED]
     bad = [k for k, v in zip(TUNED, values) if not v > 0]
     if bad:
@@ -54,20 +54,22 @@ def encode(settings: dict) -> jax.Array:
     return jnp.log(jnp.asarray(values, jnp.float32))
 
 
-def decode(theta: jax.Array, dt: float) -> dict:
-    """The settings of theta [4] (jnp scalars), with lambda0 <= 1 / dt and gamma0 <= margin k0."""
+def decode(theta: jax.Array, dt: float, variant: str = "diagonal", num_joints: int = 12) -> dict:
+    """The settings of theta [4] (jnp scalars), with lambda0 <= 1 / dt and |Gamma0| <= margin k0
+    (gamma0 <= margin k0 per joint for "diagonal"; |gamma0 I|_F = sqrt(n) gamma0 for "full")."""
     kappa, lambda0, k0, gamma0 = (jnp.exp(theta[i]) for i in range(4))
+    norm_of_one = 1.0 if variant == "diagonal" else float(np.sqrt(num_joints))
     return {"kappa": kappa, "lambda0": jnp.minimum(lambda0, 1.0 / dt), "k0": k0,
-            "gamma0": jnp.minimum(gamma0, GAMMA0_MARGIN * k0)}
+            "gamma0": jnp.minimum(gamma0, GAMMA0_MARGIN * k0 / norm_of_one)}
 
 
-def settings_of(theta, dt: float) -> dict:
+def settings_of(theta, dt: float, variant: str = "diagonal") -> dict:
     """decode as plain floats (for reports and sweeps.Condition.settings)."""
-    return {k: float(v) for k, v in decode(jnp.asarray(theta), dt).items()}
+    return {k: float(v) for k, v in decode(jnp.asarray(theta), dt, variant).items()}
 
 
 def with_theta(base: ctrl_lib.Params, theta: jax.Array) -> ctrl_lib.Params:
-    return base.replace(**decode(theta, float(base.dt)))
+    return base.replace(**decode(theta, float(base.dt), base.variant))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,6 +125,12 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
 
         def policy_step(carry, _):
             state, alive = carry
+            # A fallen robot costs fall_cost whatever theta is; it is simulated on (no reset) and
+            # its state may go non-finite, so its gradient is cut here: `where` selects the
+            # cotangent, and no 0 * NaN of its dynamics' VJP reaches the shared settings.
+            state = jax.tree_util.tree_map(
+                lambda x: jnp.where(alive.reshape((-1,) + (1,) * (x.ndim - 1)) > 0, x, jax.lax.stop_gradient(x)),
+                state)
             out = policy_lib.act(policy, state.obs)
             state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
             v_xy = state.obs["velocity"][:, :2]  # [B, 2] true body velocity

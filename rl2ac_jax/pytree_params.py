@@ -71,3 +71,15 @@ def vmap_axes(params: Any, *batched: str) -> Any:
         raise ValueError(f"vmap_axes: unknown {type(params).__name__} fields {sorted(unknown)}; choose from {fields}")
     leaves, treedef = jax.tree_util.tree_flatten(params, is_leaf=lambda x: x is None)
     return jax.tree_util.tree_unflatten(treedef, [0 if n in batched else None for n in fields])
+
+
+def replace_unchecked(params: Any, **updates: Any) -> Any:
+    """A copy with numeric fields replaced, without `__post_init__`: for batched [B] leaves (one
+    robot's settings each), which the class would misread as one robot's (e.g. a [B] gamma0 as
+    per-joint). Validate each robot's settings with `.replace` first."""
+    fields = type(params).NUMERIC_FIELDS
+    unknown = set(updates) - set(fields)
+    if unknown:
+        raise ValueError(f"replace_unchecked: unknown {type(params).__name__} fields {sorted(unknown)}")
+    leaves, treedef = jax.tree_util.tree_flatten(params, is_leaf=lambda x: x is None)
+    return jax.tree_util.tree_unflatten(treedef, [updates.get(n, v) for n, v in zip(fields, leaves)])

@@ -46,3 +46,20 @@ def test_doubly_vmapped_env_reset():
     assert state.info["ctrl_params"].gamma0.shape == (2, 3)
     assert state.pipeline_state.qpos.shape == (2, 3, 19)
     assert np.all(np.isfinite(np.asarray(state.obs["state"])))
+
+
+def test_replace_unchecked_skips_validation_but_not_field_names():
+    """Batched [B] settings are not one robot's: replace_unchecked keeps them without the class's
+    checks (a [B] gamma0 read as per-joint would fail norm(gamma0) < k0 against another robot's k0)."""
+    import jax.numpy as jnp
+
+    from rl2ac_jax import controller as C
+    from rl2ac_jax import pytree_params
+
+    base = C.Params()
+    with pytest.raises(ValueError, match="gamma0"):
+        base.replace(gamma0=jnp.array([6.0, 1.0]), k0=jnp.array([30.0, 5.0]))
+    p = pytree_params.replace_unchecked(base, gamma0=jnp.array([6.0, 1.0]), k0=jnp.array([30.0, 5.0]))
+    assert p.gamma0.shape == (2,) and p.kappa == base.kappa and p.variant == base.variant
+    with pytest.raises(ValueError, match="unknown Params fields"):
+        pytree_params.replace_unchecked(base, gain=1.0)

@@ -44,6 +44,9 @@ def test_settings_stay_positive_and_bounded():
     wild = T.settings_of(jnp.array([-30.0, 10.0, 0.0, 5.0]), 0.001)  # lambda0 e^10, gamma0 e^5 > k0 = 1
     assert wild["kappa"] > 0 and wild["lambda0"] == pytest.approx(1000.0) and wild["gamma0"] == pytest.approx(0.95)
     C.Params(**wild)  # the controller accepts what decode gives (dt lambda0 <= 1, |gamma0| < k0)
+    full = T.settings_of(jnp.array([0.0, 0.0, np.log(20.0), np.log(19.0)]), 0.001, "full")
+    assert full["gamma0"] == pytest.approx(0.95 * 20.0 / np.sqrt(12), rel=1e-5)  # |gamma0 I_12|_F < k0
+    C.init(C.Params(variant="full", **full), 12)  # passes the full variant's Frobenius check
     with pytest.raises(ValueError, match="kappa=0.0 must be > 0"):
         T.encode(dict(kappa=0.0, lambda0=3.0, k0=20.0))
     with pytest.raises(ValueError, match="window"):
@@ -65,7 +68,8 @@ def a1():
             jnp.array([[0.5, 0.0, 0.0]]))
     # a large Gamma0 and k0: K_hat moves within 60 ms, so the settings change the loss
     theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=50.0, gamma0=20.0))
-    return dict(loss=jax.jit(loss), grad=jax.jit(jax.value_and_grad(loss, has_aux=True)), args=args, theta=theta)
+    return dict(env=env, in_axes=in_axes, loss=jax.jit(loss), grad=jax.jit(jax.value_and_grad(loss, has_aux=True)),
+                args=args, theta=theta)
 
 
 def test_a1_gradient_is_finite_and_agrees_in_sign_with_differences(a1):
@@ -82,6 +86,35 @@ def test_a1_gradient_is_finite_and_agrees_in_sign_with_differences(a1):
     assert np.all(np.sign(grad[robust]) == np.sign(fd[0.05][robust])), (grad, fd)
     top = np.argmax(np.abs(fd[0.05]))  # the setting that matters most (gamma0 here): its size too
     np.testing.assert_allclose(grad[top], fd[0.05][top], rtol=0.25)
+
+
+def test_truncated_windows_keep_the_loss_and_the_first_windows_gradient(a1):
+    """window 1 of 3 steps: the same forward loss; the gradient is the truncated one, finite, and
+    gamma0 (which acts through the reset's Gamma) still has one from the first window."""
+    loss = T.make_loss(a1["env"], a1["in_axes"], STEPS, T.LossConfig(window=1))
+    (value, _), grad = jax.jit(jax.value_and_grad(loss, has_aux=True))(a1["theta"], *a1["args"], jnp.ones(1))
+    full_value = a1["loss"](a1["theta"], *a1["args"], jnp.ones(1))[0]
+    np.testing.assert_allclose(float(value), float(full_value), rtol=1e-6)
+    full_grad = np.asarray(a1["grad"](a1["theta"], *a1["args"], jnp.ones(1))[1])
+    grad = np.asarray(grad)
+    assert np.all(np.isfinite(grad)) and grad[3] != 0.0, grad
+    assert not np.allclose(grad, full_grad), (grad, full_grad)  # the cut changes it
+
+
+def test_held_out_candidates_with_different_gamma0_and_k0_share_a_batch(a1):
+    """Rows of different settings in one batch: each robot's are validated as one robot's (a [B]
+    gamma0 is not a per-joint one), the batch carries them per robot, bad ones still fail."""
+    from eval import batch as batch_lib
+
+    rows = [batch_lib.Row(group=g, disturbance=D.none(), adapt=True, settings=s) for g, s in
+            enumerate([dict(kappa=1.0, k0=30.0, gamma0=6.0), dict(kappa=2.0, k0=5.0, gamma0=1.0), {}])]
+    params, axes = batch_lib.law_params(a1["env"], rows)
+    np.testing.assert_allclose(np.asarray(params.gamma0), [6.0, 1.0, float(a1["env"].ctrl_params.gamma0)])
+    np.testing.assert_allclose(np.asarray(params.k0), [30.0, 5.0, float(a1["env"].ctrl_params.k0)])
+    assert axes.gamma0 == 0 and axes.kp is None
+    bad = rows + [batch_lib.Row(group=3, disturbance=D.none(), adapt=True, settings=dict(k0=5.0, gamma0=6.0))]
+    with pytest.raises(ValueError, match="gamma0"):
+        batch_lib.law_params(a1["env"], bad)
 
 
 def test_a1_gradient_is_zero_when_the_adapt_gate_is_off(a1):
@@ -177,5 +210,5 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert len(payload["curve"]) == 2 and len(payload["grid"]) == 45
     start = payload["curve"][0]["settings"]
     assert any(abs(payload["tuned"][k] - start[k]) > 1e-4 for k in start)  # Adam moved theta
-    assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0}
+    assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0, "gamma0": 1.0}
     assert (out / "learning_curve.png").stat().st_size > 0 and "| tuned |" in (out / "table.md").read_text()
