@@ -34,7 +34,7 @@ def test_plant_gradient_matches_central_differences():
 def test_plant_kappa_has_no_gradient_without_a_prediction_error():
     """strength 1: the measured torque is the commanded one, eps = 0 (Eq. 11), kappa does nothing."""
     with jax.enable_x64(True):
-        grad = jax.grad(lambda th: _plant_loss(th, strength=1.0))(jnp.log(jnp.array([1.0, 3.0, 50.0, 5.0])))
+        grad = np.asarray(jax.grad(lambda th: _plant_loss(th, strength=1.0))(jnp.log(jnp.array([1.0, 3.0, 50.0, 5.0]))))
     assert grad[0] == 0.0 and np.all(np.asarray(grad[1:]) != 0.0), grad
 
 
