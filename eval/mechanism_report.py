@@ -54,12 +54,17 @@ def figure_a_vs_q(rec, robot, t0, dt, path, title):
         ax.plot(t, rec.q[s:e, robot, j], color="tab:blue", lw=1.0, label="q")
         ax.plot(t, rec.q_ref[s:e, robot, j], ":", color="tab:green", lw=0.9, label="q_r")
         ax.set_title(plots.JOINTS[j], fontsize=8)
+    _finish_joint_grid(fig, axes, title, path)
+
+
+def _finish_joint_grid(fig, axes, title, path):
+    """Legend, time axis labels and title of a 4 x 3 per-joint figure; written and closed."""
     axes[0, 0].legend(fontsize=6)
     for ax in axes[-1]:
         ax.set_xlabel("t (s); grey = stance")
     fig.suptitle(title, fontsize=9)
     io.save_figure(fig, path)
-    plt.close(fig)
+    plots.plt.close(fig)
 
 
 def _norm(x):
@@ -81,12 +86,7 @@ def figure_tau(rec, robot, t0, dt, path, title):
         ax.plot(t, _norm(rec.tau_m[s:e, robot, j]), color="k", lw=1.0, label="norm(τ_m)")
         ax.set_title(plots.JOINTS[j], fontsize=8)
         ax.set_ylim(-1.1, 1.1)
-    axes[0, 0].legend(fontsize=6)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s); grey = stance")
-    fig.suptitle(title, fontsize=9)
-    io.save_figure(fig, path)
-    plt.close(fig)
+    _finish_joint_grid(fig, axes, title, path)
 
 
 def figure_scatter(rec, gidx, gs, t0, path, title, max_points=3000):
