@@ -174,6 +174,7 @@ def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float
     m = progress.metrics
     return (f"it {progress.iteration} steps {progress.env_steps / 1e6:.1f}M wall {wall_time:.0f}s "
             f"ep_reward {m.get('episode/reward', float('nan')):.2f} ep_len {m.get('episode/length', float('nan')):.0f} "
+            f"efall {m.get('episode/fall', float('nan')):.2f} "
             f"pos {m.get('step/reward_positive', float('nan')):.2f} std {m.get('ppo/action_std', float('nan')):.2f} | "
             f"vx@0.5 {walk['walk/vx05/vx']:.3f} fall {walk['walk/vx05/fall']:.2f} | "
             f"vx@0.2 {walk['walk/vx02/vx']:.3f} | yaw@0.5 {walk['walk/yaw05/yaw_rate']:.3f} "
