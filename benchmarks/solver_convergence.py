@@ -8,6 +8,13 @@ MuJoCo C on the A1 MJCF, nominal robot, PD at 1 kHz (Kp 30, Kd 0.75) tracking an
 after the first second, the mean stance-foot slip speed and the final trunk height, for three
 push amplitudes. Converged settings agree with each other; a setting that does not converge gives
 a different gait. No GPU: MuJoCo C's solver is the one MJX mirrors (same Newton iteration).
+
+    python -m benchmarks.solver_convergence --engine mjx --solvers 1:5 2:5 3:5 10:20 --pushes -0.25
+
+`--engine mjx` runs the same trot as policy actions through the env itself (A1Env, nominal robot,
+no observation noise, command (0.5, 0, 0), 4 s, statistics after the first second) and adds what
+the trainer sees: the trunk's vertical and roll/pitch speeds and the reward per second, term by
+term, beside standing (zero action) at the same setting.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ class Args:
     pushes: tuple[float, ...] = (0.25, -0.25, 0.15)  # rad, thigh swing amplitude
     seconds: float = 6.0
     freq: float = 2.5  # Hz
+    engine: str = "c"  # "c": MuJoCo C with its own PD loop; "mjx": the env's step and reward
     out: str = "benchmarks/out/solver_convergence.json"
 
 
@@ -64,18 +72,63 @@ def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq:
             "stance_slip": float(np.mean(slips)), "final_height": float(d.qpos[2])}
 
 
+def trot_mjx(iterations: int, ls_iterations: int, pushes: tuple[float, ...], seconds: float,
+             freq: float) -> list[dict]:
+    """The trot (and standing, push None) as actions of the env's 50 Hz step: speeds and reward."""
+    import jax
+    import jax.numpy as jnp
+
+    from envs.a1.env import A1Env
+
+    env = A1Env(auto_reset=False, obs_noise=0.0, randomize_actuator=False,
+                solver_iterations=iterations, ls_iterations=ls_iterations)
+    start = jax.jit(env.reset_with)(jax.random.PRNGKey(0), command=jnp.array([0.5, 0.0, 0.0]))
+    step = jax.jit(env.step)
+    n, skip = int(seconds / env.dt), int(1.0 / env.dt)
+    rows = []
+    for push in (None, *pushes):
+        s, acc = start, []
+        for k in range(n):
+            q = np.zeros((4, 3))
+            if push is not None:
+                ph = 2 * np.pi * (freq * k * env.dt + PHASE)
+                q[:, 1], q[:, 2] = -push * np.cos(ph), -0.5 * np.maximum(np.sin(ph), 0.0)
+            s = step(s, jnp.asarray(q.reshape(-1) / c.ACTION_SCALE, jnp.float32))
+            if k >= skip:
+                qvel = np.asarray(s.pipeline_state.qvel)
+                acc.append({"vx": float(s.metrics["vx"]), "vz": float(s.obs["velocity"][2]),
+                            "w_xy": float(np.linalg.norm(qvel[3:5])), "fall": float(s.metrics["fall"]),
+                            "reward": float(s.reward),
+                            **{k_[7:]: float(v) for k_, v in s.metrics.items() if k_.startswith("reward/")}})
+        mean = {k_: float(np.mean([a[k_] for a in acc])) for k_ in acc[0]}
+        rows.append({"iterations": iterations, "ls_iterations": ls_iterations,
+                     "push": "stand" if push is None else push, "vx": mean["vx"],
+                     "vz_rms": float(np.sqrt(np.mean([a["vz"] ** 2 for a in acc]))),
+                     "w_xy_rms": float(np.sqrt(np.mean([a["w_xy"] ** 2 for a in acc]))),
+                     "falls": sum(a["fall"] for a in acc), "reward_per_s": mean["reward"] / env.dt,
+                     "terms_per_s": {k_: mean[k_] / env.dt for k_ in mean
+                                     if k_ not in ("vx", "vz", "w_xy", "fall", "reward")}})
+    return rows
+
+
 def main(args: Args) -> dict:
+    if args.engine not in ("c", "mjx"):
+        raise SystemExit(f"--engine must be 'c' or 'mjx', got {args.engine!r}")
     rows = []
     for spec in args.solvers:
         it, ls = (int(x) for x in spec.split(":"))
+        if args.engine == "mjx":
+            rows += trot_mjx(it, ls, args.pushes, min(args.seconds, 4.0), args.freq)
+            continue
         for push in args.pushes:
             r = {"iterations": it, "ls_iterations": ls, **trot(it, ls, push, args.seconds, args.freq)}
             rows.append(r)
-    ref = {r["push"]: r for r in rows if (r["iterations"], r["ls_iterations"]) == (50, 50)}
+    converged = max((r["iterations"], r["ls_iterations"]) for r in rows)
+    ref = {r["push"]: r for r in rows if (r["iterations"], r["ls_iterations"]) == converged}
     for r in rows:  # speed error against the converged solve, same push
         if r["push"] in ref:
             r["vx_minus_converged"] = r["vx"] - ref[r["push"]]["vx"]
-    payload = {"benchmark": "solver_convergence", "device": device_info(), "mujoco": mujoco.__version__,
+    payload = {"benchmark": "solver_convergence", "engine": args.engine, "device": device_info(), "mujoco": mujoco.__version__,
                "seconds": args.seconds, "freq_hz": args.freq, "kp": c.KP, "kd": c.KD, "rows": rows}
     write_json(args.out, payload)
     return payload
