@@ -8,6 +8,7 @@ MuJoCo C on the A1 MJCF, nominal robot, PD at 1 kHz (Kp 30, Kd 0.75) tracking an
 after the first second, the mean stance-foot slip speed and the final trunk height, for three
 push amplitudes. Converged settings agree with each other; a setting that does not converge gives
 a different gait. No GPU: MuJoCo C's solver is the one MJX mirrors (same Newton iteration).
+`--impratios 10 1` adds softer friction cones than the XML's 100 (which makes the solve harder).
 
     python -m benchmarks.solver_convergence --engine mjx --solvers 1:5 2:5 3:5 10:20 --pushes -0.25
 
@@ -38,13 +39,17 @@ class Args:
     pushes: tuple[float, ...] = (0.25, -0.25, 0.15)  # rad, thigh swing amplitude
     seconds: float = 6.0
     freq: float = 2.5  # Hz
+    impratios: tuple[float, ...] = ()  # engine c: also run these friction-cone impratios (XML: 100)
     engine: str = "c"  # "c": MuJoCo C with its own PD loop; "mjx": the env's step and reward
     out: str = "benchmarks/out/solver_convergence.json"
 
 
-def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq: float) -> dict:
+def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq: float,
+         impratio: float | None = None) -> dict:
     m = a1_model.load_mj_model()
     m.opt.iterations, m.opt.ls_iterations = iterations, ls_iterations
+    if impratio is not None:  # None: the XML's (100)
+        m.opt.impratio = impratio
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key(c.HOME_KEYFRAME).id)
     mujoco.mj_forward(m, d)
@@ -120,14 +125,17 @@ def main(args: Args) -> dict:
         if args.engine == "mjx":
             rows += trot_mjx(it, ls, args.pushes, min(args.seconds, 4.0), args.freq)
             continue
-        for push in args.pushes:
-            r = {"iterations": it, "ls_iterations": ls, **trot(it, ls, push, args.seconds, args.freq)}
-            rows.append(r)
+        for imp in (None, *args.impratios):
+            for push in args.pushes:
+                r = {"iterations": it, "ls_iterations": ls, "impratio": imp if imp is not None else 100.0,
+                     **trot(it, ls, push, args.seconds, args.freq, imp)}
+                rows.append(r)
     converged = max((r["iterations"], r["ls_iterations"]) for r in rows)
-    ref = {r["push"]: r for r in rows if (r["iterations"], r["ls_iterations"]) == converged}
-    for r in rows:  # speed error against the converged solve, same push
-        if r["push"] in ref:
-            r["vx_minus_converged"] = r["vx"] - ref[r["push"]]["vx"]
+    ref = {(r["push"], r.get("impratio")): r for r in rows
+           if (r["iterations"], r["ls_iterations"]) == converged}
+    for r in rows:  # speed error against the converged solve, same push (and impratio)
+        if (r["push"], r.get("impratio")) in ref:
+            r["vx_minus_converged"] = r["vx"] - ref[(r["push"], r.get("impratio"))]["vx"]
     payload = {"benchmark": "solver_convergence", "engine": args.engine, "device": device_info(), "mujoco": mujoco.__version__,
                "seconds": args.seconds, "freq_hz": args.freq, "kp": c.KP, "kd": c.KD, "rows": rows}
     write_json(args.out, payload)
