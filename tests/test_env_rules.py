@@ -553,8 +553,12 @@ def test_random_initial_step_with_auto_reset_only(envs):
 
 def test_solver_iterations_reach_the_mjx_model():
     """EnvConfig.solver_iterations / ls_iterations set the contact solve MJX runs (static fields)."""
-    env = A1Env(solver_iterations=3, ls_iterations=7)
+    env = A1Env(solver_iterations=3, ls_iterations=7, impratio=10.0)
     assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (3, 7)
-    assert A1Env().mjx_model.opt.iterations == 1  # the XML's default
+    assert float(env.mjx_model.opt.impratio) == 10.0
+    default = A1Env().mjx_model.opt
+    assert (default.iterations, float(default.impratio)) == (1, 100.0)  # the XML's
     with pytest.raises(ValueError, match="solver_iterations=0: must be a positive integer"):
         A1Env(solver_iterations=0)
+    with pytest.raises(ValueError, match="impratio=0.0: must be > 0"):
+        A1Env(impratio=0.0)

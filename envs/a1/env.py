@@ -140,6 +140,9 @@ class EnvConfig:
     # need >= 3 iterations to match a converged solve (benchmarks/solver_convergence.py).
     solver_iterations: int = 1
     ls_iterations: int = 5
+    # Friction-cone impedance ratio (the XML's 100, as Menagerie's A1: PD-standing feet hold). With
+    # 1 the solve converges in one iteration in a gait, but standing feet creep ~3 cm in 5 s.
+    impratio: float = 100.0
     # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
     terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "fig22"
     terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
@@ -160,7 +163,7 @@ class EnvConfig:
         for f in ("episode_length", "n_substeps", "command_resample_steps", "solver_iterations", "ls_iterations"):
             if int(getattr(self, f)) <= 0:
                 bad(f, "must be a positive integer")
-        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd"):
+        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd", "impratio"):
             if not getattr(self, f) > 0:
                 bad(f, "must be > 0")
         for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height"):
@@ -224,6 +227,7 @@ class A1Env(Env):
         self.ids = a1_model.model_ids(self.mj_model)
         self.mj_model.opt.iterations = config.solver_iterations
         self.mj_model.opt.ls_iterations = config.ls_iterations
+        self.mj_model.opt.impratio = config.impratio
         if not config.knee_collision:  # feet-only contacts, as before (ablation / benchmarks)
             self.mj_model.geom_contype[self.ids.knee_geoms] = 0
             self.mj_model.geom_conaffinity[self.ids.knee_geoms] = 0
