@@ -562,3 +562,13 @@ def test_solver_iterations_reach_the_mjx_model():
         A1Env(solver_iterations=0)
     with pytest.raises(ValueError, match="impratio=0.0: must be > 0"):
         A1Env(impratio=0.0)
+
+
+def test_command_ranges_from_the_command_line():
+    """`--env-kwargs command_x -1,1` reaches EnvConfig as a (low, high) tuple; bad text says why."""
+    env = A1Env(command_x="-1,1", command_yaw="-1 1")
+    assert env.config.command_x == (-1.0, 1.0) and env.config.command_yaw == (-1.0, 1.0)
+    with pytest.raises(ValueError, match="command_x='a,b' must be numbers"):
+        A1Env(command_x="a,b")
+    with pytest.raises(ValueError, match="low <= high"):
+        A1Env(command_x="1,-1")
