@@ -201,7 +201,7 @@ def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
     for k, v in overrides.items():
         v = tuple(v) if isinstance(v, list) else v
         if k in fields and isinstance(getattr(config, k), tuple) and isinstance(v, str):
-            try:  # a range from the command line: --env-kwargs command_x=-1,1 (or "-1 1")
+            try:  # a range from the command line: --env-kwargs command_x -1,1 (or "-1 1")
                 v = tuple(float(x) for x in v.replace(",", " ").split())
             except ValueError:
                 raise ValueError(f"rl2ac_a1: {k}={v!r} must be numbers like '-1,1'") from None
