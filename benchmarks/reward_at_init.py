@@ -32,11 +32,32 @@ class Args:
     num_robots: int = 16
     steps: int = 150  # policy steps (3 s)
     seed: int = 0
+    # More env settings as key=value, as `python -m train --env-kwargs` takes them:
+    # --env solver_iterations=3 command_x=-1,1
+    env: tuple[str, ...] = ()
     out: str = "benchmarks/out/reward_at_init.json"
 
 
+def env_overrides(pairs: tuple[str, ...]) -> dict:
+    """{'solver_iterations': 3, 'command_x': '-1,1'} from ('solver_iterations=3', 'command_x=-1,1')."""
+    out = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--env takes key=value pairs, got {pair!r}")
+        for cast in (int, float):
+            try:
+                out[key] = cast(text)
+                break
+            except ValueError:
+                continue
+        else:
+            out[key] = {"true": True, "false": False}.get(text.lower(), text)
+    return out
+
+
 def run_kp(kp: float, args: Args) -> list[dict]:
-    env = A1Env(kp=kp, kd=kp / 40.0)
+    env = A1Env(kp=kp, kd=kp / 40.0, **env_overrides(args.env))
     n, dt = args.num_robots, env.dt
     venv = training_env(env, n, jax.random.PRNGKey(args.seed))
     reset = jax.jit(venv.reset)
