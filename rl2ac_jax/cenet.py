@@ -91,16 +91,22 @@ class CENetTargets:
 
 
 class MLP(nn.Module):
-    """Dense layers with ELU between them, a linear output layer."""
+    """Dense layers with ELU between them, a linear output layer.
+
+    out_scale: the output layer's initial weights are LeCun-normal times this (1: flax's
+    default). A policy head starts near 0 with 0.01 (networks.ActorCriticConfig).
+    """
 
     hidden: Sequence[int]
     out_size: int
+    out_scale: float = 1.0
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for width in self.hidden:
             x = nn.elu(nn.Dense(width)(x))
-        return nn.Dense(self.out_size)(x)
+        init = nn.initializers.variance_scaling(self.out_scale**2, "fan_in", "truncated_normal")
+        return nn.Dense(self.out_size, kernel_init=init)(x)
 
 
 class CENet(nn.Module):

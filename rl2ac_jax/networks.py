@@ -1,7 +1,11 @@
 """Actor π(a_t | o_t, v̂_t, z_t) and critic V(o_t, v_t, d_t, h_t) of the paper (Sec. V-A, Fig. 5).
 
     actor   [o_t (45), v̂_t (3), z_t (16)] [64] ─(512, 256, 128) ELU─► mean of a_t [12]
-            with a state-independent learned log-std (init std 1.0, legged_gym style)
+            with a state-independent learned log-std (init std 0.5; legged_gym's 1.0 leaves
+            about 1% of the first steps with a reward above the only_positive clip);
+            the mean's output layer starts at 0.01 x LeCun-normal, so the first actions are
+            q_default + noise (Andrychowicz et al. 2021, "What matters in on-policy RL", and
+            brax / purejaxrl's small policy heads; benchmarks/init_policy.py measures why)
     critic  [o_t (45), privileged (P)]     ─(512, 256, 128) ELU─► V [scalar]
 
 The critic's privileged input is the env's obs["privileged"]: true v_t (3), the disturbance
@@ -28,7 +32,13 @@ class ActorCriticConfig:
 
     actor_hidden: tuple[int, ...] = (512, 256, 128)
     critic_hidden: tuple[int, ...] = (512, 256, 128)
-    init_std: float = 1.0
+    # Initial action std. legged_gym's 1.0 makes the noise's own penalties exceed the tracking
+    # terms on ~99% of steps, so the clipped reward is ~0 and PPO has no signal; 0.5: 55%
+    # (benchmarks/init_policy.py, RESULTS.md).
+    init_std: float = 0.5
+    # Scale of the actor's output-layer init (1: flax's LeCun normal). At 1 the initial mean is a
+    # random function of o_t and of the sampled latent z_t: rms 0.43, changing by 0.57 per step.
+    init_output_scale: float = 0.01
 
     def __post_init__(self):
         check_positive_sizes(
@@ -36,6 +46,10 @@ class ActorCriticConfig:
         )
         if not self.init_std > 0:
             raise ValueError(f"networks.init_std must be positive, got {self.init_std!r}")
+        if not self.init_output_scale > 0:
+            raise ValueError(
+                f"networks.init_output_scale must be positive, got {self.init_output_scale!r}"
+            )
 
 
 class Actor(nn.Module):
@@ -44,13 +58,16 @@ class Actor(nn.Module):
     hidden: tuple[int, ...]
     action_size: int = 12
     init_std: float = 1.0
+    init_output_scale: float = 1.0
 
     @nn.compact
     def __call__(
         self, obs: jax.Array, v_hat: jax.Array, z: jax.Array
     ) -> tuple[jax.Array, jax.Array]:
         """o_t [..., 45], v̂_t [..., 3], z_t [..., 16] -> (loc [..., 12], scale [..., 12])."""
-        loc = MLP(self.hidden, self.action_size)(jnp.concatenate([obs, v_hat, z], axis=-1))
+        loc = MLP(self.hidden, self.action_size, self.init_output_scale)(
+            jnp.concatenate([obs, v_hat, z], axis=-1)
+        )
         log_std = self.param(
             "log_std", nn.initializers.constant(math.log(self.init_std)), (self.action_size,)
         )
@@ -70,7 +87,8 @@ class Critic(nn.Module):
 
 
 def make_actor(config: ActorCriticConfig, action_size: int = 12) -> Actor:
-    return Actor(hidden=config.actor_hidden, action_size=action_size, init_std=config.init_std)
+    return Actor(hidden=config.actor_hidden, action_size=action_size, init_std=config.init_std,
+                 init_output_scale=config.init_output_scale)
 
 
 def make_critic(config: ActorCriticConfig) -> Critic:

@@ -189,7 +189,7 @@ def test_actor_critic_shapes():
     assert kernels == [(OBS + 3 + LATENT, 512), (512, 256), (256, 128), (128, 12)]
     loc, scale = actor.apply(actor_params, obs, v_hat, z)
     assert loc.shape == scale.shape == (B, 12)
-    np.testing.assert_allclose(scale, 1.0)  # init std 1.0, state-independent
+    np.testing.assert_allclose(scale, ActorCriticConfig().init_std)  # state-independent
 
     value = critic.apply(critic_params, obs, privileged)
     assert value.shape == (B,)
@@ -212,3 +212,42 @@ def test_network_config_rejects_bad_values():
         ActorCriticConfig(actor_hidden=(512, -1))
     with pytest.raises(ValueError, match="init_std"):
         dataclasses.replace(ActorCriticConfig(), init_std=0.0)
+    with pytest.raises(ValueError, match="init_output_scale"):
+        dataclasses.replace(ActorCriticConfig(), init_output_scale=0.0)
+
+
+def test_a_fresh_actor_acts_near_the_default_pose():
+    """init_output_scale 0.01 (the default): the initial mean is ~0 whatever o_t and z_t are;
+    at 1 (flax's plain LeCun init) it is a random function of them (benchmarks/init_policy.py)."""
+    k_init, k_obs = jax.random.split(jax.random.PRNGKey(3))
+    obs, v_hat, z = (jax.random.normal(k, (256, n)) for k, n in
+                     zip(jax.random.split(k_obs, 3), (OBS, 3, LATENT)))
+
+    def loc_rms(config):
+        actor = make_actor(config)
+        params = actor.init(k_init, obs[0], v_hat[0], z[0])
+        return float(jnp.sqrt(jnp.mean(actor.apply(params, obs, v_hat, z)[0] ** 2)))
+
+    small, plain = loc_rms(ActorCriticConfig()), loc_rms(ActorCriticConfig(init_output_scale=1.0))
+    assert plain > 0.2, plain
+    assert small < 0.01 * plain * 1.5, (small, plain)
+
+
+def test_output_scale_one_is_flax_default_init():
+    """The CENet and critic keep flax's Dense init exactly (out_scale 1): same key, same weights."""
+    from flax import linen as nn
+
+    from rl2ac_jax.cenet import MLP
+
+    x = jnp.ones((2, 5))
+    ours = MLP((8,), 3).init(jax.random.PRNGKey(0), x)["params"]
+
+    class Plain(nn.Module):
+        @nn.compact
+        def __call__(self, x):
+            hidden = nn.elu(nn.Dense(8)(x))
+            return nn.Dense(3)(hidden)
+
+    plain = Plain().init(jax.random.PRNGKey(0), x)["params"]
+    for a, b in zip(jax.tree_util.tree_leaves(ours), jax.tree_util.tree_leaves(plain)):
+        np.testing.assert_array_equal(a, b)
