@@ -19,8 +19,12 @@ from rl2ac_jax.networks import ActorCriticConfig, make_actor
 
 
 def untrained_policy(key: jax.Array) -> policy_lib.Policy:
-    """A policy with freshly initialised CENet and actor (for tests and smoke runs)."""
-    cenet_cfg, net_cfg = CENetConfig(), ActorCriticConfig()
+    """A policy with freshly initialised CENet and actor (for tests and smoke runs).
+
+    Its actor keeps flax's plain output-layer init (init_output_scale 1), not training's 0.01:
+    a policy whose actions depend visibly on the observation tests more than one that stands.
+    """
+    cenet_cfg, net_cfg = CENetConfig(), ActorCriticConfig(init_output_scale=1.0)
     cenet, actor = CENet(cenet_cfg, obs_size=45), make_actor(net_cfg, 12)
     k1, k2 = jax.random.split(key)
     history, state = jnp.zeros((225,)), jnp.zeros((45,))

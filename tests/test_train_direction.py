@@ -32,7 +32,8 @@ SIZES = {"state": 4, "history": 8, "privileged": 2, "velocity": 3, "q": 12}
 ACTION = 2
 TARGET = 1.0  # the best action, in every dimension
 
-SMALL_NETWORKS = ActorCriticConfig(actor_hidden=(32, 32), critic_hidden=(32, 32))
+# init std 1.0 (not the default 0.5): the bandit's first reward must be far from its optimum.
+SMALL_NETWORKS = ActorCriticConfig(actor_hidden=(32, 32), critic_hidden=(32, 32), init_std=1.0)
 SMALL_CENET = CENetConfig(encoder_hidden=(32,), decoder_hidden=(32,))
 
 
