@@ -44,6 +44,14 @@ class Args:
     out: str = "benchmarks/out/solver_convergence.json"
 
 
+def trot_offsets(t: float, push: float, freq: float) -> np.ndarray:
+    """[4, 3] joint offsets from q_default at time t: thigh -push cos(phase), calf lifted in swing."""
+    ph = 2 * np.pi * (freq * t + PHASE)
+    q = np.zeros((4, 3))
+    q[:, 1], q[:, 2] = -push * np.cos(ph), -0.5 * np.maximum(np.sin(ph), 0.0)
+    return q
+
+
 def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq: float,
          impratio: float | None = None) -> dict:
     m = a1_model.load_mj_model()
@@ -57,10 +65,7 @@ def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq:
     dt, n, t0 = m.opt.timestep, int(seconds / m.opt.timestep), int(1.0 / m.opt.timestep)
     prev, slips, x_start = d.geom_xpos[feet].copy(), [], None
     for i in range(n):
-        ph = 2 * np.pi * (freq * i * dt + PHASE)
-        q = c.Q_DEFAULT.reshape(4, 3).copy()
-        q[:, 1] += -push * np.cos(ph)
-        q[:, 2] += -0.5 * np.maximum(np.sin(ph), 0.0)
+        q = c.Q_DEFAULT.reshape(4, 3) + trot_offsets(i * dt, push, freq)
         tau = c.KP * (q.reshape(-1) - d.qpos[7:19]) - c.KD * d.qvel[6:18]
         d.ctrl[:] = np.clip(tau, -c.TORQUE_LIMIT, c.TORQUE_LIMIT)
         mujoco.mj_step(m, d)
@@ -94,10 +99,7 @@ def trot_mjx(iterations: int, ls_iterations: int, pushes: tuple[float, ...], sec
     for push in (None, *pushes):
         s, acc = start, []
         for k in range(n):
-            q = np.zeros((4, 3))
-            if push is not None:
-                ph = 2 * np.pi * (freq * k * env.dt + PHASE)
-                q[:, 1], q[:, 2] = -push * np.cos(ph), -0.5 * np.maximum(np.sin(ph), 0.0)
+            q = np.zeros((4, 3)) if push is None else trot_offsets(k * env.dt, push, freq)
             s = step(s, jnp.asarray(q.reshape(-1) / c.ACTION_SCALE, jnp.float32))
             if k >= skip:
                 qvel = np.asarray(s.pipeline_state.qvel)
