@@ -3,8 +3,8 @@
     python -m benchmarks.env_step --num-robots 4096 16384 --out benchmarks/out/env_step.json
     python -m benchmarks.env_step --terrain rough --num-robots 4096 16384   # flat and rough, same run
 
-`--solver-iterations 3 4` also times PD with that many Newton iterations per substep
-(EnvConfig.solver_iterations; the env's default is 1): "pd_iter3_vs_pd" is the cost ratio.
+`--solver-iterations 1 5` also times PD with that many Newton iterations per substep
+(EnvConfig.solver_iterations; the env's default is 3): "pd_iter1_vs_pd" is the rate ratio.
 
 `--feet-only` (default on) also times PD with the knee spheres' contacts off, as the env was
 before they collided: "pd_vs_feet_only" is their cost, same run, same device.

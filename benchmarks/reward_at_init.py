@@ -33,7 +33,7 @@ class Args:
     steps: int = 150  # policy steps (3 s)
     seed: int = 0
     # More env settings as key=value, as `python -m train --env-kwargs` takes them:
-    # --env solver_iterations=3 command_x=-1,1
+    # --env solver_iterations=1 command_x=-0.5,1
     env: tuple[str, ...] = ()
     out: str = "benchmarks/out/reward_at_init.json"
 

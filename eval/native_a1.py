@@ -106,6 +106,8 @@ class NativeA1:
         self.cfg, self.dist = cfg, dist
         m = a1_model.load_mj_model()
         self.ids = a1_model.model_ids(m)
+        m.opt.iterations, m.opt.ls_iterations = cfg.solver_iterations, cfg.ls_iterations  # as the env
+        m.opt.impratio = cfg.impratio
         if not cfg.knee_collision:
             m.geom_contype[self.ids.knee_geoms] = 0
             m.geom_conaffinity[self.ids.knee_geoms] = 0

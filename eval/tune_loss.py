@@ -87,10 +87,17 @@ class LossConfig:
             raise ValueError(f"LossConfig.window={self.window!r}: must be >= 0 (0: no truncation)")
 
 
+# MJX's Newton solve is a lax.while_loop (reverse-mode autodiff fails) unless it runs exactly one
+# iteration, which it then unrolls. Gradients are therefore taken through the one-iteration
+# contact solve; the tuned settings are checked on held-out robots in the sweeps' default env.
+GRADIENT_SOLVER_ITERATIONS = 1
+
+
 def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
-    """The sweeps' env (RL2AC, no auto-reset, no time limit) with checkpointed substeps."""
+    """The sweeps' env (RL2AC, no auto-reset, no time limit) with checkpointed substeps and the
+    one-iteration contact solve that reverse mode can go through."""
     return A1Env(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
-                 remat_substeps=remat)
+                 remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS)
 
 
 def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):

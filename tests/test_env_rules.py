@@ -557,7 +557,7 @@ def test_solver_iterations_reach_the_mjx_model():
     assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (3, 7)
     assert float(env.mjx_model.opt.impratio) == 10.0
     default = A1Env().mjx_model.opt
-    assert (default.iterations, float(default.impratio)) == (1, 100.0)  # the XML's
+    assert (default.iterations, float(default.impratio)) == (3, 100.0)  # the XML's
     with pytest.raises(ValueError, match="solver_iterations=0: must be a positive integer"):
         A1Env(solver_iterations=0)
     with pytest.raises(ValueError, match="impratio=0.0: must be > 0"):
@@ -566,8 +566,8 @@ def test_solver_iterations_reach_the_mjx_model():
 
 def test_command_ranges_from_the_command_line():
     """`--env-kwargs command_x -1,1` reaches EnvConfig as a (low, high) tuple; bad text says why."""
-    env = A1Env(command_x="-1,1", command_yaw="-1 1")
-    assert env.config.command_x == (-1.0, 1.0) and env.config.command_yaw == (-1.0, 1.0)
+    env = A1Env(command_x="-0.7,0.9", command_yaw="-0.4 0.6")
+    assert env.config.command_x == (-0.7, 0.9) and env.config.command_yaw == (-0.4, 0.6)
     with pytest.raises(ValueError, match="command_x='a,b' must be numbers"):
         A1Env(command_x="a,b")
     with pytest.raises(ValueError, match="low <= high"):

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import datetime
 import io
 import json
 import pathlib
 import re
+import shlex
 import sys
 from typing import Optional, Sequence
 
@@ -27,7 +29,7 @@ from tensorboardX import SummaryWriter
 
 from train import checkpoint, environment, evaluate, loop
 from train.checkpoint import CheckpointError
-from train.config import ConfigError, TrainConfig
+from train.config import COMMANDS_FILE, ConfigError, TrainConfig
 
 PROG = "python -m train"
 TENSORBOARD_SUBDIR = "tensorboard"
@@ -181,6 +183,16 @@ def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float
             f"fall {walk['walk/yaw05/fall']:.2f}")
 
 
+def _log_command(output_dir: str, argv: Optional[Sequence[str]]) -> None:
+    """Appends this run's command line to <output_dir>/commands.log (train.ship reads it)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    path = pathlib.Path(output_dir)
+    path.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    with open(path / COMMANDS_FILE, "a") as f:
+        f.write(f"{stamp} python -m train {shlex.join(args)}\n")
+
+
 def main(
     argv: Optional[Sequence[str]] = None,
     env: Optional[envs.Env] = None,
@@ -194,6 +206,7 @@ def main(
         message = str(e).strip().splitlines()
         print(f"error: {message[0] if message else type(e).__name__}", file=sys.stderr)
         return 2
+    _log_command(config.output_dir, argv)
     try:
         train(trainer, start, wall_time)
     except KeyboardInterrupt:

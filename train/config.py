@@ -78,6 +78,8 @@ class PPOConfig:
             )
 
 
+COMMANDS_FILE = "commands.log"  # <output_dir>/: one line per run of a --resume chain (train.ship)
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """One training run of the RL2AC policy (`python -m train`)."""

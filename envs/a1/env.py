@@ -110,11 +110,12 @@ class EnvConfig:
     episode_length: int = 1000  # policy steps (20 s), legged_gym
     n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
     action_clip: float = 10.0
-    # Command ranges, sampled per episode: the paper's experiments walk forward at 0.1-0.5 m/s;
-    # legged_gym's +-1 everywhere costs training time for motions no experiment uses.
-    command_x: tuple[float, float] = (-0.5, 1.0)  # m/s
-    command_y: tuple[float, float] = (-0.3, 0.3)  # m/s
-    command_yaw: tuple[float, float] = (-0.5, 0.5)  # rad/s
+    # Command ranges, sampled per episode: legged_gym's +-1 on every axis. Narrower ranges (the
+    # paper's experiments walk forward at 0.1-0.5 m/s) make standing still earn 57% of what perfect
+    # tracking earns, against 28% here (benchmarks/standing_reward.py): a trap for PPO.
+    command_x: tuple[float, float] = (-1.0, 1.0)  # m/s
+    command_y: tuple[float, float] = (-1.0, 1.0)  # m/s
+    command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
     command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
     randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
     obs_noise: float = 1.0  # legged_gym noise_level
@@ -136,9 +137,11 @@ class EnvConfig:
     # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
     # mjx.Data per substep and recompute the step's internals (eval/tune.py); no effect forward.
     remat_substeps: bool = False
-    # Contact solver (the XML's Newton 1 iteration / 5 line-search steps by default). Dynamic gaits
-    # need >= 3 iterations to match a converged solve (benchmarks/solver_convergence.py).
-    solver_iterations: int = 1
+    # Contact solver: Newton, 3 iterations / 5 line-search steps (the XML's). With impratio 100, one
+    # iteration is not converged in a gait: a scripted trot in MJX then walks at 0.07 m/s instead
+    # of 0.19 and earns half its reward (in MuJoCo C it walks the wrong way round); 3 iterations
+    # match 10 within 0.01 m/s (benchmarks/solver_convergence.py).
+    solver_iterations: int = 3
     ls_iterations: int = 5
     # Friction-cone impedance ratio (the XML's 100, as Menagerie's A1: PD-standing feet hold). With
     # 1 the solve converges in one iteration in a gait, but standing feet creep ~3 cm in 5 s.

@@ -19,16 +19,17 @@
     above flat ground (a segment between two points above a plane stays above it), at the price of
     4 sphere-plane contacts. Trunk/thigh/calf geoms are visual (contype=conaffinity=0); the trunk
     touching the ground is a fall, detected geometrically by the env;
-  - Newton solver, 1 iteration, 5 line-search iterations, pyramidal cone, eulerdamp off
-    (the cheap MJX setting measured in /work/shared/PITFALLS.md). Standing under PD, Newton
-    converges in that one iteration here (qacc equal to 100 iterations' within 1e-4);
+  - Newton solver, 3 iterations, 5 line-search iterations, pyramidal cone, eulerdamp off. Standing
+    under PD one iteration converges (qacc equal to 100 iterations' within 1e-4), but in a gait
+    with impratio 100 it does not: a scripted trot walks the wrong way round at 1 iteration, and
+    matches a converged solve at 3 (benchmarks/solver_convergence.py);
   - impratio 100 (as MuJoCo Menagerie's A1): with the default 1, soft friction lets the PD-standing
     robot's feet creep outwards (~3 cm in 5 s, trunk sinking 2 cm); with 100 it holds (<3 mm).
 -->
 <mujoco model="unitree_a1">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" solver="Newton" iterations="1" ls_iterations="5" cone="pyramidal" impratio="100">
+  <option timestep="0.001" solver="Newton" iterations="3" ls_iterations="5" cone="pyramidal" impratio="100">
     <flag eulerdamp="disable"/>
   </option>
 

@@ -1,0 +1,90 @@
+"""train.ship: a run folder -> checkpoints/rl2ac_a1 with policy.json, config and learning curve."""
+
+import dataclasses
+import json
+
+import jax
+import numpy as np
+import pytest
+from fake_env import Q_DEFAULT, FakeA1Env
+
+from rl2ac_jax import policy as rl2ac_policy
+from train import __main__ as train_main
+from train import checkpoint, loop, ship
+from train.config import PPOConfig, TrainConfig
+
+WALKING = {"vx05": {"vx": 0.48, "fall_rate": 0.0}, "vx02": {"vx": 0.21, "fall_rate": 0.0},
+           "yaw05": {"yaw_rate": 0.46, "fall_rate": 0.0}, "vx05_randomized": {"vx": 0.44, "fall_rate": 0.03}}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A `python -m train`-shaped folder: checkpoint 7, config.json, metrics.jsonl, commands.log."""
+    trainer = loop.make_trainer(
+        TrainConfig(num_envs=4, ppo=PPOConfig(unroll_length=4, num_minibatches=2)), FakeA1Env())
+    out = tmp_path_factory.mktemp("run")
+    meta = checkpoint.make_meta(trainer, 7, 112, 12.5, q_default=np.asarray(Q_DEFAULT).tolist())
+    checkpoint.save(out, 7, loop.fresh_start(trainer).state, meta)
+    (out / "config.json").write_text(json.dumps({"seed": 0}))
+    rows = [{"iteration": i, "env_steps": 16 * i, "episode/reward": 0.1 * i, "walk/vx05/vx": 0.05 * i}
+            for i in range(1, 8)]
+    (out / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    train_main._log_command(str(out), ["--output-dir", str(out), "--time-limit-s", "470"])
+    train_main._log_command(str(out), ["--output-dir", str(out), "--resume"])
+    return out
+
+
+def _walk_json(tmp_path, results):
+    path = tmp_path / "walk.json"
+    path.write_text(json.dumps({"benchmark": "walk", "device": {"device_kind": "H100"}, "results": results}))
+    return str(path)
+
+
+def test_ship_writes_a_loadable_policy_and_its_record(run_dir, tmp_path):
+    out = tmp_path / "rl2ac_a1"
+    ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, WALKING)))
+    assert (out / "checkpoints" / "7").is_dir() and (out / "learning_curve.png").stat().st_size > 1000
+    assert json.loads((out / "config.json").read_text()) == {"seed": 0}
+    record = json.loads((out / "policy.json").read_text())
+    assert record["iteration"] == 7 and record["env_steps"] == 112 and record["wall_time_s"] == 12.5
+    assert [c.split(" ", 1)[1] for c in record["commands"]] == [
+        f"python -m train --output-dir {run_dir} --time-limit-s 470",
+        f"python -m train --output-dir {run_dir} --resume"]
+    assert record["walks"] and len(record["criteria"]) == len(ship.CRITERIA)
+    shipped, source = rl2ac_policy.load_policy(out), rl2ac_policy.load_policy(run_dir)
+    obs = jax.vmap(FakeA1Env().reset)(jax.random.split(jax.random.PRNGKey(0), 2)).obs
+    np.testing.assert_array_equal(rl2ac_policy.act(shipped, obs).action, rl2ac_policy.act(source, obs).action)
+
+
+def test_each_criterion_can_fail():
+    assert all(c["pass"] for c in ship.check_criteria(WALKING).values())
+    for cond, key, value in [("vx05", "vx", 0.40), ("vx05", "fall_rate", 0.05), ("vx02", "vx", 0.26),
+                             ("yaw05", "yaw_rate", 0.38), ("vx05_randomized", "fall_rate", 0.08)]:
+        results = json.loads(json.dumps(WALKING))
+        results[cond][key] = value
+        failed = [n for n, c in ship.check_criteria(results).items() if not c["pass"]]
+        assert len(failed) == 1, (cond, key, failed)
+
+
+def test_an_existing_out_needs_force_and_is_replaced_whole(run_dir, tmp_path):
+    out = tmp_path / "rl2ac_a1"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    args = ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, WALKING))
+    with pytest.raises(SystemExit, match="exists; pass --force"):
+        ship.ship(args)
+    assert (out / "stale.txt").exists()  # nothing lost
+    ship.ship(dataclasses.replace(args, force=True))
+    assert not (out / "stale.txt").exists() and (out / "policy.json").exists()
+    assert not any(p.name.endswith((".tmp-ship", ".old-ship")) for p in tmp_path.iterdir())
+
+
+def test_bad_input_is_a_one_line_error(run_dir, tmp_path, capsys):
+    bad = tmp_path / "walk.json"
+    bad.write_text("{not json")
+    with pytest.raises(SystemExit, match="is not a benchmarks.walk output"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=str(bad)))
+    assert not (tmp_path / "o").exists()
+    assert ship.main([str(tmp_path / "no_run"), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: no checkpoint") and "\n" not in err

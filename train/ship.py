@@ -1,0 +1,162 @@
+"""Ship a trained policy: `python -m train.ship RUN_DIR [--out checkpoints/rl2ac_a1]`.
+
+Issue 11's "train and ship" in one step, from a `python -m train` output folder (a chain of
+`--resume` runs included):
+
+- the policy part of the newest checkpoint (CENet, actor, normaliser statistics, JSON; no
+  critic, no Adam state: train.checkpoint.export_policy) under OUT/checkpoints/<iteration>/,
+  which `rl2ac_jax.policy.load_policy(OUT)` and every `--checkpoint` flag read;
+- OUT/config.json (the run's TrainConfig and EnvConfig) and OUT/learning_curve.png (train.curves:
+  episode reward, vx at the 0.5 m/s command, fall rate, CENet KL and v̂'s R² vs env steps);
+- OUT/policy.json: the commands of the chain (commands.log), iterations, env steps, training
+  wall time, card, seed, and the policy's own walking figures (benchmarks/walk.py: nominal
+  robots at (0.5, 0, 0), (0.2, 0, 0), (0, 0, 0.5), and Table II-randomized at (0.5, 0, 0)) with
+  issue 11's criteria checked one by one.
+
+The walking figures come from `--walk-json` (a benchmarks.walk output measured on the GPU) or,
+without it, from running benchmarks.walk here with `--num-robots` / `--seconds`. OUT is written
+beside itself and renamed into place when complete; an existing OUT is replaced only with
+`--force`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import shutil
+import sys
+from typing import Optional
+
+import tyro
+
+from rl2ac_jax import checkpoint_io
+from rl2ac_jax.checkpoint_io import CheckpointError
+from rl2ac_jax.policy import DEFAULT_CHECKPOINT
+from train.config import COMMANDS_FILE
+
+
+# Issue 11's "must show": (name, condition, quantity, test, bound).
+CRITERIA = (
+    ("vx at cmd (0.5, 0, 0) >= 0.45 m/s", "vx05", "vx", lambda v: v >= 0.45),
+    ("fall rate at cmd (0.5, 0, 0) <= 2%", "vx05", "fall_rate", lambda v: v <= 0.02),
+    ("vx at cmd (0.2, 0, 0) within 0.05 of 0.2", "vx02", "vx", lambda v: abs(v - 0.2) <= 0.05),
+    ("yaw-rate error at cmd (0, 0, 0.5) <= 0.1 rad/s", "yaw05", "yaw_rate", lambda v: abs(v - 0.5) <= 0.1),
+    ("fall rate under Table II randomization <= 5%", "vx05_randomized", "fall_rate", lambda v: v <= 0.05),
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    run_dir: tyro.conf.Positional[str]  # a `python -m train` output folder
+    out: str = str(DEFAULT_CHECKPOINT)
+    walk_json: Optional[str] = None  # a benchmarks.walk JSON of this run's policy; None: measure here
+    num_robots: int = 256  # for the walk eval when measured here
+    seconds: float = 10.0
+    force: bool = False  # replace an existing OUT
+
+
+def check_criteria(walk: dict) -> dict:
+    """{criterion: {"value", "pass"}} for the conditions present in walk (benchmarks.walk results)."""
+    out = {}
+    for name, cond, key, test in CRITERIA:
+        if cond in walk:
+            value = float(walk[cond][key])
+            out[name] = {"value": value, "pass": bool(test(value))}
+    return out
+
+
+def read_commands(run_dir: pathlib.Path) -> list[str]:
+    path = run_dir / COMMANDS_FILE
+    return [line.strip() for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+
+
+def read_walk(path: str | pathlib.Path) -> dict:
+    """The `results` of a benchmarks.walk JSON; a one-line error if it is not one."""
+    try:
+        payload = json.loads(pathlib.Path(path).read_text())
+        results = payload["results"]
+        if not isinstance(results, dict) or not results:
+            raise ValueError("empty results")
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"error: --walk-json {path} is not a benchmarks.walk output ({e})") from None
+    return payload
+
+
+def measure_walk(policy_dir: pathlib.Path, num_robots: int, seconds: float) -> dict:
+    from benchmarks import walk  # jax and the env: imported only when measured here
+    from benchmarks._common import device_info
+    from rl2ac_jax import policy as policy_lib
+
+    args = walk.Args(checkpoint=str(policy_dir), num_robots=num_robots, seconds=seconds)
+    policy = policy_lib.load_policy(policy_dir)
+    return {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device_info(),
+            "results": walk.evaluate(policy, args)}
+
+
+def ship(args: Args) -> pathlib.Path:
+    from train import checkpoint, curves  # jax/orbax: after the argument checks
+
+    run_dir = pathlib.Path(args.run_dir).expanduser().absolute()
+    out = pathlib.Path(args.out).expanduser().absolute()
+    step_dir = checkpoint_io.find_checkpoint(run_dir)
+    meta = checkpoint_io.read_meta(step_dir)
+    if out.exists() and not args.force:
+        raise SystemExit(f"error: {out} exists; pass --force to replace it")
+    walk_payload = read_walk(args.walk_json) if args.walk_json else None
+
+    tmp = out.with_name(out.name + ".tmp-ship")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    checkpoint.export_policy(step_dir, tmp / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name)
+    if (run_dir / "config.json").is_file():
+        shutil.copy(run_dir / "config.json", tmp / "config.json")
+    try:
+        curves.plot(curves.read_rows(run_dir), tmp / "learning_curve.png", title=f"{run_dir.name}")
+    except FileNotFoundError as e:
+        print(f"warning: no learning curve: {e}", file=sys.stderr)
+    if walk_payload is None:
+        walk_payload = measure_walk(tmp, args.num_robots, args.seconds)
+    criteria = check_criteria(walk_payload["results"])
+    record = {
+        "what": "RL2AC policy (CENet + actor), PPO on rl2ac_a1, flat ground, PD at 1 kHz",
+        "commands": read_commands(run_dir),
+        "iteration": meta.get("iteration"),
+        "env_steps": meta.get("env_steps"),
+        "wall_time_s": meta.get("wall_time_s"),
+        "card": meta.get("device"),
+        "jax_version": meta.get("jax_version"),
+        "seed": meta.get("seed"),
+        "saved_at": meta.get("saved_at"),
+        "walk": walk_payload,
+        "criteria": criteria,
+        "walks": bool(criteria) and all(c["pass"] for c in criteria.values()),
+    }
+    (tmp / "policy.json").write_text(json.dumps(record, indent=2) + "\n")
+    if out.exists():
+        old = out.with_name(out.name + ".old-ship")
+        shutil.rmtree(old, ignore_errors=True)
+        out.rename(old)
+        tmp.rename(out)
+        shutil.rmtree(old)
+    else:
+        tmp.rename(out)
+    return out
+
+
+def main(argv=None) -> int:
+    args = tyro.cli(Args, args=argv)
+    try:
+        out = ship(args)
+    except CheckpointError as e:
+        print(f"error: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
+    record = json.loads((out / "policy.json").read_text())
+    for name, c in record["criteria"].items():
+        print(f"{'PASS' if c['pass'] else 'FAIL'}  {name}: {c['value']:.3f}")
+    print(f"shipped {out} (iteration {record['iteration']}, {record['env_steps']} env steps)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
