@@ -107,7 +107,7 @@ class NativeA1:
         m = a1_model.load_mj_model()
         self.ids = a1_model.model_ids(m)
         m.opt.iterations, m.opt.ls_iterations = cfg.solver_iterations, cfg.ls_iterations  # as the env
-        m.opt.impratio = cfg.impratio
+        m.opt.impratio, m.opt.timestep = cfg.impratio, cfg.sim_dt
         if not cfg.knee_collision:
             m.geom_contype[self.ids.knee_geoms] = 0
             m.geom_conaffinity[self.ids.knee_geoms] = 0
@@ -251,7 +251,7 @@ def simulate(policy: rt.Policy, dist: dict, start: Start, seconds: float, viewer
     loop_args: Loop's. The simulation goes on after a fall, as in the sweeps (alive marks it).
     """
     loop = Loop(policy, dist, start, **loop_args)
-    dt = c.SIM_DT * loop.cfg.n_substeps
+    dt = loop.cfg.sim_dt * loop.cfg.n_substeps
     if viewer is not None:
         viewer.attach(loop.sim)
     rec = {k: [] for k in RECORD_FIELDS}

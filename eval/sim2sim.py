@@ -42,7 +42,6 @@ import mujoco
 import numpy as np
 import tyro
 
-from envs.a1 import constants as c
 from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
@@ -96,13 +95,13 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         T = min(len(x["alive"]) for x in recs)
         stacked = Record(**{k: np.stack([x[k][:T] for x in recs], axis=1) for k in recs[0]})  # [T, R, ...]
         # the sweeps' own metric code on a one-group batch (eval/sweeps.py group, summary_row)
-        group = sweeps.group(cond, mode, stacked, c.SIM_DT * cfg.n_substeps, warmup)
+        group = sweeps.group(cond, mode, stacked, cfg.sim_dt * cfg.n_substeps, warmup)
         row = sweeps.summary_row(group)
         row.update(vx=row["mean_vx"], fall=row["fall_rate"], simulator="mujoco-c")
         rows.append(row)
     mean = lambda k: float(np.mean([t[k] for t in timings]))  # noqa: E731
     return {"experiment": "sim2sim", "rows": rows, "settings": {
-        "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {c.SIM_DT * 1e3:g} ms, flat ground",
+        "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {cfg.sim_dt * 1e3:g} ms, flat ground",
         "policy": label, "disturbance": disturbance, "push_force": None if push_force is None else list(push_force),
         "seconds": seconds, "num_robots": num_robots, "seed": seed, "variant": variant, "start": start,
         "obs_noise": cfg.obs_noise if obs_noise is None else obs_noise, "randomize_actuator": cfg.randomize_actuator,

@@ -564,6 +564,19 @@ def test_solver_iterations_reach_the_mjx_model():
         A1Env(impratio=0.0)
 
 
+def test_sim_dt_sets_physics_law_and_policy_steps():
+    """legged_gym's 5 ms x 4 training setting: MJX's timestep, the law's dt and env.dt follow."""
+    env = A1Env(controller="rl2ac", sim_dt=0.005, n_substeps=4)
+    assert float(env.mjx_model.opt.timestep) == pytest.approx(0.005)
+    assert float(env.ctrl_params.dt) == pytest.approx(0.005) and env.dt == pytest.approx(0.02)
+    default = A1Env(controller="integral")
+    assert float(default.mjx_model.opt.timestep) == pytest.approx(0.001)
+    assert float(default.ctrl_params.dt) == pytest.approx(0.001)
+    assert A1Env(sim_dt=0.005, n_substeps=2).dt == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="sim_dt=0.0: must be > 0"):
+        A1Env(sim_dt=0.0)
+
+
 def test_command_ranges_from_the_command_line():
     """`--env-kwargs command_x -1,1` reaches EnvConfig as a (low, high) tuple; bad text says why."""
     env = A1Env(command_x="-0.7,0.9", command_yaw="-0.4 0.6")

@@ -109,6 +109,10 @@ class EnvConfig:
     variant: str = "diagonal"  # rl2ac_jax.controller variant
     episode_length: int = 1000  # policy steps (20 s), legged_gym
     n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
+    # Physics (and 1 kHz law) step, s: the paper's 1 ms. legged_gym trains its A1 at 5 ms with 4
+    # substeps (200 Hz PD), 5x fewer physics steps per policy step: `--env-kwargs sim_dt 0.005
+    # n_substeps 4` trains a PD policy that way; the sweeps and RL2AC always run at 1 ms.
+    sim_dt: float = c.SIM_DT
     action_clip: float = 10.0
     # Command ranges, sampled per episode: legged_gym's +-1 on every axis. Narrower ranges (the
     # paper's experiments walk forward at 0.1-0.5 m/s) make standing still earn 57% of what perfect
@@ -166,7 +170,7 @@ class EnvConfig:
         for f in ("episode_length", "n_substeps", "command_resample_steps", "solver_iterations", "ls_iterations"):
             if int(getattr(self, f)) <= 0:
                 bad(f, "must be a positive integer")
-        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd", "impratio"):
+        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd", "impratio", "sim_dt"):
             if not getattr(self, f) > 0:
                 bad(f, "must be > 0")
         for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height"):
@@ -233,6 +237,7 @@ class A1Env(Env):
             config.terrain, config.terrain_levels, config.terrain_tile_size, config.terrain_scale, config.terrain_seed)
         self.mj_model = a1_model.load_mj_model() if self.terrain is None else terrain_lib.mj_model(self.terrain)
         self.ids = a1_model.model_ids(self.mj_model)
+        self.mj_model.opt.timestep = config.sim_dt
         self.mj_model.opt.iterations = config.solver_iterations
         self.mj_model.opt.ls_iterations = config.ls_iterations
         self.mj_model.opt.impratio = config.impratio
@@ -281,16 +286,17 @@ class A1Env(Env):
     def _law_defaults(self) -> dict:
         """The A1's settings of the alternative laws (issue 14's grids tune them): DOB's nominal
         inertia J_n is the joint-space mass matrix diagonal at the home pose."""
+        step = {"dt": self.config.sim_dt} if "dt" in {f.name for f in dataclasses.fields(self.law.params)} else {}
         if self.law.params is dob_lib.Params:
-            return dict(inertia=a1_model.nominal_inertia(self.mj_model), cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX)
+            return dict(inertia=a1_model.nominal_inertia(self.mj_model), cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX, **step)
         if self.law.params is integral_lib.Params:
-            return dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX)
-        return {}
+            return dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX, **step)
+        return step
 
     # ---- sizes ----------------------------------------------------------------------------
     @property
     def dt(self) -> float:
-        return c.SIM_DT * self.config.n_substeps
+        return self.config.sim_dt * self.config.n_substeps
 
     @property
     def action_size(self) -> int:
