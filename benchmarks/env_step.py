@@ -6,8 +6,9 @@
 `--solver-iterations 1 5` also times PD with that many Newton iterations per substep
 (EnvConfig.solver_iterations; the env's default is 3): "pd_iter1_vs_pd" is the rate ratio.
 
-`--legged-gym-dt` also times PD at legged_gym's training setting, 5 ms x 4 substeps
-(EnvConfig.sim_dt / n_substeps): "pd_5ms_vs_pd_policy_steps" is its policy-step rate over 1 ms x 20.
+`--legged-gym-dt 3 10` also times PD at legged_gym's training setting, 5 ms x 4 substeps
+(EnvConfig.sim_dt / n_substeps), with 3 and 10 Newton iterations: "pd_5ms_iter10_vs_pd_policy_steps"
+is its policy-step rate over the default 1 ms x 20.
 
 `--feet-only` (default on) also times PD with the knee spheres' contacts off, as the env was
 before they collided: "pd_vs_feet_only" is their cost, same run, same device.
@@ -47,7 +48,7 @@ class Args:
     terrain: str = "flat"  # also time this terrain kind beside flat (envs/a1/terrain.py KINDS)
     feet_only: bool = True  # also time PD with the knee spheres not colliding (the old contacts)
     solver_iterations: tuple[int, ...] = ()  # also time PD with these Newton iterations (EnvConfig)
-    legged_gym_dt: bool = False  # also time PD at legged_gym's 5 ms x 4 substeps (EnvConfig.sim_dt)
+    legged_gym_dt: tuple[int, ...] = ()  # also time PD at legged_gym's 5 ms x 4 substeps with these Newton iterations
     out: str = "benchmarks/out/env_step.json"
 
 
@@ -68,7 +69,7 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     key = jax.random.PRNGKey(0)
     kinds = [("pd", {}), ("rl2ac", {})] + ([("pd_feet_only", dict(knee_collision=False))] if args.feet_only else [])
     kinds += [(f"pd_iter{k}", dict(solver_iterations=k)) for k in args.solver_iterations]
-    kinds += [("pd_5ms", dict(sim_dt=0.005, n_substeps=4))] if args.legged_gym_dt else []
+    kinds += [(f"pd_5ms_iter{k}", dict(sim_dt=0.005, n_substeps=4, solver_iterations=k)) for k in args.legged_gym_dt]
     for name, extra in kinds:
         env = A1Env(controller=name.split("_")[0], variant=args.variant, terrain=terrain, **extra)
         venv = training_env(env, n, key)
@@ -100,8 +101,9 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     out["pd_vs_raw"] = round(out["pd"]["physics_steps_per_s"] / raw_rate, 4)
     if args.feet_only:  # knee spheres' cost: feet + knees over feet only
         out["pd_vs_feet_only"] = round(out["pd"]["physics_steps_per_s"] / out["pd_feet_only"]["physics_steps_per_s"], 4)
-    if args.legged_gym_dt:  # policy steps per second: 4 physics steps of 5 ms against 20 of 1 ms
-        out["pd_5ms_vs_pd_policy_steps"] = round(out["pd_5ms"]["policy_steps_per_s"] / out["pd"]["policy_steps_per_s"], 4)
+    for k in args.legged_gym_dt:  # policy steps per second: 4 physics steps of 5 ms against 20 of 1 ms
+        rate = out[f"pd_5ms_iter{k}"]["policy_steps_per_s"]
+        out[f"pd_5ms_iter{k}_vs_pd_policy_steps"] = round(rate / out["pd"]["policy_steps_per_s"], 4)
     for k in args.solver_iterations:  # a converged contact solve's cost (benchmarks/solver_convergence.py)
         out[f"pd_iter{k}_vs_pd"] = round(out[f"pd_iter{k}"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
     return out

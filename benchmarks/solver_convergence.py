@@ -15,7 +15,8 @@ a different gait. No GPU: MuJoCo C's solver is the one MJX mirrors (same Newton 
 `--engine mjx` runs the same trot as policy actions through the env itself (A1Env, nominal robot,
 no observation noise, command (0.5, 0, 0), 4 s, statistics after the first second) and adds what
 the trainer sees: the trunk's vertical and roll/pitch speeds and the reward per second, term by
-term, beside standing (zero action) at the same setting.
+term, beside standing (zero action) at the same setting. `--sim-dts 0.001 0.005` also runs it at
+legged_gym's 5 ms x 4 substeps (EnvConfig.sim_dt), against the 1 ms solve as the reference.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class Args:
     seconds: float = 6.0
     freq: float = 2.5  # Hz
     impratios: tuple[float, ...] = ()  # engine c: also run these friction-cone impratios (XML: 100)
+    sim_dts: tuple[float, ...] = (0.001,)  # engine mjx: physics steps, s (0.005: legged_gym's 5 ms x 4)
     engine: str = "c"  # "c": MuJoCo C with its own PD loop; "mjx": the env's step and reward
     out: str = "benchmarks/out/solver_convergence.json"
 
@@ -83,7 +85,7 @@ def trot(iterations: int, ls_iterations: int, push: float, seconds: float, freq:
 
 
 def trot_mjx(iterations: int, ls_iterations: int, pushes: tuple[float, ...], seconds: float,
-             freq: float) -> list[dict]:
+             freq: float, sim_dt: float = c.SIM_DT) -> list[dict]:
     """The trot (and standing, push None) as actions of the env's 50 Hz step: speeds and reward."""
     import jax
     import jax.numpy as jnp
@@ -91,7 +93,8 @@ def trot_mjx(iterations: int, ls_iterations: int, pushes: tuple[float, ...], sec
     from envs.a1.env import A1Env
 
     env = A1Env(auto_reset=False, obs_noise=0.0, randomize_actuator=False,
-                solver_iterations=iterations, ls_iterations=ls_iterations)
+                solver_iterations=iterations, ls_iterations=ls_iterations,
+                sim_dt=sim_dt, n_substeps=int(round(c.N_SUBSTEPS * c.SIM_DT / sim_dt)))
     start = jax.jit(env.reset_with)(jax.random.PRNGKey(0), command=jnp.array([0.5, 0.0, 0.0]))
     step = jax.jit(env.step)
     n, skip = int(seconds / env.dt), int(1.0 / env.dt)
@@ -108,7 +111,7 @@ def trot_mjx(iterations: int, ls_iterations: int, pushes: tuple[float, ...], sec
                             "reward": float(s.reward),
                             **{k_[7:]: float(v) for k_, v in s.metrics.items() if k_.startswith("reward/")}})
         mean = {k_: float(np.mean([a[k_] for a in acc])) for k_ in acc[0]}
-        rows.append({"iterations": iterations, "ls_iterations": ls_iterations,
+        rows.append({"iterations": iterations, "ls_iterations": ls_iterations, "sim_dt": sim_dt,
                      "push": "stand" if push is None else push, "vx": mean["vx"],
                      "vz_rms": float(np.sqrt(np.mean([a["vz"] ** 2 for a in acc]))),
                      "w_xy_rms": float(np.sqrt(np.mean([a["w_xy"] ** 2 for a in acc]))),
@@ -125,7 +128,8 @@ def main(args: Args) -> dict:
     for spec in args.solvers:
         it, ls = (int(x) for x in spec.split(":"))
         if args.engine == "mjx":
-            rows += trot_mjx(it, ls, args.pushes, min(args.seconds, 4.0), args.freq)
+            for dt in args.sim_dts:
+                rows += trot_mjx(it, ls, args.pushes, min(args.seconds, 4.0), args.freq, dt)
             continue
         for imp in (None, *args.impratios):
             for push in args.pushes:
@@ -133,8 +137,8 @@ def main(args: Args) -> dict:
                      **trot(it, ls, push, args.seconds, args.freq, imp)}
                 rows.append(r)
     converged = max((r["iterations"], r["ls_iterations"]) for r in rows)
-    ref = {(r["push"], r.get("impratio")): r for r in rows
-           if (r["iterations"], r["ls_iterations"]) == converged}
+    ref = {(r["push"], r.get("impratio")): r for r in rows  # mjx: at the finest sim_dt
+           if (r["iterations"], r["ls_iterations"]) == converged and r.get("sim_dt", 0) == min(args.sim_dts)}
     for r in rows:  # speed error against the converged solve, same push (and impratio)
         if (r["push"], r.get("impratio")) in ref:
             r["vx_minus_converged"] = r["vx"] - ref[(r["push"], r.get("impratio"))]["vx"]

@@ -110,8 +110,9 @@ class EnvConfig:
     episode_length: int = 1000  # policy steps (20 s), legged_gym
     n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
     # Physics (and 1 kHz law) step, s: the paper's 1 ms. legged_gym trains its A1 at 5 ms with 4
-    # substeps (200 Hz PD), 5x fewer physics steps per policy step: `--env-kwargs sim_dt 0.005
-    # n_substeps 4` trains a PD policy that way; the sweeps and RL2AC always run at 1 ms.
+    # substeps (200 Hz PD): `--env-kwargs sim_dt 0.005 n_substeps 4 solver_iterations 5` trains a
+    # PD policy that way, 4x the policy steps/s on the CPU (5 ms steps need 5 Newton iterations to
+    # converge in a gait, benchmarks/RESULTS.md). The sweeps and RL2AC run at 1 ms.
     sim_dt: float = c.SIM_DT
     action_clip: float = 10.0
     # Command ranges, sampled per episode: legged_gym's +-1 on every axis. Narrower ranges (the
