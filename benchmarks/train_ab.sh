@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Two training runs side by side on one GPU (each with 45% of its memory), for an A/B within one
+# device call: runs/a (the actor sees the CENet's v-hat, the paper's) and runs/b (the same with
+# --ppo.oracle-velocity). Both at legged_gym's 5 ms x 4 substeps with a converged solve.
+#
+#   bash benchmarks/train_ab.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
+#
+# Logs go to $OUT/log_{a,b}; the run folders are tarred to $OUT/{a,b}.tgz every 100 s and at the
+# end (a machine taken back mid-run still returns the last tarball). Resume a run with
+# `python -m train --output-dir runs/a --resume ...` after untarring it.
+set -u
+limit=${1:?usage: train_ab.sh TIME_LIMIT_S [extra train args]}; shift
+out=${OUT:?set OUT to the folder whose files come back}
+export XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+common=(--time-limit-s "$limit" --eval-interval 25 --keep-checkpoints 1
+        --env-kwargs sim_dt 0.005 n_substeps 4 solver_iterations 5 "$@")
+(timeout $((limit + 70)) python -m train --output-dir runs/a "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
+(timeout $((limit + 70)) python -m train --output-dir runs/b --ppo.oracle-velocity "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_b") & b=$!
+(while sleep 100; do for r in a b; do tar czf "/tmp/$r.tgz" "runs/$r" 2>/dev/null && cp "/tmp/$r.tgz" "$out/$r.tgz"; done; done) & t=$!
+wait $a $b; kill $t
+for r in a b; do tar czf "$out/$r.tgz" "runs/$r"; done
+tail -n 6 "$out/log_a" "$out/log_b"
