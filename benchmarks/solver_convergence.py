@@ -138,7 +138,7 @@ def main(args: Args) -> dict:
                 rows.append(r)
     converged = max((r["iterations"], r["ls_iterations"]) for r in rows)
     ref = {(r["push"], r.get("impratio")): r for r in rows  # mjx: at the finest sim_dt
-           if (r["iterations"], r["ls_iterations"]) == converged and r.get("sim_dt", 0) == min(args.sim_dts)}
+           if (r["iterations"], r["ls_iterations"]) == converged and r.get("sim_dt", min(args.sim_dts)) == min(args.sim_dts)}
     for r in rows:  # speed error against the converged solve, same push (and impratio)
         if (r["push"], r.get("impratio")) in ref:
             r["vx_minus_converged"] = r["vx"] - ref[(r["push"], r.get("impratio"))]["vx"]

@@ -184,7 +184,7 @@ class Loop:
         settings = dict(PAPER_SETTINGS["heavy_load"] if settings is None else settings)
         # as the env's substeps: the controller's Kp, Kd carry this robot's Table II factors
         params = rt.controller_params(policy.meta, kp=cfg.kp * start.kp_factor, kd=cfg.kd * start.kd_factor,
-                                      tau_limit=c.TORQUE_LIMIT, variant=variant, **settings)
+                                      tau_limit=c.TORQUE_LIMIT, variant=variant, dt=cfg.sim_dt, **settings)
         self.ctrl = rt.RL2AC(params, 12)
         self.strength = start.motor_strength * dist["motor_strength"]
         self.external = dist["joint_torque"] if cfg.measured_torque_includes_external else 0.0

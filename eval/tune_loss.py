@@ -89,7 +89,9 @@ class LossConfig:
 
 # MJX's Newton solve is a lax.while_loop (reverse-mode autodiff fails) unless it runs exactly one
 # iteration, which it then unrolls. Gradients are therefore taken through the one-iteration
-# contact solve; the tuned settings are checked on held-out robots in the sweeps' default env.
+# contact solve. The grid and ES score the same loss in the same env, so the three ways of tuning
+# minimise one objective; all three are then checked on held-out robots in the sweeps' default
+# env (3 iterations).
 GRADIENT_SOLVER_ITERATIONS = 1
 
 

@@ -575,6 +575,8 @@ def test_sim_dt_sets_physics_law_and_policy_steps():
     assert A1Env(sim_dt=0.005, n_substeps=2).dt == pytest.approx(0.01)
     with pytest.raises(ValueError, match="sim_dt=0.0: must be > 0"):
         A1Env(sim_dt=0.0)
+    with pytest.raises(ValueError, match=r"ctrl_params.dt=0.001 differs from EnvConfig.sim_dt=0.005"):
+        A1Env(controller="rl2ac", sim_dt=0.005, n_substeps=4, ctrl_params=A1Env(controller="rl2ac").ctrl_params)
 
 
 def test_command_ranges_from_the_command_line():

@@ -302,7 +302,7 @@ def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
 
     Measured: qpos 4e-5, qvel 4e-3 (rad/s, of 2.4), history 2e-4, delivered torque 3e-3 Nm,
     K_hat 8e-6 (of 0.31), Gamma 6e-7: float32 MJX vs float64 C over 20 contact substeps (Newton,
-    1 iteration); the native loop alone, started 1e-7 away, already moves qvel by 4e-5. The
+    measured at 1 iteration; the default is now 3); the native loop alone, started 1e-7 away, already moves qvel by 4e-5. The
     tolerances are 2.5-6x those (K_hat and Gamma: the law sees the same phi, s and eps).
     """
     env, model, state, step = mjx_env
@@ -338,10 +338,10 @@ def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
 
 def test_one_mjx_step_matches_one_mujoco_c_step():
     """From a standing state with four foot contacts and a random twist, ctrl = PD: mjx.step vs
-    mj_step (the MJCF's Newton, 1 iteration, 5 line-search steps, pyramidal cone).
+    mj_step (the MJCF's Newton, 3 iterations, 5 line-search steps, pyramidal cone).
 
     Measured: qpos 7e-8, qvel 4e-6 (rad/s; the step changes qvel by 0.057), qacc 4e-3 (of 57):
-    float32 MJX vs float64 C, both after one Newton iteration. Tolerances: qpos 1e-6, qvel 1e-4,
+    float32 MJX vs float64 C (measured at one Newton iteration, before the default became 3). Tolerances: qpos 1e-6, qvel 1e-4,
     qacc 0.04 (about 1e-3 relative, as tests/test_a1_model.py's 0.02 for qacc alone).
     """
     mj_model = a1_model.load_mj_model()

@@ -88,3 +88,27 @@ def test_bad_input_is_a_one_line_error(run_dir, tmp_path, capsys):
     assert ship.main([str(tmp_path / "no_run"), "--out", str(tmp_path / "o2")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: no checkpoint") and "\n" not in err
+
+
+def test_a_partial_walk_eval_does_not_ship_as_walking(run_dir, tmp_path):
+    """Only vx05 measured: two criteria pass, three are missing, so `walks` is false."""
+    out = tmp_path / "rl2ac_a1"
+    ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, {"vx05": WALKING["vx05"]})))
+    record = json.loads((out / "policy.json").read_text())
+    assert len(record["criteria"]) == 2 and all(c["pass"] for c in record["criteria"].values())
+    assert len(record["criteria_missing"]) == 3 and record["walks"] is False
+    assert "1000 Hz" in record["what"] and "terrain flat" in record["what"]
+
+
+def test_a_truncated_metrics_line_costs_the_curve_only(run_dir, tmp_path, capsys):
+    """A run killed mid-write leaves half a JSON line: the policy still ships, with a warning."""
+    import shutil
+
+    broken = tmp_path / "run"
+    shutil.copytree(run_dir, broken)
+    with open(broken / "metrics.jsonl", "a") as f:
+        f.write('{"iteration": 8, "env_st')
+    out = tmp_path / "rl2ac_a1"
+    ship.ship(ship.Args(run_dir=str(broken), out=str(out), walk_json=_walk_json(tmp_path, WALKING)))
+    assert (out / "policy.json").exists() and not (out / "learning_curve.png").exists()
+    assert "warning: no learning curve" in capsys.readouterr().err

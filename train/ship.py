@@ -57,10 +57,11 @@ class Args:
 
 
 def check_criteria(walk: dict) -> dict:
-    """{criterion: {"value", "pass"}} for the conditions present in walk (benchmarks.walk results)."""
+    """{criterion: {"value", "pass"}} for the conditions present in walk (benchmarks.walk results);
+    a criterion whose condition or quantity is absent is missing from the result."""
     out = {}
     for name, cond, key, test in CRITERIA:
-        if cond in walk:
+        if key in walk.get(cond, {}):
             value = float(walk[cond][key])
             out[name] = {"value": value, "pass": bool(test(value))}
     return out
@@ -83,18 +84,40 @@ def read_walk(path: str | pathlib.Path) -> dict:
     return payload
 
 
-def measure_walk(policy_dir: pathlib.Path, num_robots: int, seconds: float) -> dict:
+def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots: int, seconds: float) -> dict:
     from benchmarks import walk  # jax and the env: imported only when measured here
     from benchmarks._common import device_info
     from rl2ac_jax import policy as policy_lib
 
     args = walk.Args(checkpoint=str(policy_dir), num_robots=num_robots, seconds=seconds)
     policy = policy_lib.load_policy(policy_dir)
-    return {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device_info(),
-            "results": walk.evaluate(policy, args)}
+    results = walk.evaluate(policy, args)
+    args = dataclasses.replace(args, checkpoint=str(shipped_as))  # the folder it is renamed to
+    return {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device_info(), "results": results}
+
+
+def describe(config: dict) -> str:
+    """What was trained, from the run's TrainConfig record."""
+    env = dict(config.get("env_kwargs") or {})
+    dt, n = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20))
+    return (f"RL2AC policy (CENet + actor), PPO on {config.get('env_name', 'rl2ac_a1')}, "
+            f"terrain {config.get('terrain', 'flat')}, PD at {1 / dt:g} Hz ({n} x {dt * 1e3:g} ms physics "
+            f"steps per policy step, {env.get('solver_iterations', 'default')} Newton iterations); "
+            f"the walk figures are measured at the sweeps' 1 ms x 20")
 
 
 def ship(args: Args) -> pathlib.Path:
+    """Writes OUT (see the module docstring); an error leaves OUT as it was and no temp folder."""
+    tmp = pathlib.Path(args.out).expanduser().absolute()
+    tmp = tmp.with_name(tmp.name + ".tmp-ship")
+    try:
+        return _ship(args, tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
     from train import checkpoint, curves  # jax/orbax: after the argument checks
 
     run_dir = pathlib.Path(args.run_dir).expanduser().absolute()
@@ -105,7 +128,6 @@ def ship(args: Args) -> pathlib.Path:
         raise SystemExit(f"error: {out} exists; pass --force to replace it")
     walk_payload = read_walk(args.walk_json) if args.walk_json else None
 
-    tmp = out.with_name(out.name + ".tmp-ship")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     checkpoint.export_policy(step_dir, tmp / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name)
@@ -113,13 +135,14 @@ def ship(args: Args) -> pathlib.Path:
         shutil.copy(run_dir / "config.json", tmp / "config.json")
     try:
         curves.plot(curves.read_rows(run_dir), tmp / "learning_curve.png", title=f"{run_dir.name}")
-    except FileNotFoundError as e:
-        print(f"warning: no learning curve: {e}", file=sys.stderr)
+    except (OSError, ValueError) as e:  # no metrics.jsonl, or a truncated line of a killed run
+        print(f"warning: no learning curve: {str(e).splitlines()[0]}", file=sys.stderr)
     if walk_payload is None:
-        walk_payload = measure_walk(tmp, args.num_robots, args.seconds)
+        walk_payload = measure_walk(tmp, out, args.num_robots, args.seconds)
     criteria = check_criteria(walk_payload["results"])
+    missing = [name for name, *_ in CRITERIA if name not in criteria]
     record = {
-        "what": "RL2AC policy (CENet + actor), PPO on rl2ac_a1, flat ground, PD at 1 kHz",
+        "what": describe(meta.get("config") or {}),
         "commands": read_commands(run_dir),
         "iteration": meta.get("iteration"),
         "env_steps": meta.get("env_steps"),
@@ -130,14 +153,19 @@ def ship(args: Args) -> pathlib.Path:
         "saved_at": meta.get("saved_at"),
         "walk": walk_payload,
         "criteria": criteria,
-        "walks": bool(criteria) and all(c["pass"] for c in criteria.values()),
+        "criteria_missing": missing,
+        "walks": not missing and all(c["pass"] for c in criteria.values()),
     }
     (tmp / "policy.json").write_text(json.dumps(record, indent=2) + "\n")
     if out.exists():
         old = out.with_name(out.name + ".old-ship")
         shutil.rmtree(old, ignore_errors=True)
         out.rename(old)
-        tmp.rename(out)
+        try:
+            tmp.rename(out)
+        except OSError:
+            old.rename(out)  # the previous policy stays
+            raise
         shutil.rmtree(old)
     else:
         tmp.rename(out)
@@ -148,12 +176,14 @@ def main(argv=None) -> int:
     args = tyro.cli(Args, args=argv)
     try:
         out = ship(args)
-    except CheckpointError as e:
-        print(f"error: {str(e).splitlines()[0]}", file=sys.stderr)
+    except (CheckpointError, OSError, ValueError, KeyError) as e:
+        print(f"error: {(str(e).splitlines() or [type(e).__name__])[0]}", file=sys.stderr)
         return 2
     record = json.loads((out / "policy.json").read_text())
     for name, c in record["criteria"].items():
         print(f"{'PASS' if c['pass'] else 'FAIL'}  {name}: {c['value']:.3f}")
+    for name in record["criteria_missing"]:
+        print(f"MISSING  {name} (the walk eval lacks its condition)")
     print(f"shipped {out} (iteration {record['iteration']}, {record['env_steps']} env steps)")
     return 0
 

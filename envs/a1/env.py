@@ -263,6 +263,10 @@ class A1Env(Env):
         if not isinstance(self.ctrl_params, self.law.params):
             raise ValueError(f"ctrl_params is a {type(self.ctrl_params).__module__}.{type(self.ctrl_params).__name__}; "
                              f"controller={config.controller!r} takes {self.law.params.__module__}.{self.law.params.__name__}")
+        law_dt = getattr(self.ctrl_params, "dt", None)
+        if isinstance(law_dt, (int, float)) and abs(law_dt - config.sim_dt) > 1e-12:
+            raise ValueError(f"ctrl_params.dt={law_dt!r} differs from EnvConfig.sim_dt={config.sim_dt!r}: "
+                             f"build the params with dt={config.sim_dt!r}")
         if getattr(self.ctrl_params, "variant", config.variant) != config.variant:
             raise ValueError(
                 f"ctrl_params.variant={self.ctrl_params.variant!r} differs from EnvConfig.variant={config.variant!r}"
