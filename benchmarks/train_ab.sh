@@ -8,6 +8,10 @@
 # Logs go to $OUT/log_{a,b}; the run folders are tarred to $OUT/{a,b}.tgz every 100 s and at the
 # end (a machine taken back mid-run still returns the last tarball). Resume a run with
 # `python -m train --output-dir runs/a --resume ...` after untarring it.
+#
+# WALK_S=90 (default 0: skip) then runs benchmarks.walk on both final checkpoints at the 1 ms
+# physics the sweeps use (nominal and Table II robots, command 0.5 m/s), in parallel, each cut at
+# WALK_S seconds: $OUT/walk_{a,b}.json, the 5 ms -> 1 ms transfer check in the same call.
 set -u
 limit=${1:?usage: train_ab.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
@@ -19,4 +23,12 @@ common=(--time-limit-s "$limit" --eval-interval 25 --keep-checkpoints 1
 (while sleep 100; do for r in a b; do tar czf "/tmp/$r.tgz" "runs/$r" 2>/dev/null && cp "/tmp/$r.tgz" "$out/$r.tgz"; done; done) & t=$!
 wait $a $b; kill $t
 for r in a b; do tar czf "$out/$r.tgz" "runs/$r"; done
+walk_s=${WALK_S:-0}
+if [ "$walk_s" -gt 0 ]; then
+  for r in a b; do
+    (timeout "$walk_s" python -m benchmarks.walk --checkpoint "runs/$r" --num-robots 256 --seconds 10 \
+       --conditions vx05 vx05_randomized --out "$out/walk_$r.json" 2>&1 | grep -v -i warp > "$out/log_walk_$r") &
+  done
+  wait
+fi
 tail -n 6 "$out/log_a" "$out/log_b"
