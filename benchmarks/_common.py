@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 import json
+import importlib.metadata
 import os
 import platform
 import time
 from pathlib import Path
 
 import jax
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "?"
 
 
 def device_info() -> dict:
@@ -18,6 +26,8 @@ def device_info() -> dict:
         "device_kind": getattr(d, "device_kind", "?"),
         "device_count": jax.device_count(),
         "jax": jax.__version__,
+        "mujoco": _version("mujoco"),
+        "mujoco_mjx": _version("mujoco-mjx"),  # pip may resolve 3.x or 4.x: both are supported
         "python": platform.python_version(),
         "cpu_count": os.cpu_count(),
     }
