@@ -9,6 +9,9 @@
 # end (a machine taken back mid-run still returns the last tarball). Resume a run with
 # `python -m train --output-dir runs/a --resume ...` after untarring it.
 #
+# FROM=checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu makes runs/a a copy of that run folder and
+# resumes it (a warm start against the fresh oracle run b).
+#
 # WALK_S=90 (default 0: skip) then runs benchmarks.walk on both final checkpoints at the 1 ms
 # physics the sweeps use (nominal and Table II robots, command 0.5 m/s), in parallel, each cut at
 # WALK_S seconds: $OUT/walk_{a,b}.json, the 5 ms -> 1 ms transfer check in the same call.
@@ -18,7 +21,12 @@ out=${OUT:?set OUT to the folder whose files come back}
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 PYTHONUNBUFFERED=1 TQDM_DISABLE=1
 common=(--time-limit-s "$limit" --eval-interval 25 --keep-checkpoints 1
         --env-kwargs sim_dt 0.005 n_substeps 4 solver_iterations 5 "$@")
-(timeout $((limit + 70)) python -m train --output-dir runs/a "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
+resume_a=()
+if [ -n "${FROM:-}" ]; then
+  [ -d "$FROM/checkpoints" ] || { echo "FROM=$FROM holds no checkpoints/ folder" >&2; exit 2; }
+  mkdir -p runs && rm -rf runs/a && cp -r "$FROM" runs/a && resume_a=(--resume)
+fi
+(timeout $((limit + 70)) python -m train --output-dir runs/a "${resume_a[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
 (timeout $((limit + 70)) python -m train --output-dir runs/b --ppo.oracle-velocity "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_b") & b=$!
 (while sleep 100; do for r in a b; do tar czf "/tmp/$r.tgz" "runs/$r" 2>/dev/null && cp "/tmp/$r.tgz" "$out/$r.tgz"; done; done) & t=$!
 wait $a $b; kill $t
