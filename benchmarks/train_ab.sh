@@ -12,6 +12,9 @@
 # FROM=checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu makes runs/a a copy of that run folder and
 # resumes it (a warm start against the fresh oracle run b).
 #
+# B_ARGS="--num-envs 1024" replaces run b's extra flags (default: --ppo.oracle-velocity), e.g. for a
+# fresh run of the paper's actor that measures time-to-walk from scratch.
+#
 # WALK_S=90 (default 0: skip) then runs benchmarks.walk on both final checkpoints at the 1 ms
 # physics the sweeps use (nominal and Table II robots, command 0.5 m/s), in parallel, each cut at
 # WALK_S seconds: $OUT/walk_{a,b}.json, the 5 ms -> 1 ms transfer check in the same call.
@@ -27,7 +30,8 @@ if [ -n "${FROM:-}" ]; then
   mkdir -p runs && rm -rf runs/a && cp -r "$FROM" runs/a && resume_a=(--resume)
 fi
 (timeout $((limit + 70)) python -m train --output-dir runs/a "${resume_a[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
-(timeout $((limit + 70)) python -m train --output-dir runs/b --ppo.oracle-velocity "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_b") & b=$!
+read -r -a b_args <<< "${B_ARGS---ppo.oracle-velocity}"
+(timeout $((limit + 70)) python -m train --output-dir runs/b "${b_args[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_b") & b=$!
 (while sleep 100; do for r in a b; do tar czf "/tmp/$r.tgz" "runs/$r" 2>/dev/null && cp "/tmp/$r.tgz" "$out/$r.tgz"; done; done) & t=$!
 wait $a $b; kill $t
 for r in a b; do tar czf "$out/$r.tgz" "runs/$r"; done
