@@ -239,6 +239,7 @@ def test_cli_bad_arguments_exit_2_with_one_line(argv, expected, tmp_path, capsys
         (lambda: PPOConfig(learning_rate=0.0), "learning_rate"),
         (lambda: PPOConfig(gae_lambda=1.5), "gae_lambda"),
         (lambda: TrainConfig(num_envs=3, ppo=PPOConfig(unroll_length=1)), "num_minibatches"),
+        (lambda: TrainConfig(physics="isaac"), "physics"),
     ],
 )
 def test_bad_config_values_raise(make, field):
@@ -246,6 +247,17 @@ def test_bad_config_values_raise(make, field):
         make()
     assert "\n" not in str(error.value)
     assert isinstance(error.value, ConfigError)
+
+
+def test_physics_preset_builds_the_a1_env_at_legged_gyms_5_ms_and_env_kwargs_win():
+    env = environment.make_env(TrainConfig())  # the default: legged_gym's 5 ms x 4, 5 iterations
+    assert (env.config.sim_dt, env.config.n_substeps, env.config.solver_iterations) == (0.005, 4, 5)
+    assert env.dt == pytest.approx(0.02)  # the policy still runs at 50 Hz
+    env = environment.make_env(TrainConfig(env_kwargs={"n_substeps": 2, "sim_dt": 0.01}))
+    assert (env.config.sim_dt, env.config.n_substeps, env.config.solver_iterations) == (0.01, 2, 5)
+    env = environment.make_env(TrainConfig(physics="env"))
+    assert (env.config.sim_dt, env.config.n_substeps) == (0.001, 20)
+    assert TrainConfig(env_name="fake").env_arguments() == {}  # presets are the A1 env's only
 
 
 def test_env_contract_is_checked():

@@ -78,6 +78,17 @@ class PPOConfig:
             )
 
 
+# Physics presets of the project's A1 env (env_name "rl2ac_a1") for training, merged under
+# env_kwargs (which win). "legged_gym": legged_gym's A1 sim (dt 5 ms, decimation 4: PD at 200 Hz)
+# with a converged contact solve (5 Newton iterations); the first policy that walked trained so
+# (benchmarks/RESULTS.md, 2026-12-17) and walks the same at the sweeps' 1 ms x 20. "env": the
+# env's own defaults (1 ms x 20 substeps, 3 iterations), 5x the physics work per policy step.
+TRAIN_PHYSICS = {
+    "legged_gym": {"sim_dt": 0.005, "n_substeps": 4, "solver_iterations": 5},
+    "env": {},
+}
+A1_ENV_NAME = "rl2ac_a1"
+
 COMMANDS_FILE = "commands.log"  # <output_dir>/: one line per run of a --resume chain (train.ship)
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +98,7 @@ class TrainConfig:
     env_name: str = "rl2ac_a1"  # a brax-registered env (`import envs` registers rl2ac_a1)
     terrain: str = "flat"  # passed to the env as terrain=... (unless "flat")
     env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # more env args
+    physics: Literal["legged_gym", "env"] = "legged_gym"  # TRAIN_PHYSICS preset (rl2ac_a1 only)
     wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
     episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)
     num_envs: int = 4096  # robots simulated in parallel
@@ -127,6 +139,8 @@ class TrainConfig:
             )
         if not self.env_name:
             raise ConfigError("config.env_name must not be empty")
+        if self.physics not in TRAIN_PHYSICS:
+            raise ConfigError(f"config.physics must be one of {', '.join(TRAIN_PHYSICS)}, got {self.physics!r}")
         if not self.output_dir:
             raise ConfigError("config.output_dir must not be empty")
         batch = self.num_envs * self.ppo.unroll_length
@@ -135,6 +149,11 @@ class TrainConfig:
                 f"config.num_envs * ppo.unroll_length ({batch}) must be divisible by "
                 f"ppo.num_minibatches ({self.ppo.num_minibatches})"
             )
+
+    def env_arguments(self) -> dict[str, EnvKwargValue]:
+        """The env's keyword arguments: the physics preset (the A1 env only), then env_kwargs."""
+        preset = TRAIN_PHYSICS[self.physics] if self.env_name == A1_ENV_NAME else {}
+        return {**preset, **self.env_kwargs}
 
     @property
     def steps_per_iteration(self) -> int:

@@ -30,8 +30,9 @@ WrapFn = Callable[[envs.Env, TrainConfig, jax.Array], envs.Env]
 
 
 def make_env(config: TrainConfig) -> envs.Env:
-    """The registered env `config.env_name` with env_kwargs (and terrain= unless "flat")."""
-    kwargs = dict(config.env_kwargs)
+    """The registered env `config.env_name` with the physics preset and env_kwargs (and terrain=
+    unless "flat"): TrainConfig.env_arguments."""
+    kwargs = config.env_arguments()
     if config.terrain != "flat":
         kwargs["terrain"] = config.terrain
     registry = getattr(envs, "_envs", {})  # brax's name -> class table

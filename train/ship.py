@@ -33,7 +33,7 @@ import tyro
 from rl2ac_jax import checkpoint_io
 from rl2ac_jax.checkpoint_io import CheckpointError
 from rl2ac_jax.policy import DEFAULT_CHECKPOINT
-from train.config import COMMANDS_FILE
+from train.config import COMMANDS_FILE, TRAIN_PHYSICS
 
 
 # Issue 11's "must show": (name, condition, quantity, test, bound).
@@ -98,7 +98,8 @@ def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots:
 
 def describe(config: dict) -> str:
     """What was trained, from the run's TrainConfig record."""
-    env = dict(config.get("env_kwargs") or {})
+    # the physics preset (runs before it had none: "env"), then the run's env_kwargs
+    env = {**TRAIN_PHYSICS.get(config.get("physics", "env"), {}), **(config.get("env_kwargs") or {})}
     dt, n = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20))
     return (f"RL2AC policy (CENet + actor), PPO on {config.get('env_name', 'rl2ac_a1')}, "
             f"terrain {config.get('terrain', 'flat')}, PD at {1 / dt:g} Hz ({n} x {dt * 1e3:g} ms physics "
