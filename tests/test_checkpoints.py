@@ -41,3 +41,30 @@ REFERENCE_Q_R = np.array([
     [-0.2519063, -0.6027028, -0.4475388, -0.2295871, -0.1049221, -0.1519837, -0.1245725, -0.1380845,
      -0.2365472, -0.069542, 0.1022197, 0.0677108],
 ])
+
+
+SHIPPED = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "rl2ac_a1"
+
+
+def test_shipped_policy_loads_acts_and_its_policy_json_is_its_own_walk():
+    """checkpoints/rl2ac_a1 (train.ship): the policy loads on the CPU and acts; the criteria in
+    policy.json are those its walk figures give (train.ship.check_criteria), nothing hand-set."""
+    import json
+
+    from train import ship
+
+    record = json.loads((SHIPPED / "policy.json").read_text())
+    meta = checkpoint_io.read_meta(checkpoint_io.find_checkpoint(SHIPPED))
+    assert record["iteration"] == meta["iteration"] and record["env_steps"] == meta["env_steps"]
+    results = record["walk"]["results"]
+    assert {k: v["pass"] for k, v in ship.check_criteria(results).items()} == {
+        k: v["pass"] for k, v in record["criteria"].items()}
+    assert record["walks"] == (not record["criteria_missing"] and all(v["pass"] for v in record["criteria"].values()))
+    assert results["vx05"]["n"] >= 256 and results["vx05"]["seconds"] >= 10.0
+    assert results["vx05"]["vx"] >= 0.45 and results["vx05"]["fall_rate"] <= 0.02  # it walks forward
+    policy = rl2ac_policy.load_policy(SHIPPED)
+    np.testing.assert_allclose(np.asarray(policy.q_default), c.Q_DEFAULT, rtol=1e-6)
+    obs = {"state": jnp.zeros((3, 45)), "history": jnp.zeros((3, 225))}
+    out = jax.jit(rl2ac_policy.act)(policy, obs)
+    assert out.action.shape == (3, 12) and bool(jnp.all(jnp.isfinite(out.action)))
+    assert bool(jnp.all(jnp.isfinite(out.q_ref))) and out.v_hat.shape == (3, 3)
