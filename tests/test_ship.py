@@ -97,7 +97,15 @@ def test_a_partial_walk_eval_does_not_ship_as_walking(run_dir, tmp_path):
     record = json.loads((out / "policy.json").read_text())
     assert len(record["criteria"]) == 2 and all(c["pass"] for c in record["criteria"].values())
     assert len(record["criteria_missing"]) == 3 and record["walks"] is False
-    assert "1000 Hz" in record["what"] and "terrain flat" in record["what"]
+    # the default --physics legged_gym: 5 ms x 4 (train/config.py TRAIN_PHYSICS)
+    assert "200 Hz" in record["what"] and "4 x 5 ms" in record["what"] and "terrain flat" in record["what"]
+
+
+def test_describe_reads_the_physics_preset_and_env_kwargs():
+    assert "1000 Hz (20 x 1 ms" in ship.describe({"physics": "env"})
+    assert "1000 Hz (20 x 1 ms" in ship.describe({})  # a config from before the preset existed
+    assert "400 Hz (8 x 2.5 ms" in ship.describe({"env_kwargs": {"sim_dt": 0.0025, "n_substeps": 8}})
+    assert "200 Hz (4 x 5 ms" in ship.describe({"physics": "legged_gym"})
 
 
 def test_a_truncated_metrics_line_costs_the_curve_only(run_dir, tmp_path, capsys):
