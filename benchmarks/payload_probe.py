@@ -6,7 +6,8 @@ One robot per (payload, mode) in native MuJoCo at 1 ms (eval/native_a1.py, the n
 the same start for every run), command (0.5, 0, 0), Baseline (PD: adapt 0) and Proposed (RL2AC
 with the heavy-load settings of Section VI-A, Eq. 9-15). Per run: policy steps until the first
 fall (the env's rules: trunk below fall_height, tilt, trunk contact), the trunk height's minimum
-while up and at 0.1 s / 0.3 s, and mean vx while up. A quick look at the heavy_load failure
+while up and at 0.1 s / 0.3 s, mean vx while up, the largest compensation torque |K̂ᵀφ| and the
+most bent knee while up. A quick look at the heavy_load failure
 mode without JAX; the sweeps (`python -m eval --experiment payload_sweep`) give the statistics.
 """
 
@@ -50,7 +51,10 @@ def main(args: Args) -> dict:
             row = dict(payload_kg=m, mode=mode, steps=len(z), steps_up=up, fell=bool(up < len(z)),
                        time_to_fall_s=round(up * cfg.sim_dt * cfg.n_substeps, 3) if up < len(z) else None,
                        z_min_up=round(float(z[:k].min()), 4), z_at_0_1s=round(float(z[5]), 4),
-                       z_at_0_3s=round(float(z[15]), 4), vx_up=round(float(rec["v_body"][:k, 0].mean()), 4))
+                       z_at_0_3s=round(float(z[15]), 4), vx_up=round(float(rec["v_body"][:k, 0].mean()), 4),
+                       # RL2AC's torque (Eq. 15's K_hat^T phi) and the knees while up
+                       tau_comp_max_up_nm=round(float(np.abs(rec["tau_comp"][:k]).max()), 3),
+                       knee_q_min_up=round(float(rec["q"][:k, 2::3].min()), 3))
             print(row, flush=True)
             rows.append(row)
     payload = {"benchmark": "payload_probe", "args": dataclasses.asdict(args), "policy": label,
