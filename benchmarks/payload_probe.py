@@ -7,8 +7,8 @@ the same start for every run), command (0.5, 0, 0), Baseline (PD: adapt 0) and P
 with the heavy-load settings of Section VI-A, Eq. 9-15). Per run: policy steps until the first
 fall (the env's rules: trunk below fall_height, tilt, trunk contact), the trunk height's minimum
 while up and at 0.1 s / 0.3 s, mean vx while up, the largest compensation torque |K̂ᵀφ| and the
-most bent knee while up. A quick look at the heavy_load failure
-mode without JAX; the sweeps (`python -m eval --experiment payload_sweep`) give the statistics.
+most bent knee while up. A quick look at the heavy_load failure mode without JAX; the sweeps
+(`python -m eval --experiment payload_sweep`) give the statistics.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Two training runs side by side on one GPU (each with 45% of its memory), for an A/B within one
 # device call: runs/a (the actor sees the CENet's v-hat, the paper's) and runs/b (the same with
-# --ppo.oracle-velocity). Both at legged_gym's 5 ms x 4 substeps with a converged solve.
+# --ppo.oracle-velocity). Both at the trainer's default physics (--physics legged_gym: 5 ms x 4,
+# 5 Newton iterations).
 #
 #   bash benchmarks/train_ab.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
@@ -22,8 +23,7 @@ set -u
 limit=${1:?usage: train_ab.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 PYTHONUNBUFFERED=1 TQDM_DISABLE=1
-common=(--time-limit-s "$limit" --eval-interval 25 --keep-checkpoints 1
-        --env-kwargs sim_dt 0.005 n_substeps 4 solver_iterations 5 "$@")
+common=(--time-limit-s "$limit" --eval-interval 25 --keep-checkpoints 1 "$@")
 resume_a=()
 if [ -n "${FROM:-}" ]; then
   [ -d "$FROM/checkpoints" ] || { echo "FROM=$FROM holds no checkpoints/ folder" >&2; exit 2; }
