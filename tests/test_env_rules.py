@@ -483,6 +483,33 @@ def test_unknown_override_is_a_one_line_value_error(kwargs):
     assert "\n" not in str(err.value) and key in str(err.value)
 
 
+def test_tracking_sigma_sets_both_tracking_kernels(envs, reward_runs):
+    """reward_tracking_sigma=0.1: on the same robots, both tracking terms are the default's
+    exp(-e^2 / 0.25) raised to 0.25 / 0.1 (= exp(-e^2 / 0.1)); every other term is unchanged."""
+    env, tight = envs["env"], A1Env(auto_reset=False, reward_tracking_sigma=0.1)
+    assert tight.config.reward.tracking_sigma == 0.1 and env.config.reward.tracking_sigma == 0.25
+    states, raws, _ = reward_runs
+    checked = 0
+    for i in range(B):
+        prev, new = _robot(states[0], i), _robot(states[1], i)
+        data, info = new.pipeline_state, prev.info
+        feet = data.geom_xpos[_geom_ids(env, c.FOOT_GEOMS)]
+        args = (data, info, jnp.asarray(raws[2][i]), data.qfrc_actuator[6:18], feet,
+                info["feet_air_time"], jnp.zeros(4, bool))
+        base, got = env.reward_terms(*args), tight.reward_terms(*args)
+        for k in rewards.TERMS:
+            want = float(base[k]) ** 2.5 if k.startswith("tracking") else float(base[k])
+            np.testing.assert_allclose(float(got[k]), want, rtol=1e-4, atol=1e-12, err_msg=f"robot {i}: {k}")
+        checked += sum(0.01 < float(base[k]) < 0.99 for k in ("tracking_lin_vel", "tracking_ang_vel"))
+    assert checked >= 4  # kernels away from 0 and 1, where the power would not show
+
+
+def test_bad_tracking_sigma_is_a_one_line_error():
+    with pytest.raises(ValueError, match="tracking_sigma must be > 0") as err:
+        A1Env(reward_tracking_sigma=0.0)
+    assert "\n" not in str(err.value)
+
+
 # ---- random actions: the knees stay above the ground ------------------------------------------
 
 

@@ -625,8 +625,8 @@ class A1Env(Env):
         foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
         cmd = info["command"]
         return {
-            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2]),
-            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2]),
+            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2], cfg.reward.tracking_sigma),
+            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2], cfg.reward.tracking_sigma),
             "lin_vel_z": rewards.lin_vel_z(v_body[2]),
             "ang_vel_xy": rewards.ang_vel_xy(w_body[:2]),
             "orientation": rewards.orientation(gravity[:2]),

@@ -55,7 +55,7 @@ TERMS = tuple(WEIGHTS) + tuple(EXTRA_WEIGHTS)
 class RewardConfig:
     """Weights of every term (Table I's and legged_gym's additions) and the total's clipping.
 
-    A weight of 0 switches a term off. `only_positive` is legged_gym's only_positive_rewards:
+    A weight of 0 switches a term off; `tracking_sigma` is the tracking kernels' width. `only_positive` is legged_gym's only_positive_rewards:
     the per-step total is clipped at 0, so ending an episode early can never pay (with Table I
     alone the total is negative at the start of training, about -1.5 per second, and a fall
     then earns more than standing). A1Env takes `reward_<term>=w` / `reward_only_positive=b`.
@@ -77,6 +77,14 @@ class RewardConfig:
     collision: float = EXTRA_WEIGHTS["collision"]
     dof_pos_limits: float = EXTRA_WEIGHTS["dof_pos_limits"]
     only_positive: bool = True
+    # sigma of both tracking kernels exp(-|err|^2 / sigma), (m/s)^2 and (rad/s)^2; Table I's 0.25.
+    # A smaller sigma pays more for the last few cm/s: at 0.25 a robot at 0.10 m/s under a 0.2
+    # command keeps 96% of the tracking reward, at 0.05 only 82%.
+    tracking_sigma: float = TRACKING_SIGMA
+
+    def __post_init__(self):
+        if not self.tracking_sigma > 0:
+            raise ValueError(f"reward tracking_sigma must be > 0 (got {self.tracking_sigma}); Table I's is 0.25")
 
     def weights(self) -> dict[str, float]:
         return {k: float(getattr(self, k)) for k in TERMS}
@@ -93,12 +101,12 @@ def total(weighted: dict, only_positive: bool):
     return jnp.maximum(r, 0.0) if only_positive else r
 
 
-def tracking_lin_vel(v_xy, cmd_xy):
-    return jnp.exp(-jnp.sum(jnp.square(v_xy - cmd_xy)) / TRACKING_SIGMA)
+def tracking_lin_vel(v_xy, cmd_xy, sigma=TRACKING_SIGMA):
+    return jnp.exp(-jnp.sum(jnp.square(v_xy - cmd_xy)) / sigma)
 
 
-def tracking_ang_vel(w_z, cmd_w_z):
-    return jnp.exp(-jnp.square(w_z - cmd_w_z) / TRACKING_SIGMA)
+def tracking_ang_vel(w_z, cmd_w_z, sigma=TRACKING_SIGMA):
+    return jnp.exp(-jnp.square(w_z - cmd_w_z) / sigma)
 
 
 def lin_vel_z(v_z):
