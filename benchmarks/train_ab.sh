@@ -13,12 +13,15 @@
 # FROM=checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu makes runs/a a copy of that run folder and
 # resumes it (a warm start against the fresh oracle run b).
 #
+# A_ARGS="--env-kwargs reward_tracking_sigma 0.1" adds flags to run a only.
+#
 # B_ARGS="--num-envs 1024" replaces run b's extra flags (default: --ppo.oracle-velocity), e.g. for a
 # fresh run of the paper's actor that measures time-to-walk from scratch.
 #
 # WALK_S=90 (default 0: skip) then runs benchmarks.walk on both final checkpoints at the 1 ms
 # physics the sweeps use (nominal and Table II robots, command 0.5 m/s), in parallel, each cut at
 # WALK_S seconds: $OUT/walk_{a,b}.json, the 5 ms -> 1 ms transfer check in the same call.
+# WALK_CONDITIONS="vx05 vx02 yaw05 vx05_randomized" (benchmarks.walk's names) picks the conditions.
 set -u
 limit=${1:?usage: train_ab.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
@@ -29,7 +32,8 @@ if [ -n "${FROM:-}" ]; then
   [ -d "$FROM/checkpoints" ] || { echo "FROM=$FROM holds no checkpoints/ folder" >&2; exit 2; }
   mkdir -p runs && rm -rf runs/a && cp -r "$FROM" runs/a && resume_a=(--resume)
 fi
-(timeout $((limit + 70)) python -m train --output-dir runs/a "${resume_a[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
+read -r -a a_args <<< "${A_ARGS:-}"
+(timeout $((limit + 70)) python -m train --output-dir runs/a "${resume_a[@]}" "${a_args[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_a") & a=$!
 read -r -a b_args <<< "${B_ARGS---ppo.oracle-velocity}"
 (timeout $((limit + 70)) python -m train --output-dir runs/b "${b_args[@]}" "${common[@]}" 2>&1 | grep -v -i warp > "$out/log_b") & b=$!
 (while sleep 100; do for r in a b; do tar czf "/tmp/$r.tgz" "runs/$r" 2>/dev/null && cp "/tmp/$r.tgz" "$out/$r.tgz"; done; done) & t=$!
@@ -39,7 +43,7 @@ walk_s=${WALK_S:-0}
 if [ "$walk_s" -gt 0 ]; then
   for r in a b; do
     (timeout "$walk_s" python -m benchmarks.walk --checkpoint "runs/$r" --num-robots 256 --seconds 10 \
-       --conditions vx05 vx05_randomized --out "$out/walk_$r.json" 2>&1 | grep -v -i warp > "$out/log_walk_$r") &
+       --conditions ${WALK_CONDITIONS:-vx05 vx05_randomized} --out "$out/walk_$r.json" 2>&1 | grep -v -i warp > "$out/log_walk_$r") &
   done
   wait
 fi
