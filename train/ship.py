@@ -41,7 +41,7 @@ CRITERIA = (
     ("vx at cmd (0.5, 0, 0) >= 0.45 m/s", "vx05", "vx", lambda v: v >= 0.45),
     ("fall rate at cmd (0.5, 0, 0) <= 2%", "vx05", "fall_rate", lambda v: v <= 0.02),
     ("vx at cmd (0.2, 0, 0) within 0.05 of 0.2", "vx02", "vx", lambda v: abs(v - 0.2) <= 0.05),
-    ("yaw-rate error at cmd (0, 0, 0.5) <= 0.1 rad/s", "yaw05", "yaw_rate", lambda v: abs(v - 0.5) <= 0.1),
+    ("yaw rate at cmd (0, 0, 0.5) within 0.1 of 0.5 rad/s", "yaw05", "yaw_rate", lambda v: abs(v - 0.5) <= 0.1),
     ("fall rate under Table II randomization <= 5%", "vx05_randomized", "fall_rate", lambda v: v <= 0.05),
 )
 
