@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Issue 11's time-to-walk: `python -m train` from scratch with its default settings, alone on one
+# GPU, with the in-training walk check every EVAL iterations (default 10), then benchmarks.walk on
+# the final checkpoint at the sweeps' 1 ms physics.
+#
+#   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
+#
+# $OUT/log_s: the trainer's console ("it N steps ... wall ...s | vx@0.5 ..." per check, wall time
+# counted from the first iteration; the compile before it is in "compile_s" of the first row of
+# runs/s/metrics.jsonl and in the log's time stamps). $OUT/s.tgz: the run folder, tarred every 60 s
+# and at the end. WALK_S (default 90) cuts the walk eval; $OUT/walk_s.json its figures.
+set -u
+limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
+out=${OUT:?set OUT to the folder whose files come back}
+export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+rm -rf runs/s
+(while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
+start=$(date +%s)
+timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$limit" \
+  --eval-interval "${EVAL:-10}" --keep-checkpoints 1 "$@" 2>&1 | grep -v -i warp \
+  | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_s"
+kill $t
+tar czf "$out/s.tgz" runs/s
+timeout "${WALK_S:-90}" python -m benchmarks.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
+  --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
+grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
+tail -n 5 "$out/log_walk_s"
