@@ -5,9 +5,9 @@
 #
 #   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
-# $OUT/log_s: the trainer's console ("it N steps ... wall ...s | vx@0.5 ..." per check, wall time
-# counted from the first iteration; the compile before it is in "compile_s" of the first row of
-# runs/s/metrics.jsonl and in the log's time stamps). $OUT/s.tgz: the run folder, tarred every 60 s
+# $OUT/log_s: the trainer's console, each line stamped "[Ns]" with the seconds since the script
+# started (compile included: the figure); the trainer's own "wall ...s" counts iteration
+# time only. $OUT/s.tgz: the run folder, tarred every 60 s
 # and at the end. WALK_S (default 90) cuts the walk eval; $OUT/walk_s.json its figures.
 set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
