@@ -55,10 +55,11 @@ TERMS = tuple(WEIGHTS) + tuple(EXTRA_WEIGHTS)
 class RewardConfig:
     """Weights of every term (Table I's and legged_gym's additions) and the total's clipping.
 
-    A weight of 0 switches a term off; `tracking_sigma` is the tracking kernels' width. `only_positive` is legged_gym's only_positive_rewards:
-    the per-step total is clipped at 0, so ending an episode early can never pay (with Table I
-    alone the total is negative at the start of training, about -1.5 per second, and a fall
-    then earns more than standing). A1Env takes `reward_<term>=w` / `reward_only_positive=b`.
+    A weight of 0 switches a term off; `tracking_sigma` is the tracking kernels' width.
+    `only_positive` is legged_gym's only_positive_rewards: the per-step total is clipped at 0, so
+    ending an episode early can never pay (with Table I alone the total is negative at the start
+    of training, about -1.5 per second, and a fall then earns more than standing). A1Env takes
+    `reward_<term>=w` / `reward_only_positive=b` / `reward_tracking_sigma=s`.
     """
 
     tracking_lin_vel: float = WEIGHTS["tracking_lin_vel"]
