@@ -40,6 +40,9 @@ class Args:
     """Comma-separated modes for every condition that runs 'proposed' (eval/sweeps.py MODE_SPECS:
     original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob);
     default: each experiment's own."""
+    only: Optional[str] = None
+    """Comma-separated condition names to keep (the part before the first '|', e.g.
+    payload_10kg,sim_to_real_0.2 for compensators); default: all of the experiment's."""
     disturbance: str = "heavy_load"
     """--experiment tune: the disturbance to tune on (heavy_load, leg_torque, lateral_torque, slow_motion)."""
     tune_steps: int = 30
@@ -92,6 +95,16 @@ def main(argv=None) -> int:
     if args.tune_steps < 1 or not args.tune_lr > 0 or args.tune_window < 0:
         return _error(f"--tune-steps must be >= 1, --tune-lr > 0, --tune-window >= 0 (got {args.tune_steps}, "
                       f"{args.tune_lr}, {args.tune_window})")
+    if args.only is not None:
+        wanted = {n.strip() for n in args.only.split(",") if n.strip()}
+        for name in todo:
+            exp = experiments.REGISTRY[name]
+            if exp.run is not None:
+                return _error(f"--only selects conditions of a sweep; {name!r} has none (drop --only)")
+            have = experiments.condition_names(exp)
+            if wanted - set(have) or not wanted:
+                bad = sorted(wanted - set(have))[0] if wanted - set(have) else args.only
+                return _error(f"{name} has no condition {bad!r}; choose from: {', '.join(have)}")
     gpu = jax.default_backend() != "cpu"
     args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
     sweeps = [n for n in todo if experiments.REGISTRY[n].run is None]

@@ -270,6 +270,8 @@ def _report_compensators(groups, rows, out):
     best_rows = []
     for name in COMPENSATOR_DISTURBANCES:
         mine = [r for r in rows if r["condition"].split("|")[0] == name]
+        if not mine:  # left out by --only
+            continue
         for law in ("baseline",) + COMPENSATOR_MODES[1:]:
             default = [r for r in mine if r["condition"] == name and r["mode"] == law]
             grid_law = {"proposed": "rl2ac"}.get(law, law)
@@ -322,6 +324,11 @@ def table(rows) -> list[str]:
     return lines
 
 
+def condition_names(exp: Experiment) -> list[str]:
+    """The names --only selects from: each condition's name before its first '|', in order."""
+    return list(dict.fromkeys(c.name.split("|")[0] for c in exp.conditions()))
+
+
 def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     out = Path(args.out) / exp.name
     seconds = args.seconds if args.seconds is not None else exp.default_seconds
@@ -330,12 +337,16 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     if getattr(args, "modes", None):  # --modes: every condition that runs "proposed" runs these
         modes = tuple(m.strip() for m in args.modes.split(",") if m.strip())
         conditions = [dataclasses.replace(c, modes=modes) if "proposed" in c.modes else c for c in conditions]
+    if getattr(args, "only", None):  # --only: keep the named conditions (and their grid points)
+        wanted = {n.strip() for n in args.only.split(",") if n.strip()}
+        conditions = [c for c in conditions if c.name.split("|")[0] in wanted]
     groups = sweeps.run(conditions, policy, num_robots=args.num_robots, seconds=seconds,
                         seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
     extra = exp.report(groups, rows, out) or []
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
+                "only": getattr(args, "only", None),
                 "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)

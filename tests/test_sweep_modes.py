@@ -115,6 +115,27 @@ def test_cli_modes_run_every_law_on_one_experiment(tmp_path, capsys):
     assert err.startswith("error: unknown mode 'pid'") and "\n" not in err
 
 
+def test_cli_only_keeps_the_named_conditions_and_their_grid_points(tmp_path, capsys):
+    """--only payload_sweep's two payloads: exactly their rows run (nothing else, not the nominal);
+    an unknown name is a one-line error that lists the names."""
+    import json
+
+    from eval import __main__ as cli
+
+    argv = ["--experiment", "payload_sweep", "--checkpoint", "untrained", "--num-robots", "1", "--seconds", "0.1",
+            "--modes", "baseline", "--only", "payload_+3kg,payload_-2kg", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    payload = json.loads((tmp_path / "payload_sweep" / "results.json").read_text())
+    assert [(r["condition"], r["mode"]) for r in payload["rows"]] == [("payload_-2kg", "baseline"),
+                                                                      ("payload_+3kg", "baseline")]
+    assert payload["settings"]["only"] == "payload_+3kg,payload_-2kg"
+    capsys.readouterr()
+    assert cli.main(argv[:-4] + ["--only", "payload_+30kg", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: payload_sweep has no condition 'payload_+30kg'") and "nominal" in err
+    assert "\n" not in err
+
+
 # ---- paired robots (issue 14): robot i of every group is the same robot -------------------------
 
 
