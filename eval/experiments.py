@@ -185,19 +185,26 @@ def _report_slow(groups, rows, out):
 
 
 def gain_sweep():
-    """A kappa x lambda0 x k0 grid, vmapped in one call, under a mix of the paper's disturbances."""
-    disturbances = {
-        "payload_15kg": D.payload(15.0),
-        "rf_torque": D.leg_torque("FR"),
-        "dumbbell_3kg_right": D.payload(3.0, (0.0, -0.3, 0.0)),
-    }
+    """A kappa x lambda0 x k0 grid, vmapped in one call, under a mix of the paper's disturbances.
+
+    10 kg rather than the paper's 19: the shipped policy's own margin ends near 10 kg (payload_sweep),
+    and beyond it every setting falls within 0.3 s, which says nothing about the settings. The
+    RF-leg torque stays (every robot falls under it with the paper's setting: does any save it?)."""
     conds = []
-    for name, d in disturbances.items():
-        conds.append(sweeps.Condition(f"{name}|pd", d, modes=("baseline",)))
+    for name, (d, command) in GAIN_DISTURBANCES.items():
+        conds.append(sweeps.Condition(f"{name}|pd", d, command=command, modes=("baseline",)))
         for kappa, lam, k0 in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0):
-            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}", d,
+            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, k0=k0), modes=("proposed",)))
     return conds
+
+
+GAIN_DISTURBANCES = {  # name: (disturbance, command)
+    "payload_10kg": (D.payload(10.0), (0.5, 0.0, 0.0)),
+    "rf_torque": (D.leg_torque("FR"), (0.5, 0.0, 0.0)),
+    "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0)),
+    "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0)),
+}
 
 
 GRID_KAPPA = (0.0, 1.2, 4.5, 10.0, 25.0)
@@ -222,9 +229,18 @@ def _report_gains(groups, rows, out):
                       out / f"tracking_error_k0_{k0:g}.png", f"mean tracking error (m/s), k0 = {k0:g}", "m/s")
     _csv_rows(rows, out / "gain_sweep.csv")
     pd_err = float(np.mean([r["tracking_error"] for r in base.values()]))
-    return [
+    lines = ["", "| disturbance | PD: tracking error, fall rate | best setting (κ, λ0, k0) | its tracking error, "
+             "fall rate | the robust default's tracking error, fall rate |", "|---|---|---|---|---|"]
+    for name, b in base.items():
+        mine = {(r["settings"]["kappa"], r["settings"]["lambda0"], r["settings"]["k0"]): r for r in rows
+                if r["mode"] == "proposed" and r["condition"].split("|")[0] == name}
+        k = min(mine, key=lambda k: mine[k]["tracking_error"])
+        lines.append(f"| {name} | {b['tracking_error']:.3f}, {b['fall_rate']:.2f} | {k[0]:g}, {k[1]:g}, {k[2]:g} | "
+                     f"{mine[k]['tracking_error']:.3f}, {mine[k]['fall_rate']:.2f} | "
+                     f"{mine[best]['tracking_error']:.3f}, {mine[best]['fall_rate']:.2f} |")
+    return lines + [
         "",
-        f"Mean tracking error over the three disturbances: PD {pd_err:.4f} m/s; best RL2AC setting "
+        f"Mean tracking error over the {len(base)} disturbances: PD {pd_err:.4f} m/s; best RL2AC setting "
         f"κ = {best[0]:g}, λ0 = {best[1]:g}, k0 = {best[2]:g}: {mean_score[best]:.4f} m/s "
         f"(proposed robust default).",
     ]
@@ -234,7 +250,9 @@ def compensators():
     """Issue 14: every law on the same robots and seeds, under the paper's disturbances. Each law
     runs at its default and over a grid (one vmapped program per law), and the report compares
     each at its best grid point, so no law is handicapped by a bad setting."""
-    conds = [_nominal()]
+    # Every law at its default on the undisturbed robot too: a compensator that changes a gait with
+    # nothing to compensate fights the policy (the integral law and the DOB do; RL2AC does not).
+    conds = [sweeps.Condition("nominal", D.none(), settings=dict(PAPER_SETTINGS["heavy_load"]), modes=COMPENSATOR_MODES)]
     for name, (d, command, paper_key) in COMPENSATOR_DISTURBANCES.items():
         s = dict(PAPER_SETTINGS[paper_key])
         conds.append(sweeps.Condition(name, d, command=command, settings=s, modes=COMPENSATOR_MODES))
@@ -268,7 +286,7 @@ def _report_compensators(groups, rows, out):
     lines = ["", "| disturbance | law | setting | mean v_x (m/s) [95% CI] | fall rate | tracking error (m/s) |",
              "|---|---|---|---|---:|---:|"]
     best_rows = []
-    for name in COMPENSATOR_DISTURBANCES:
+    for name in ("nominal",) + tuple(COMPENSATOR_DISTURBANCES):
         mine = [r for r in rows if r["condition"].split("|")[0] == name]
         if not mine:  # left out by --only
             continue

@@ -172,3 +172,8 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
         want = f"| {name} | integral (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
         assert want in text, want
         assert f"| {name} | integral (default) | env defaults |" in text
+    # every law also runs, at its default, on the undisturbed robot (does it leave the gait alone?)
+    assert set(conds[0].modes) == set(experiments.COMPENSATOR_MODES) and conds[0].name == "nominal"
+    for law in experiments.COMPENSATOR_MODES:
+        assert f"| nominal | {law} (default) |" in text, law
+    assert (tmp_path / "nominal.png").exists()
