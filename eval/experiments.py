@@ -72,7 +72,12 @@ def _report_payload(groups, rows, out):
 
 def leg_torque():
     s = PAPER_SETTINGS["leg_torque"]
-    return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s)]
+    # From the reset, and from 1 s on, when the robot is walking (the paper does not say which).
+    return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s),
+            sweeps.Condition("rf_torque_from_1s", D.leg_torque("FR", onset=LEG_TORQUE_ONSET), settings=s)]
+
+
+LEG_TORQUE_ONSET = 1.0  # s
 
 
 def _report_leg(groups, rows, out):

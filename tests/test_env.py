@@ -190,6 +190,30 @@ def test_rf_leg_torque_moves_those_joints_its_way(pd_batch):
     assert np.abs(dq).min() > 0.02
 
 
+def test_leg_torque_with_an_onset_acts_from_then_on():
+    """D.leg_torque(onset=0.1): for the first 5 policy steps (0.1 s) the robot moves exactly as
+    the undisturbed one, with no applied torque; from the 6th on the torque is applied and the two
+    part. Same keys, no randomization, so the two robots are otherwise the same robot."""
+    env = A1Env(controller="pd", **QUIET)
+    dists = D.stack([D.none(), D.leg_torque("FR", onset=0.1)])
+    model, axes = D.batch_model(env.mjx_model, dists)
+    venv = VmapEnv(env, model, axes)
+    state = jax.jit(lambda k: venv.reset(k, dists, command=jnp.zeros(3)))(jnp.stack([_keys(1)[0]] * 2))
+    step = jax.jit(venv.step)
+    for i in range(7):
+        state = step(state, jnp.zeros((2, 12)))
+        q = np.asarray(state.pipeline_state.qpos[:, 7:19])
+        applied = np.asarray(state.pipeline_state.qfrc_applied[1, 6:9])
+        if i < 5:
+            np.testing.assert_array_equal(q[1], q[0])
+            np.testing.assert_array_equal(applied, 0.0)
+        else:
+            np.testing.assert_allclose(applied, D.RF_LEG_TORQUE, rtol=1e-6)
+    assert np.abs(q[1, 0:3] - q[0, 0:3]).max() > 1e-3
+    with pytest.raises(ValueError, match="onset=-1.0: must be >= 0"):
+        D.leg_torque("FR", onset=-1.0)
+
+
 # ---- reward terms, termination, auto-reset --------------------------------------------------
 
 

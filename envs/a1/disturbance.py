@@ -27,6 +27,10 @@ class Disturbance:
     joint_damping: jax.Array  # [12] Nm s/rad, extra viscous friction
     motor_strength: jax.Array  # [12] multiplier on delivered torque (1 = nominal)
     push_force: jax.Array  # [3] N, constant world-frame force on the trunk (d_t of Section V-A)
+    # [] s: the step-level parts (joint torque, friction, damping, motor strength, push) act from
+    # this time on, so they can hit a robot that is already walking; 0: from the reset. The
+    # payload is part of the model and is always on from the reset.
+    onset: jax.Array = 0.0
 
 
 def none() -> Disturbance:
@@ -39,6 +43,7 @@ def none() -> Disturbance:
         joint_damping=z,
         motor_strength=jnp.ones((12,), jnp.float32),
         push_force=jnp.zeros((3,), jnp.float32),
+        onset=jnp.float32(0.0),
     )
 
 
@@ -52,27 +57,49 @@ def payload(mass: float, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> Disturban
 RF_LEG_TORQUE = (-10.3, 4.82, 5.88)
 
 
-def leg_torque(leg: str = "FR", torque: Sequence[float] = RF_LEG_TORQUE) -> Disturbance:
-    """Constant torques on one leg's (hip, thigh, calf). The paper's RF leg is our FR."""
+def _onset(onset: float) -> jax.Array:
+    if not onset >= 0.0:
+        raise ValueError(f"onset={onset!r}: must be >= 0 s (0: from the reset)")
+    return jnp.float32(onset)
+
+
+def leg_torque(leg: str = "FR", torque: Sequence[float] = RF_LEG_TORQUE, onset: float = 0.0) -> Disturbance:
+    """Constant torques on one leg's (hip, thigh, calf), from `onset` s on. The paper's RF leg is our FR."""
     if leg not in c.LEG_NAMES:
         raise ValueError(f"leg={leg!r}: must be one of {c.LEG_NAMES}")
     i = c.LEG_NAMES.index(leg)
     tau = np.zeros(12, np.float32)
     tau[3 * i : 3 * i + 3] = torque
-    return none().replace(joint_torque=jnp.asarray(tau))
+    return none().replace(joint_torque=jnp.asarray(tau), onset=_onset(onset))
 
 
-def sim_to_real(friction: float = 0.5, damping: float = 0.05, strength: float = 0.85) -> Disturbance:
+def sim_to_real(friction: float = 0.5, damping: float = 0.05, strength: float = 0.85,
+                onset: float = 0.0) -> Disturbance:
     """A sim-to-real gap beyond Table II: extra joint friction and weaker motors (Section VII-B)."""
     return none().replace(
         joint_friction=jnp.full((12,), friction, jnp.float32),
         joint_damping=jnp.full((12,), damping, jnp.float32),
         motor_strength=jnp.full((12,), strength, jnp.float32),
+        onset=_onset(onset),
     )
 
 
-def push(force: Sequence[float]) -> Disturbance:
-    return none().replace(push_force=jnp.asarray(force, jnp.float32))
+def push(force: Sequence[float], onset: float = 0.0) -> Disturbance:
+    return none().replace(push_force=jnp.asarray(force, jnp.float32), onset=_onset(onset))
+
+
+def active(dist: Disturbance, t: jax.Array) -> Disturbance:
+    """The disturbance as it acts at time t (s since the reset): its step-level parts are those of
+    none() before dist.onset. Works on one robot's pytree or a batch (t broadcast like onset)."""
+    on = jnp.asarray(t >= dist.onset, jnp.float32)
+    off = none()
+    return dist.replace(
+        joint_torque=dist.joint_torque * on[..., None],
+        joint_friction=dist.joint_friction * on[..., None],
+        joint_damping=dist.joint_damping * on[..., None],
+        motor_strength=on[..., None] * dist.motor_strength + (1.0 - on[..., None]) * off.motor_strength,
+        push_force=dist.push_force * on[..., None],
+    )
 
 
 def stack(items: Sequence[Disturbance]) -> Disturbance:

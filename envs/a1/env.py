@@ -516,8 +516,15 @@ class A1Env(Env):
         tile = info["tile"]
         if self.terrain is not None and self._tile_friction is not None:
             model = terrain_lib.with_friction(model, self._tile_friction[tile[0], tile[1]])  # Fig. 22 tiles
-        data, ctrl, tau_meas = self.substeps(model, state.pipeline_state, info, a, q_ref)
-        external = info["disturbance"].joint_torque if cfg.measured_torque_includes_external else 0.0
+        # the disturbance as it acts in this step: its step-level parts switch on in the first
+        # policy step that starts at dist.onset (to the nearest step; the half step absorbs the
+        # float32 rounding of step * dt)
+        dist_now = dist_lib.active(info["disturbance"], (info["step"] + 0.5) * self.dt)
+        data = state.pipeline_state
+        data = data.replace(qfrc_applied=data.qfrc_applied.at[6:18].set(dist_now.joint_torque),
+                            xfrc_applied=data.xfrc_applied.at[self.ids.trunk_body, :3].set(dist_now.push_force))
+        data, ctrl, tau_meas = self.substeps(model, data, {**info, "disturbance": dist_now}, a, q_ref)
+        external = dist_now.joint_torque if cfg.measured_torque_includes_external else 0.0
 
         # ---- after the policy step: observation, reward, termination ----
         qpos, qvel = data.qpos, data.qvel
@@ -573,7 +580,7 @@ class A1Env(Env):
         metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in rules.items()})
         metrics.update(vx=a1_model.quat_rotate_inv(qpos[3:7], qvel[0:3])[0], fall=fell.astype(jnp.float32),
                        off_tile=off_tile.astype(jnp.float32), terrain_level=tile[0].astype(jnp.float32))
-        out = State(data, self._obs(qpos, qvel, history, info["disturbance"]), reward, done, metrics, new_info)
+        out = State(data, self._obs(qpos, qvel, history, dist_now), reward, done, metrics, new_info)
         if not cfg.auto_reset:
             return out
         return self.auto_reset(model, out, info, k_reset, from_spawn)
