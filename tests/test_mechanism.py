@@ -219,3 +219,24 @@ def test_experiment_end_to_end(tmp_path):
     assert len(list(d.glob("fig3_tau_*.png"))) == len(mech.COMMANDS)
     table = (d / "table.md").read_text()
     assert "untrained" in table and "say nothing" in table and table.count("|") > 100
+
+
+def test_qref_lead_splits_the_error_into_prediction_and_half_step():
+    """benchmarks.qref_lead on made-up records: a joint sweeping at a constant rate with a perfect
+    q_r (q_ref[t] = q[t]) shows e_mid = the half step and no prediction error; swing samples and
+    the first t0 samples are left out."""
+    from benchmarks.qref_lead import lead_stats
+
+    T, B = 20, 2
+    t = np.arange(T, dtype=float)[:, None, None]
+    q = np.broadcast_to(0.01 * t, (T, B, 12)).copy()  # +0.01 rad per step on every joint
+    q_ref = q + 0.002 * np.sin(t)  # a small prediction error ...
+    q_ref[:, 1] = q[:, 1]  # ... except robot 1: perfect
+    contact = np.ones((T, B, 4))
+    contact[:, 0] = 0.0  # robot 0 never in stance: left out
+    contact[:5, 1] = 0.0
+    rows = lead_stats(q, q_ref, contact, t0=3)
+    r = rows[4]
+    assert r["samples"] == T - 1 - 5  # steps whose both ends are in stance
+    assert r["mean_half_step"] == pytest.approx(0.005) and r["mean_pred_error"] == pytest.approx(0.0, abs=1e-12)
+    assert r["mean_e_mid"] == pytest.approx(0.005)
