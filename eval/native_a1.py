@@ -38,7 +38,10 @@ from rl2ac_jax.controller import PAPER_SETTINGS
 
 
 def numpy_disturbance(dist: D.Disturbance) -> dict[str, np.ndarray]:
-    """A Disturbance pytree as a dict of float64 numpy arrays."""
+    """A Disturbance pytree as a dict of float64 numpy arrays (from the reset on: no onset here)."""
+    if np.any(np.asarray(dist.onset) != 0.0):
+        raise ValueError(f"onset={np.asarray(dist.onset).tolist()}: the MuJoCo C runtime applies disturbances "
+                         "from the reset only; use onset=0 (or the MJX sweeps, which honour it)")
     return {f.name: np.asarray(getattr(dist, f.name), np.float64) for f in dataclasses.fields(dist)}
 
 
