@@ -12,20 +12,6 @@ from eval.policies import untrained_policy
 from rl2ac_jax import controller as C
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _no_persistent_cache_writes():
-    """This module's gradient programs are compiled without the persistent compilation cache: in
-    the full run (not alone) serialising one of them segfaulted inside XLA
-    (compilation_cache.put_executable_and_time, jax 0.10.2 on the CPU), twice in a row."""
-    from jax.experimental.compilation_cache import compilation_cache as cc
-
-    jax.config.update("jax_enable_compilation_cache", False)
-    cc.reset_cache()  # is_cache_used() is decided once per process; make it look again
-    yield
-    jax.config.update("jax_enable_compilation_cache", True)
-    cc.reset_cache()
-
-
 def _plant_loss(theta, strength=0.8):
     """Mean squared q - q_r of the toy plant under a disturbance, settings from theta [4]."""
     base = C.Params(kp=20.0, kd=2.0, kappa=1.0, lambda0=3.0, k0=50.0, gamma0=5.0)
