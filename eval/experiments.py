@@ -73,8 +73,12 @@ def _report_payload(groups, rows, out):
 def leg_torque():
     s = PAPER_SETTINGS["leg_torque"]
     # From the reset, and from 1 s on, when the robot is walking (the paper does not say which).
+    # And with the hip part mirrored (+10.3 Nm): the paper describes an inward movement of the RF
+    # leg; on our FR (hip axis +x) -10.3 Nm swings the foot outward (benchmarks/leg_torque_variants.py).
+    hip, thigh, calf = D.RF_LEG_TORQUE
     return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s),
-            sweeps.Condition("rf_torque_from_1s", D.leg_torque("FR", onset=LEG_TORQUE_ONSET), settings=s)]
+            sweeps.Condition("rf_torque_from_1s", D.leg_torque("FR", onset=LEG_TORQUE_ONSET), settings=s),
+            sweeps.Condition("rf_torque_hip_mirrored", D.leg_torque("FR", (-hip, thigh, calf)), settings=s)]
 
 
 LEG_TORQUE_ONSET = 1.0  # s
@@ -190,22 +194,35 @@ def _report_slow(groups, rows, out):
 
 
 def gain_sweep():
-    """A kappa x lambda0 x k0 grid, vmapped in one call, under a mix of the paper's disturbances.
+    """A κ × λ0 × k0 × Γ0 grid, vmapped in one call, under a mix of the paper's disturbances.
 
-    10 kg rather than the paper's 19: the shipped policy's own margin ends near 10 kg (payload_sweep),
-    and beyond it every setting falls within 0.3 s, which says nothing about the settings. The
-    RF-leg torque stays (every robot falls under it with the paper's setting: does any save it?)."""
+    10 kg, the shipped policy's own margin (payload_sweep), and the paper's 19 kg, which every
+    robot falls under within 0.3 s unless Γ starts near its bound (GRID_START "fast"). The RF-leg
+    torque stays (every robot falls under it with the paper's setting: does any save it?)."""
     conds = []
     for name, (d, command) in GAIN_DISTURBANCES.items():
         conds.append(sweeps.Condition(f"{name}|pd", d, command=command, modes=("baseline",)))
-        for kappa, lam, k0 in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0):
-            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}", d, command=command,
-                                          settings=dict(kappa=kappa, lambda0=lam, k0=k0), modes=("proposed",)))
+        for kappa, lam, k0, start in itertools.product(GRID_KAPPA, GRID_LAMBDA0, GRID_K0, GRID_START):
+            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}|{start}", d, command=command,
+                                          settings=dict(kappa=kappa, lambda0=lam, k0=k0, gamma0=gamma0(k0, start)),
+                                          modes=("proposed",)))
     return conds
+
+
+def gamma0(k0: float, start: str) -> float:
+    """Γ0 of a grid point: "slow", the paper's implicit Γ(0) = 1 (K̂ then rises over about a second
+    under 19 kg); "fast", just below the bound k0 (Eq. 14 needs ‖Γ0‖ < k0), so adaptation runs near
+    full rate from the first substep (benchmarks/heavy_load_fast_start.py)."""
+    if start == "slow":
+        return min(1.0, 0.5 * k0)
+    if start == "fast":
+        return FAST_START * k0
+    raise ValueError(f"start={start!r}: must be one of {GRID_START}")
 
 
 GAIN_DISTURBANCES = {  # name: (disturbance, command)
     "payload_10kg": (D.payload(10.0), (0.5, 0.0, 0.0)),
+    "payload_19kg": (D.payload(19.0), (0.5, 0.0, 0.0)),  # survivable with a fast start only
     "rf_torque": (D.leg_torque("FR"), (0.5, 0.0, 0.0)),
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0)),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0)),
@@ -214,7 +231,9 @@ GAIN_DISTURBANCES = {  # name: (disturbance, command)
 
 GRID_KAPPA = (0.0, 1.2, 4.5, 10.0, 25.0)
 GRID_LAMBDA0 = (0.3, 1.0, 3.0)
-GRID_K0 = (5.0, 20.0, 50.0)
+GRID_K0 = (5.0, 20.0, 50.0, 200.0)
+GRID_START = ("slow", "fast")  # Γ0 = 1, or just below k0 (gamma0())
+FAST_START = 0.98  # Γ0 / k0 of a fast start
 
 
 def _report_gains(groups, rows, out):
@@ -225,30 +244,36 @@ def _report_gains(groups, rows, out):
         if r["mode"] != "proposed":
             continue
         s = r["settings"]
-        score.setdefault((s["kappa"], s["lambda0"], s["k0"]), []).append(r["tracking_error"])
+        score.setdefault(_grid_key(s), []).append(r["tracking_error"])
     mean_score = {k: float(np.mean(v)) for k, v in score.items()}
     best = min(mean_score, key=mean_score.get)
-    for k0 in GRID_K0:
-        m = np.array([[mean_score[(kp, lam, k0)] for kp in GRID_KAPPA] for lam in GRID_LAMBDA0])
+    for k0, start in itertools.product(GRID_K0, GRID_START):
+        m = np.array([[mean_score[(kp, lam, k0, gamma0(k0, start))] for kp in GRID_KAPPA] for lam in GRID_LAMBDA0])
         plots.heatmap(m, [f"κ={k}" for k in GRID_KAPPA], [f"λ0={lam}" for lam in GRID_LAMBDA0],
-                      out / f"tracking_error_k0_{k0:g}.png", f"mean tracking error (m/s), k0 = {k0:g}", "m/s")
+                      out / f"tracking_error_k0_{k0:g}_{start}.png",
+                      f"mean tracking error (m/s), k0 = {k0:g}, Γ0 = {gamma0(k0, start):g}", "m/s")
     _csv_rows(rows, out / "gain_sweep.csv")
     pd_err = float(np.mean([r["tracking_error"] for r in base.values()]))
-    lines = ["", "| disturbance | PD: tracking error, fall rate | best setting (κ, λ0, k0) | its tracking error, "
+    lines = ["", "| disturbance | PD: tracking error, fall rate | best setting (κ, λ0, k0, Γ0) | its tracking error, "
              "fall rate | the robust default's tracking error, fall rate |", "|---|---|---|---|---|"]
     for name, b in base.items():
-        mine = {(r["settings"]["kappa"], r["settings"]["lambda0"], r["settings"]["k0"]): r for r in rows
+        mine = {_grid_key(r["settings"]): r for r in rows
                 if r["mode"] == "proposed" and r["condition"].split("|")[0] == name}
         k = min(mine, key=lambda k: mine[k]["tracking_error"])
-        lines.append(f"| {name} | {b['tracking_error']:.3f}, {b['fall_rate']:.2f} | {k[0]:g}, {k[1]:g}, {k[2]:g} | "
+        lines.append(f"| {name} | {b['tracking_error']:.3f}, {b['fall_rate']:.2f} | {', '.join(f'{v:g}' for v in k)} | "
                      f"{mine[k]['tracking_error']:.3f}, {mine[k]['fall_rate']:.2f} | "
                      f"{mine[best]['tracking_error']:.3f}, {mine[best]['fall_rate']:.2f} |")
     return lines + [
         "",
         f"Mean tracking error over the {len(base)} disturbances: PD {pd_err:.4f} m/s; best RL2AC setting "
-        f"κ = {best[0]:g}, λ0 = {best[1]:g}, k0 = {best[2]:g}: {mean_score[best]:.4f} m/s "
+        f"κ = {best[0]:g}, λ0 = {best[1]:g}, k0 = {best[2]:g}, Γ0 = {best[3]:g}: {mean_score[best]:.4f} m/s "
         f"(proposed robust default).",
     ]
+
+
+def _grid_key(settings: dict) -> tuple[float, float, float, float]:
+    """(κ, λ0, k0, Γ0) of a row's settings (Γ0 1 where a row predates the Γ0 axis)."""
+    return (settings["kappa"], settings["lambda0"], settings["k0"], float(settings.get("gamma0", 1.0)))
 
 
 def compensators():

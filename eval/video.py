@@ -97,6 +97,19 @@ def condition(experiment: str, name: Optional[str] = None):
     return conds[name]
 
 
+def with_settings(cond, **overrides):
+    """`cond` with RL2AC's numeric settings replaced where given (None keeps the experiment's)."""
+    given = {k: float(v) for k, v in overrides.items() if v is not None}
+    bad = [k for k, v in given.items() if not (v > 0 or (k == "kappa" and v == 0))]
+    if bad:
+        raise VideoError(f"--{bad[0].replace('_', '-')} must be > 0 (kappa >= 0) (got {given[bad[0]]})")
+    settings = {**cond.settings, **given}
+    if settings.get("gamma0", 1.0) >= settings.get("k0", float("inf")):
+        raise VideoError(f"--gamma0 must be below --k0 (Eq. 14; got gamma0 {settings.get('gamma0', 1.0)}, "
+                         f"k0 {settings['k0']})")
+    return dataclasses.replace(cond, settings=settings)
+
+
 def check_modes(modes: Sequence[str]) -> tuple[str, ...]:
     from eval.sweeps import MODES
 
@@ -341,17 +354,31 @@ def save_animation(frames: Sequence[Image.Image], path, fps: float) -> Path:
     return path
 
 
-def panel_labels(mode: str, dist_label: str, traj: dict, idx: np.ndarray, dt: float) -> list[str]:
-    """One label per frame: the mode, the disturbance, time, v_x and whether the robot has fallen."""
+def panel_labels(mode: str, dist_label: str, traj: dict, idx: np.ndarray, dt: float, title: str = "") -> list[str]:
+    """One label per frame: the mode (title, default MODE_TITLES'), the disturbance, time, v_x and
+    whether the robot has fallen."""
     alive = traj["alive"]
     fell = np.flatnonzero(alive < 0.5)
     t_fall = fell[0] * dt if fell.size else None
     out = []
     for k in idx:
         status = f"  fell at {t_fall:.1f} s" if t_fall is not None and k * dt >= t_fall else ""
-        out.append(f"{MODE_TITLES.get(mode, mode)}\n{dist_label}\nt {k * dt:4.1f} s  v_x {traj['vx'][k]:+.2f} m/s"
+        out.append(f"{title or MODE_TITLES.get(mode, mode)}\n{dist_label}\nt {k * dt:4.1f} s  v_x {traj['vx'][k]:+.2f} m/s"
                    + status)
     return out
+
+
+def mode_title(mode: str, cond, overridden: Sequence[str] = ()) -> str:
+    """A panel's title: MODE_TITLES', with the RL2AC settings given on the command line, if any."""
+    from eval import sweeps
+
+    title = MODE_TITLES.get(mode, mode)
+    spec = sweeps.MODE_SPECS[mode]
+    if not overridden or not (spec.adapt and spec.law.startswith("rl2ac")):
+        return title
+    names = {"kappa": "kappa", "lambda0": "lambda0", "k0": "k0", "gamma0": "Gamma0"}  # the font has no Greek
+    s = sweeps.mode_settings(cond, mode)
+    return title + ", " + ", ".join(f"{names[k]} {s[k]:g}" for k in overridden)
 
 
 # ---- the command ---------------------------------------------------------------------------------
@@ -384,6 +411,14 @@ class Args:
     """Camera distance from the trunk, m."""
     azimuth: float = 120.0
     """Camera azimuth from the robot's initial heading, deg (120: ahead, on its right)."""
+    kappa: Optional[float] = None
+    """RL2AC's κ (Eq. 11) for the proposed panel; default the experiment's (PAPER_SETTINGS)."""
+    lambda0: Optional[float] = None
+    """RL2AC's λ0 (Eq. 13); default the experiment's."""
+    k0: Optional[float] = None
+    """RL2AC's k0, the bound on ‖Γ‖ (Eq. 14); default the experiment's."""
+    gamma0: Optional[float] = None
+    """RL2AC's initial gain Γ0 (must stay below k0, Eq. 14); default the experiment's."""
     out: str = "docs/figures/heavy_load.gif"
     """Output file, .gif or .webp."""
 
@@ -396,7 +431,8 @@ def _error(msg: str) -> int:
 def main(argv=None) -> int:
     args = tyro.cli(Args, args=argv)
     try:
-        cond = condition(args.experiment, args.condition)
+        cond = with_settings(condition(args.experiment, args.condition), kappa=args.kappa,
+                             lambda0=args.lambda0, k0=args.k0, gamma0=args.gamma0)
         modes = check_modes(args.modes)
         if not args.seconds > 0 or args.width < 16 or args.height < 16 or args.robot < 0:
             raise VideoError(f"--seconds must be > 0, --width and --height >= 16, --robot >= 0 (got "
@@ -410,6 +446,7 @@ def main(argv=None) -> int:
         return _error(str(e))
     from eval import policies, sweeps
 
+    overridden = [k for k in ("kappa", "lambda0", "k0", "gamma0") if getattr(args, k) is not None]
     policy, label = policies.resolve_or_exit(args.checkpoint)
     t0 = time.perf_counter()
     trajs = simulate(cond, modes, policy, args.seconds, args.seed, args.robot, args.variant)
@@ -424,7 +461,7 @@ def main(argv=None) -> int:
         panels.append(render_trajectory(models[key], trajs[mode]["qpos"][idx], args.width, args.height,
                                         distance=args.distance, azimuth=args.azimuth))
         labels.append(panel_labels(mode, describe(dist) if dist is not None else "no disturbance", trajs[mode], idx,
-                                   POLICY_DT))
+                                   POLICY_DT, title=mode_title(mode, cond, overridden)))
     path = save_animation(frames_side_by_side(panels, labels), args.out, args.fps)
     print(f"wrote {path}: {len(idx)} frames at {args.fps:g} fps, {len(modes)} x {args.width}x{args.height} "
           f"({args.experiment}/{cond.name}, policy {label}; rollout {t_sim:.1f} s, total "

@@ -177,3 +177,37 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     for law in experiments.COMPENSATOR_MODES:
         assert f"| nominal | {law} (default) |" in text, law
     assert (tmp_path / "nominal.png").exists()
+
+
+def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
+    """The gain sweep's conditions cover κ × λ0 × k0 × Γ0 start per disturbance, each a valid
+    setting (Eq. 14: ‖Γ0‖ < k0; a fast start just below k0), and the report's per-disturbance best
+    and robust default are the least-tracking-error grid points (rows made up here)."""
+    from rl2ac_jax import controller as ctrl
+
+    conds = experiments.gain_sweep()
+    per = (len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) * len(experiments.GRID_K0)
+           * len(experiments.GRID_START) + 1)
+    assert len(conds) == per * len(experiments.GAIN_DISTURBANCES)
+    assert len({c.name for c in conds}) == len(conds)
+    groups, rows = sweeps.rows(conds, 1)
+    prop = [r for r in rows if r.adapt]
+    for r in prop:
+        ctrl.Params(**r.settings)  # raises on an invalid setting (Eq. 14)
+    g0 = {(r.settings["k0"], r.settings["gamma0"]) for r in prop}
+    for k0 in experiments.GRID_K0:
+        assert (k0, 1.0) in g0 and (k0, experiments.FAST_START * k0) in g0, k0
+    rng = np.random.default_rng(1)
+    out = []
+    for c in conds:
+        for mode in c.modes:
+            err = float(rng.uniform(0.1, 0.5))
+            out.append(dict(condition=c.name, mode=mode, value=None, num_robots=1, mean_vx=0.5 - err,
+                            vx_ci95=[0.4, 0.6], fall_rate=0.0, tracking_error=err,
+                            settings=sweeps.mode_settings(c, mode) if mode == "proposed" else None))
+    text = "\n".join(experiments._report_gains([], out, tmp_path))
+    for name in experiments.GAIN_DISTURBANCES:
+        mine = [r for r in out if r["mode"] == "proposed" and r["condition"].startswith(f"{name}|")]
+        b = min(mine, key=lambda r: r["tracking_error"])["settings"]
+        assert f"| {name} |" in text and f"{b['kappa']:g}, {b['lambda0']:g}, {b['k0']:g}, {b['gamma0']:g}" in text
+    assert (tmp_path / "tracking_error_k0_200_fast.png").exists()

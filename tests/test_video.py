@@ -109,6 +109,16 @@ def test_condition_is_the_papers_and_describe_names_it():
     assert V.describe(D.none()) == "no disturbance"
 
 
+def test_settings_override_the_proposed_panel_only():
+    """--k0/--gamma0 replace the experiment's RL2AC settings (the rest kept) and name themselves in
+    the Proposed panel's title, not in the Baseline's (PD runs no RL2AC)."""
+    cond = V.with_settings(V.condition("heavy_load"), kappa=None, lambda0=None, k0=200.0, gamma0=196.0)
+    assert cond.settings == dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0)
+    assert V.mode_title("proposed", cond, ["k0", "gamma0"]) == "Proposed (RL2AC), k0 200, Gamma0 196"
+    assert V.mode_title("baseline", cond, ["k0", "gamma0"]) == "Baseline (PD)"
+    assert V.mode_title("proposed", cond) == "Proposed (RL2AC)"
+
+
 @pytest.mark.parametrize("argv, valid", [
     (["--experiment", "nope"], "heavy_load"),
     (["--experiment", "terrains"], "leg_torque"),  # terrain: not rendered
@@ -116,6 +126,8 @@ def test_condition_is_the_papers_and_describe_names_it():
     (["--modes", "baseline", "bogus"], "proposed"),
     (["--fps", "100"], "--fps"),
     (["--out", "x.mp4"], ".gif"),
+    (["--k0", "10", "--gamma0", "20"], "--gamma0 must be below --k0"),  # Eq. 14
+    (["--kappa", "-1"], "--kappa must be"),
 ])
 def test_bad_arguments_are_one_line_errors(capsys, argv, valid):
     assert V.main(argv) == 2
