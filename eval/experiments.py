@@ -43,7 +43,16 @@ def _nominal(command=(0.5, 0.0, 0.0), name="nominal"):
 
 def heavy_load():
     s = PAPER_SETTINGS["heavy_load"]
-    return [_nominal(), sweeps.Condition("payload_19kg", D.payload(19.0), settings=s, value=19.0)]
+    # The paper gives κ, λ0 and k0 but not Γ(0); with Γ0 = 1 K̂ rises over about a second and the
+    # shipped policy falls at 0.3 s in both modes. FAST_START_19KG starts Γ just below a larger
+    # bound (not the paper's setting; benchmarks/heavy_load_fast_start.py, RESULTS.md). Its
+    # Baseline is payload_19kg's (PD does not depend on RL2AC's settings): Proposed only.
+    return [_nominal(), sweeps.Condition("payload_19kg", D.payload(19.0), settings=s, value=19.0),
+            sweeps.Condition("payload_19kg_fast_start", D.payload(19.0), settings={**s, **FAST_START_19KG},
+                             modes=("proposed",), value=19.0)]
+
+
+FAST_START_19KG = dict(k0=200.0, gamma0=196.0)  # RL2AC's bound and Γ(0) (Eq. 14: ‖Γ0‖ < k0)
 
 
 def _report_heavy(groups, rows, out):
