@@ -298,6 +298,10 @@ def compensators():
         for kappa, lam in itertools.product(GRID_KAPPA, GRID_LAMBDA0):
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, k0=20.0), modes=("proposed",)))
+            # and fast-starting (heavy_load's FAST_START_19KG), the only RL2AC that carries 19 kg
+            conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}|fast", d, command=command,
+                                          settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
+                                          modes=("proposed",)))
         for ki, tmax in itertools.product(GRID_KI, GRID_TAU_I):
             conds.append(sweeps.Condition(f"{name}|integral|ki{ki}|t{tmax}", d, command=command,
                                           law_settings={"integral": dict(ki=ki, tau_i_max=tmax)}, modes=("integral",)))
@@ -346,7 +350,8 @@ def _report_compensators(groups, rows, out):
         plots.law_bars([b for b in best_rows if b["condition"] == name], out / f"{name}.png",
                        f"{name}: tracking error per law (best setting)")
     _csv_rows(rows, out / "compensators.csv")
-    lines += ["", "Grids: RL2AC κ × λ0 (k0 = 20) = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}; integral Ki × τ_i,max = "
+    lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
+              f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}; integral Ki × τ_i,max = "
               f"{GRID_KI} × {GRID_TAU_I}; DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
     return lines
 

@@ -152,7 +152,7 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     conds = experiments.compensators()
     names = [c.name for c in conds]
     assert len(names) == len(set(names))
-    per = len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
+    per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
         experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1
     assert len(conds) == 1 + per * len(experiments.COMPENSATOR_DISTURBANCES)
     rng = np.random.default_rng(0)
@@ -172,6 +172,10 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
         want = f"| {name} | integral (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
         assert want in text, want
         assert f"| {name} | integral (default) | env defaults |" in text
+        rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|")]
+        assert {r["settings"]["k0"] for r in rl} == {20.0, experiments.FAST_START_19KG["k0"]}
+        b = min(rl, key=lambda r: r["tracking_error"])["settings"]
+        assert ", ".join(f"{k}={v:g}" for k, v in sorted(b.items())) in text
     # every law also runs, at its default, on the undisturbed robot (does it leave the gait alone?)
     assert set(conds[0].modes) == set(experiments.COMPENSATOR_MODES) and conds[0].name == "nominal"
     for law in experiments.COMPENSATOR_MODES:
