@@ -10,7 +10,7 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
    the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
    smoothed over theta (`es`: antithetic perturbations, forward rollouts only), which contact's
    jumps in the loss do not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
-2. **grid**: the gain sweep's kappa x lambda0 x k0 grid (eval/experiments.py), each point scored
+2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
    by the same loss, forward only, on the first step's training robots; the lowest wins.
 3. **paper**: the paper's settings for that disturbance.
 
@@ -109,15 +109,15 @@ def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed):
     model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed)
     fn = jax.jit(params_loss)
     rows, cost = [], 0.0
-    for i, (kappa, lambda0, k0) in enumerate(grid):
-        params = env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0)
+    for i, (kappa, lambda0, k0, gamma0) in enumerate(grid):
+        params = env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0)
         (loss, aux), wall = _timed(fn, params, policy, model, keys, dists, command, adapt)
         cost += wall if i else 0.0
-        rows.append({"kappa": kappa, "lambda0": lambda0, "k0": k0, "loss": float(loss),
+        rows.append({"kappa": kappa, "lambda0": lambda0, "k0": k0, "gamma0": gamma0, "loss": float(loss),
                      "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"]))})
     cost = cost * len(grid) / (len(grid) - 1) if len(grid) > 1 else None
     best = min(rows, key=lambda r: r["loss"])
-    return {k: best[k] for k in ("kappa", "lambda0", "k0")}, rows, cost
+    return {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}, rows, cost
 
 
 def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
@@ -132,7 +132,7 @@ def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant)
 
 def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out: Path, num_robots: int,
         seconds: float, steps: int, lr: float, window: int, seed: int, variant: str,
-        grid: Sequence[tuple[float, float, float]], method: str = "ad", sigma: float = 0.1, pairs: int = 8) -> dict:
+        grid: Sequence[tuple[float, float, float, float]], method: str = "ad", sigma: float = 0.1, pairs: int = 8) -> dict:
     """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md."""
     if not 1 <= steps < HELD_OUT_SEED_OFFSET:
         raise ValueError(f"tune: --tune-steps={steps} must be in [1, {HELD_OUT_SEED_OFFSET}) (step i draws "
@@ -154,8 +154,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
                                                        method=method, sigma=sigma, pairs=pairs)
     grid_best, grid_rows, grid_cost = grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed)
     tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
-    gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for paper and grid
-    candidates = {"paper": {**cond.settings, "gamma0": gamma0}, "grid_best": {**grid_best, "gamma0": gamma0},
+    gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for it
+    candidates = {"paper": {**cond.settings, "gamma0": gamma0}, "grid_best": grid_best,
                   "tuned": tuned}
     payload = {
         "experiment": f"tune_{disturbance}",
@@ -259,8 +259,9 @@ def main(args) -> dict:
     cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
     policy, label = policies.resolve_or_exit(args.checkpoint)
     seconds = args.seconds if args.seconds is not None else 5.0
-    grid = [(float(a), float(b), float(c)) for a, b, c in
-            itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0)]
+    grid = [(float(a), float(b), float(c), experiments.gamma0(c, start)) for a, b, c, start in
+            itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0,
+                              experiments.GRID_START)]
     payload = run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
                   seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
                   seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,

@@ -106,7 +106,8 @@ def test_cli_modes_run_every_law_on_one_experiment(tmp_path, capsys):
             "--modes", "baseline,proposed,integral,dob", "--out", str(tmp_path)]
     assert cli.main(argv) == 0
     rows = json.loads((tmp_path / "heavy_load" / "results.json").read_text())["rows"]
-    assert [r["mode"] for r in rows] == ["original", "baseline", "proposed", "integral", "dob"]
+    assert [r["mode"] for r in rows if r["condition"] in ("nominal", "payload_19kg")] == [
+        "original", "baseline", "proposed", "integral", "dob"]
     assert all(r["num_robots"] == 2 for r in rows)
     assert list((tmp_path / "heavy_load").glob("*.png"))
     capsys.readouterr()

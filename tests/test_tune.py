@@ -207,7 +207,11 @@ def test_tune_experiment_end_to_end(tmp_path):
     payload = json.loads((out / "results.json").read_text())
     assert set(payload["held_out"]) == {"pd", "paper", "grid_best", "tuned"}
     assert payload["held_out"]["tuned"]["settings"] == pytest.approx(payload["tuned"])  # gamma0 reached the sweep
-    assert len(payload["curve"]) == 2 and len(payload["grid"]) == 45
+    from eval import experiments as E
+
+    n_grid = len(E.GRID_KAPPA) * len(E.GRID_LAMBDA0) * len(E.GRID_K0) * len(E.GRID_START)
+    assert len(payload["curve"]) == 2 and len(payload["grid"]) == n_grid
+    assert {r["gamma0"] for r in payload["grid"]} >= {1.0, E.FAST_START * max(E.GRID_K0)}
     start = payload["curve"][0]["settings"]
     assert any(abs(payload["tuned"][k] - start[k]) > 1e-4 for k in start)  # Adam moved theta
     assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0, "gamma0": 1.0}
