@@ -52,7 +52,8 @@ def heavy_load():
                              modes=("proposed",), value=19.0)]
 
 
-FAST_START_19KG = dict(k0=200.0, gamma0=196.0)  # RL2AC's bound and Γ(0) (Eq. 14: ‖Γ0‖ < k0)
+FAST_START = 0.98  # Γ0 / k0 of a fast start (Eq. 14 needs ‖Γ0‖ < k0)
+FAST_START_19KG = dict(k0=200.0, gamma0=FAST_START * 200.0)  # RL2AC's bound and Γ(0): 200, 196
 
 
 def _report_heavy(groups, rows, out):
@@ -241,8 +242,7 @@ GAIN_DISTURBANCES = {  # name: (disturbance, command)
 GRID_KAPPA = (0.0, 1.2, 4.5, 10.0, 25.0)
 GRID_LAMBDA0 = (0.3, 1.0, 3.0)
 GRID_K0 = (5.0, 20.0, 50.0, 200.0)
-GRID_START = ("slow", "fast")  # Γ0 = 1, or just below k0 (gamma0())
-FAST_START = 0.98  # Γ0 / k0 of a fast start
+GRID_START = ("slow", "fast")  # Γ0 = 1, or FAST_START k0 (gamma0())
 
 
 def _report_gains(groups, rows, out):
