@@ -146,6 +146,19 @@ def test_stairs_and_terrain_sweeps_run_on_their_tiles(all_outputs):
     assert [r["terrain"][1] for r in terr["rows"] if r["mode"] == "proposed"] == list(experiments.FIG22_ORDER)
 
 
+def _made_up_rows(conds, seed):
+    """A summary row per (condition, mode) with a random tracking error, for the reports' tests."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for c in conds:
+        for mode in c.modes:
+            err = float(rng.uniform(0.1, 0.5))
+            rows.append(dict(condition=c.name, mode=mode, value=None, num_robots=4, mean_vx=0.5 - err,
+                             vx_ci95=[0.4 - err, 0.6 - err], fall_rate=0.0, tracking_error=err,
+                             settings=sweeps.mode_settings(c, mode) if sweeps.MODE_SPECS[mode].adapt else None))
+    return rows
+
+
 def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     """The compensators experiment's conditions cover every law and grid point per disturbance,
     and its report takes each law's least-tracking-error setting (rows made up here)."""
@@ -155,14 +168,7 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
         experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1
     assert len(conds) == 1 + per * len(experiments.COMPENSATOR_DISTURBANCES)
-    rng = np.random.default_rng(0)
-    rows = []
-    for c in conds:
-        for mode in c.modes:
-            err = float(rng.uniform(0.1, 0.5))
-            rows.append(dict(condition=c.name, mode=mode, value=None, num_robots=4, mean_vx=0.5 - err,
-                             vx_ci95=[0.4 - err, 0.6 - err], fall_rate=0.0, tracking_error=err,
-                             settings=sweeps.mode_settings(c, mode) if sweeps.MODE_SPECS[mode].adapt else None))
+    rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
     text = "\n".join(lines)
     for name in experiments.COMPENSATOR_DISTURBANCES:
@@ -201,14 +207,7 @@ def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
     g0 = {(r.settings["k0"], r.settings["gamma0"]) for r in prop}
     for k0 in experiments.GRID_K0:
         assert (k0, 1.0) in g0 and (k0, experiments.FAST_START * k0) in g0, k0
-    rng = np.random.default_rng(1)
-    out = []
-    for c in conds:
-        for mode in c.modes:
-            err = float(rng.uniform(0.1, 0.5))
-            out.append(dict(condition=c.name, mode=mode, value=None, num_robots=1, mean_vx=0.5 - err,
-                            vx_ci95=[0.4, 0.6], fall_rate=0.0, tracking_error=err,
-                            settings=sweeps.mode_settings(c, mode) if mode == "proposed" else None))
+    out = _made_up_rows(conds, seed=1)
     text = "\n".join(experiments._report_gains([], out, tmp_path))
     for name in experiments.GAIN_DISTURBANCES:
         mine = [r for r in out if r["mode"] == "proposed" and r["condition"].startswith(f"{name}|")]
