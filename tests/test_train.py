@@ -193,6 +193,35 @@ def test_cli_trains_then_resumes_the_step_count(tmp_path, monkeypatch, capsys):
     assert "pass --resume" in capsys.readouterr().err
 
 
+def test_cli_init_from_warm_starts_a_new_run(tmp_path, monkeypatch, capsys):
+    """--init-from: the other run's newest state, this run's counters and folder from 0."""
+    src = tmp_path / "flat"
+    assert cli.main(cli_args(src, 2), env=fake_env()) == 0
+    saved, _ = checkpoint_io.restore(src / checkpoint_io.CHECKPOINTS_SUBDIR / "2")
+    starts = []
+    real_run = loop.run
+
+    def spy(trainer, start):
+        starts.append((start.iteration, start.env_steps, loop.host_copy(start.state)))
+        return real_run(trainer, start)
+
+    monkeypatch.setattr(loop, "run", spy)
+    out = tmp_path / "rough"
+    assert cli.main(cli_args(out, 1, "--init-from", str(src)), env=fake_env()) == 0
+    ((iteration, env_steps, state),) = starts
+    assert (iteration, env_steps) == (0, 0)
+    assert leaves_equal(saved["params"], _params_dict(state))
+    _, meta = checkpoint_io.restore(out / checkpoint_io.CHECKPOINTS_SUBDIR)
+    assert (meta["iteration"], meta["env_steps"]) == (1, STEPS)
+    assert meta["config"]["init_from"] == str(src)
+    capsys.readouterr()
+    # a missing source, and --init-from with --resume, are one-line errors
+    assert cli.main(cli_args(tmp_path / "x", 1, "--init-from", str(tmp_path / "none")), env=fake_env()) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+    assert cli.main(cli_args(out, 2, "--resume", "--init-from", str(src)), env=fake_env()) == 2
+    assert "exclude each other" in capsys.readouterr().err
+
+
 def _params_dict(state) -> dict:
     params = state.params
     return {"actor": params.actor, "cenet": params.cenet, "critic": params.critic}
@@ -335,3 +364,20 @@ def test_rollout_metrics_report_why_episodes_ended():
     np.testing.assert_allclose(float(m["termination/tilt"]), 1 / 3)
     np.testing.assert_allclose(float(m["termination/height"]), 1 / 3)
     assert "vx" not in m and "termination/vx" not in m
+    assert "terrain/level" not in m  # an env without the metric
+
+
+def test_rollout_metrics_mean_terrain_level_of_all_robots():
+    """terrain/level: every robot's level in its current episode (sum / length), finished or
+    not, averaged over the unroll; a robot whose episode ended restarts its sum."""
+    from brax.training import types
+
+    length = jnp.array([[3.0, 5.0], [1.0, 6.0]])  # robot 0 began a new episode at t = 1
+    level = jnp.array([[2.0, 7.0], [3.0, 7.0]])  # robot 0 moved from level 2 up to 3
+    episode = {"sum_reward": jnp.zeros((2, 2)), "length": length, "terrain_level": level * length}
+    done = jnp.array([[1.0, 0.0], [0.0, 0.0]])
+    extras = {"state_extras": {"episode_done": done, "episode_metrics": episode, "truncation": jnp.zeros((2, 2))}}
+    data = types.Transition(observation=None, action=None, reward=jnp.zeros((2, 2)),
+                            discount=None, next_observation=None, extras=extras)
+    m = rollout.rollout_metrics(data)
+    np.testing.assert_allclose(float(m["terrain/level"]), (2 + 7 + 3 + 7) / 4, rtol=1e-6)

@@ -51,3 +51,6 @@ def test_curves_plot_and_resume_rows(tmp_path):
     assert curves.main([str(tmp_path)]) == 0
     assert (tmp_path / "learning_curve.png").stat().st_size > 1000
     assert curves.main([str(tmp_path / "nothing")]) == 2
+    assert curves.TERRAIN_PANEL not in curves.panels_of(got)  # a flat run: no level panel
+    got[-1]["terrain/level"] = 4.5
+    assert curves.panels_of(got)[-1] == curves.TERRAIN_PANEL

@@ -82,6 +82,9 @@ def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
         return start, float(meta.get("wall_time_s", 0.0))
     if checkpoint.checkpoint_io.step_folders(root):
         raise UsageError(f"{root} already holds checkpoints: pass --resume or another --output-dir")
+    if config.init_from:  # warm start: the other run's state, this run's counters from 0
+        start, _ = checkpoint.restore(config.init_from, loop.abstract_state(trainer))
+        return loop.Start(state=start.state), 0.0
     return loop.fresh_start(trainer), 0.0
 
 
@@ -180,7 +183,8 @@ def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float
             f"pos {m.get('step/reward_positive', float('nan')):.2f} std {m.get('ppo/action_std', float('nan')):.2f} | "
             f"vx@0.5 {walk['walk/vx05/vx']:.3f} fall {walk['walk/vx05/fall']:.2f} | "
             f"vx@0.2 {walk['walk/vx02/vx']:.3f} | yaw@0.5 {walk['walk/yaw05/yaw_rate']:.3f} "
-            f"fall {walk['walk/yaw05/fall']:.2f}")
+            f"fall {walk['walk/yaw05/fall']:.2f}"
+            + (f" | level {m['terrain/level']:.2f}" if "terrain/level" in m else ""))
 
 
 def _log_command(output_dir: str, argv: Optional[Sequence[str]]) -> None:

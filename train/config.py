@@ -111,6 +111,10 @@ class TrainConfig:
     eval_interval: int = 50  # iterations between deterministic evaluations (walk/*); 0: none
     num_eval_envs: int = 128
     resume: bool = False  # continue from the newest checkpoint in output_dir
+    # Warm start: the newest checkpoint under this run folder (or checkpoint) gives the initial
+    # parameters, normaliser, Adam state and action std; iterations and env steps count from 0
+    # (e.g. a rough-terrain run from the flat policy, issue 12). Same networks required.
+    init_from: str = ""
     # Stop after the iteration that passes this many seconds of this run's wall time, writing a
     # checkpoint (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
     time_limit_s: float = 0.0
@@ -143,6 +147,9 @@ class TrainConfig:
             raise ConfigError(f"config.physics must be one of {', '.join(TRAIN_PHYSICS)}, got {self.physics!r}")
         if not self.output_dir:
             raise ConfigError("config.output_dir must not be empty")
+        if self.init_from and self.resume:
+            raise ConfigError("config.init_from and config.resume exclude each other: --resume "
+                              "continues output_dir's own run, --init-from starts a new one")
         batch = self.num_envs * self.ppo.unroll_length
         if batch % self.ppo.num_minibatches:
             raise ConfigError(

@@ -24,6 +24,8 @@ PANELS = (
     ("cenet/kl_per_dim", "CENet KL / latent dim (nats)"),
     ("cenet/velocity_r2", "v̂ explained variance"),
 )
+# plotted too when the run logged it (terrain runs with the curriculum, issue 12)
+TERRAIN_PANEL = ("terrain/level", "terrain curriculum: mean level")
 
 
 def read_rows(run_dir: str | pathlib.Path) -> list[dict]:
@@ -39,9 +41,16 @@ def read_rows(run_dir: str | pathlib.Path) -> list[dict]:
     return [rows[k] for k in sorted(rows)]
 
 
+def panels_of(rows: list[dict]) -> tuple[tuple[str, str], ...]:
+    """PANELS, and the terrain level when a row has it (flat runs log 0: left out)."""
+    terrain = any(r.get(TERRAIN_PANEL[0], 0.0) for r in rows)
+    return PANELS + ((TERRAIN_PANEL,) if terrain else ())
+
+
 def plot(rows: list[dict], out: str | pathlib.Path, title: str = "") -> None:
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
-    for ax, (key, label) in zip(axes, PANELS):
+    panels = panels_of(rows)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
+    for ax, (key, label) in zip(axes, panels):
         pts = [(r["env_steps"] / 1e6, r[key]) for r in rows if key in r]
         if pts:
             x, y = zip(*pts)

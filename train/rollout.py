@@ -75,7 +75,9 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     rule (the env's 0/1 metrics, summed over an episode); step/reward is the mean per-step
     reward of the whole unroll, step/reward_positive the share of its steps with a reward > 0:
     under only_positive clipping the others carry no signal (benchmarks/reward_at_init.py: at
-    the initial action std of 1.0 about 2% of steps do).
+    the initial action std of 1.0 about 2% of steps do). terrain/level (envs with a
+    "terrain_level" metric) is the mean difficulty level of all robots over the unroll, the
+    curriculum's progress as legged_gym logs it.
     """
     extras = data.extras["state_extras"]
     finished = extras["episode_done"]  # [T, B]
@@ -97,5 +99,8 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
             metrics[name] = over_finished(value)
     if "fall" in episode:
         metrics["episode/fall"] = over_finished(episode["fall"])
+    if "terrain_level" in episode:  # each robot's level in its current episode: sum / length
+        level = episode["terrain_level"] / jnp.maximum(episode["length"], 1.0)  # [T, B]
+        metrics["terrain/level"] = jnp.mean(level)  # legged_gym's mean terrain level
     return metrics
 

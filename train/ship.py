@@ -103,8 +103,9 @@ def describe(config: dict) -> str:
     dt, n = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20))
     return (f"RL2AC policy (CENet + actor), PPO on {config.get('env_name', 'rl2ac_a1')}, "
             f"terrain {config.get('terrain', 'flat')}, PD at {1 / dt:g} Hz ({n} x {dt * 1e3:g} ms physics "
-            f"steps per policy step, {env.get('solver_iterations', 'default')} Newton iterations); "
-            f"the walk figures are measured at the sweeps' 1 ms x 20")
+            f"steps per policy step, {env.get('solver_iterations', 'default')} Newton iterations)"
+            + (f", warm-started from {config['init_from']}" if config.get("init_from") else "")
+            + "; the walk figures are measured at the sweeps' 1 ms x 20")
 
 
 def ship(args: Args) -> pathlib.Path:
