@@ -77,6 +77,13 @@ def joint_amplitude(q) -> np.ndarray:
     return q.max(0) - q.min(0)
 
 
+def max_height_gain(z, alive) -> np.ndarray:
+    """Highest base height reached above the start up to the first fall (the step `height_gain`
+    reads), z [T, B] -> [B]: a robot that climbs a flight and walks on past its rim keeps it."""
+    up = np.concatenate([np.ones_like(alive[:1]), np.cumprod(alive, axis=0)[:-1]]) > 0  # [T, B]
+    return np.where(up, z - z[:1], -np.inf).max(0).clip(min=0.0)
+
+
 def height_gain(z, alive) -> np.ndarray:
     """Base height gained before the first fall, z [T, B] -> [B] (stairs, Fig. 9)."""
     last = np.where(alive.min(0) < 1, np.argmin(alive, axis=0), z.shape[0] - 1)

@@ -209,6 +209,7 @@ def group(cond: Condition, mode: str, r, dt: float, warmup: float) -> Group:
     path = metrics.path_in_start_frame(r.pos, r.yaw)
     per_robot["lateral_deviation"] = path[-1, :, 1]
     per_robot["height_gain"] = metrics.height_gain(r.pos[..., 2], alive)
+    per_robot["max_height_gain"] = metrics.max_height_gain(r.pos[..., 2], alive)
     per_robot["yaw_drift"] = np.unwrap(r.yaw, axis=0)[-1] - r.yaw[0]
     t0 = int(round(warmup / dt))
     per_robot["gait_frequency"] = metrics.gait_frequency(r.contact[t0:], dt)  # [R, 4]

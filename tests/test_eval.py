@@ -136,6 +136,11 @@ def test_height_gain_by_hand():
     z = np.array([[0.30, 0.30], [0.45, 0.40], [0.60, 0.10]])
     alive = np.array([[1, 1], [1, 0], [1, 0]], float)  # robot 1 fell on step 1
     np.testing.assert_allclose(metrics.height_gain(z, alive), [0.30, 0.10])
+    np.testing.assert_allclose(metrics.max_height_gain(z, alive), [0.30, 0.10])
+    # up a flight and down again: the height gained at the end is small, the highest point is not
+    z = np.array([[0.30, 0.30], [0.65, 0.90], [0.35, 0.95]])
+    np.testing.assert_allclose(metrics.height_gain(z, alive), [0.05, 0.60])
+    np.testing.assert_allclose(metrics.max_height_gain(z, alive), [0.35, 0.60])  # robot 1: not after its fall
 
 
 def test_stairs_and_terrain_sweeps_run_on_their_tiles(all_outputs):

@@ -1,0 +1,125 @@
+"""Benchmark: issue 12's terrain figures of a policy, on the hardest tiles of the training grid.
+
+    python -m benchmarks.terrain_walk --checkpoint checkpoints/rl2ac_a1_rough --num-robots 256
+
+Deterministic policy, PD at 1 kHz (the sweeps' Original mode: no disturbance, no adaptation),
+nominal robots spawned at the centre of one tile of the "mixed" grid (envs/a1/terrain.py, the
+training mix) and commanded (0.5, 0, 0) m/s; the same robots on flat ground. Conditions:
+
+- "stairs_up": the hardest stairs_up tile, 0.15 m steps (the paper's Fig. 9 stairs), 20 s. The
+  robot starts on the pit's platform; it "reached the top" when its base rose the whole flight
+  (`rise`, 8 steps: 1.2 m) less half a step before any fall (`eval.metrics.max_height_gain`).
+- "stairs_down", "slope_up", "slope_down", "rough": the hardest tile of each, 8 s (at 0.5 m/s a
+  robot stays on its 8 m tile: past the grid's last row is the 2 m border, then the hfield's edge).
+- "flat": MuJoCo's plane (no hfield), 10 s.
+
+Must show (issue 12): reached the top on stairs_up >= 0.80, fall rate on rough <= 0.05, vx on
+flat >= 0.45; `checks` says which pass. 20 s on stairs is long enough to also walk off the
+grid's edge after the climb, so its fall rate counts those: read `reached_top` there. Writes JSON
+(`--out`, atomically) and prints it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import tyro
+
+CONDITIONS = {  # name: (tile type or None for the plane, seconds)
+    "stairs_up": ("stairs_up", 20.0),
+    "stairs_down": ("stairs_down", 8.0),
+    "slope_up": ("slope_up", 8.0),
+    "slope_down": ("slope_down", 8.0),
+    "rough": ("rough", 8.0),
+    "flat": (None, 10.0),
+}
+KIND = "mixed"  # the grid the rough policy trains on
+COMMAND = (0.5, 0.0, 0.0)
+# issue 12's acceptance: (condition, metric, "min" or "max", bound)
+CHECKS = (("stairs_up", "reached_top", "min", 0.80), ("rough", "fall_rate", "max", 0.05),
+          ("flat", "mean_vx", "min", 0.45))
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    checkpoint: str = "checkpoints/rl2ac_a1_rough"
+    num_robots: int = 256
+    seed: int = 0
+    conditions: tuple[str, ...] = tuple(CONDITIONS)
+    out: str = "benchmarks/out/terrain_walk.json"
+
+
+def flight_rise(tile_type: str) -> float:
+    """Height (m) from a hardest "_up" pyramid tile's platform up to its rim (0 for the others)."""
+    from envs.a1 import terrain
+
+    if not tile_type.endswith("_up"):
+        return 0.0
+    centre = terrain.tile_heights(tile_type, 1.0, np.zeros(1), np.zeros(1), terrain.TILE_SIZE,
+                                  np.random.default_rng(0))
+    return float(abs(centre[0]))
+
+
+def checks(results: dict) -> dict:
+    """{"stairs_up reached_top >= 0.8": true, ...} for the conditions that were run."""
+    out = {}
+    for cond, metric, sense, bound in CHECKS:
+        if cond in results:
+            value = results[cond][metric]
+            out[f"{cond} {metric} {'>=' if sense == 'min' else '<='} {bound}"] = bool(
+                value >= bound if sense == "min" else value <= bound)
+    return out
+
+
+def evaluate(policy, args: Args) -> dict:
+    """{condition: {mean_vx, vx_ci95, fall_rate, max_height_gain, reached_top, rise, n, ...}}."""
+    from envs.a1 import disturbance as D
+    from envs.a1 import terrain
+    from eval import sweeps
+
+    unknown = sorted(set(args.conditions) - set(CONDITIONS))
+    if unknown:
+        raise SystemExit(f"error: unknown condition(s) {unknown}; choose from {sorted(CONDITIONS)}")
+    if args.num_robots < 1:
+        raise SystemExit(f"error: --num-robots must be >= 1, got {args.num_robots}")
+    out = {}
+    for name in args.conditions:
+        tile_type, seconds = CONDITIONS[name]
+        cond = sweeps.Condition(name, D.none(), command=COMMAND, modes=("original",),
+                                terrain=(KIND, tile_type, -1) if tile_type else None)
+        t0 = time.perf_counter()
+        (g,) = sweeps.run([cond], policy, num_robots=args.num_robots, seconds=seconds, seed=args.seed,
+                          progress=False)
+        row = sweeps.summary_row(g)
+        rise = round(flight_rise(tile_type), 4) if tile_type else 0.0
+        top = g.per_robot["max_height_gain"]
+        out[name] = dict(
+            tile=[KIND, tile_type, -1] if tile_type else None, seconds=seconds, n=args.num_robots,
+            mean_vx=round(row["mean_vx"], 4), vx_ci95=[round(float(v), 4) for v in row["vx_ci95"]],
+            fall_rate=round(row["fall_rate"], 4), time_to_fall=row["time_to_fall"],
+            max_height_gain=round(float(top.mean()), 4), rise=rise,
+            reached_top=round(float((top >= rise - terrain.step_height(1.0) / 2).mean()), 4) if rise else None,
+            wall_s_with_compile=round(time.perf_counter() - t0, 1))
+        print(name, out[name], flush=True)
+    return out
+
+
+def main(args: Args) -> dict:
+    from benchmarks._common import device_info, write_json
+    from rl2ac_jax import policy as policy_lib
+
+    try:
+        policy = policy_lib.load_policy(args.checkpoint)
+    except Exception as e:  # noqa: BLE001 - one line, whatever the loader raised
+        raise SystemExit(f"error: cannot load --checkpoint {args.checkpoint}: {e}") from None
+    results = evaluate(policy, args)
+    payload = {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device_info(),
+               "results": results, "checks": checks(results)}
+    write_json(args.out, payload)
+    return payload
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
