@@ -46,10 +46,11 @@ def timeit(fn, *args, repeats: int = 5):
     return compile_s, best, out
 
 
-def write_json(path: str | os.PathLike, payload: dict) -> None:
-    """Print the payload and write it atomically (tmp file + rename)."""
+def write_json(path: str | os.PathLike, payload: dict, echo: bool = True) -> None:
+    """Print the payload (echo) and write it atomically (tmp file + rename)."""
     text = json.dumps(payload, indent=2)
-    print(text)
+    if echo:
+        print(text)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")

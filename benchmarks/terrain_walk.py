@@ -27,13 +27,13 @@ import time
 import numpy as np
 import tyro
 
-CONDITIONS = {  # name: (tile type or None for the plane, seconds)
+CONDITIONS = {  # name: (tile type or None for the plane, seconds); the checked ones first
     "stairs_up": ("stairs_up", 20.0),
+    "rough": ("rough", 8.0),
+    "flat": (None, 10.0),
     "stairs_down": ("stairs_down", 8.0),
     "slope_up": ("slope_up", 8.0),
     "slope_down": ("slope_down", 8.0),
-    "rough": ("rough", 8.0),
-    "flat": (None, 10.0),
 }
 KIND = "mixed"  # the grid the rough policy trains on
 COMMAND = (0.5, 0.0, 0.0)
@@ -73,8 +73,9 @@ def checks(results: dict) -> dict:
     return out
 
 
-def evaluate(policy, args: Args) -> dict:
-    """{condition: {mean_vx, vx_ci95, fall_rate, max_height_gain, reached_top, rise, n, ...}}."""
+def evaluate(policy, args: Args, done=None) -> dict:
+    """{condition: {mean_vx, vx_ci95, fall_rate, max_height_gain, reached_top, rise, n, ...}};
+    done(results so far) is called after each condition (main writes the JSON there)."""
     from envs.a1 import disturbance as D
     from envs.a1 import terrain
     from eval import sweeps
@@ -103,6 +104,8 @@ def evaluate(policy, args: Args) -> dict:
             reached_top=round(float((top >= rise - terrain.step_height(1.0) / 2).mean()), 4) if rise else None,
             wall_s_with_compile=round(time.perf_counter() - t0, 1))
         print(name, out[name], flush=True)
+        if done is not None:
+            done(out)
     return out
 
 
@@ -114,11 +117,16 @@ def main(args: Args) -> dict:
         policy = policy_lib.load_policy(args.checkpoint)
     except Exception as e:  # noqa: BLE001 - one line, whatever the loader raised
         raise SystemExit(f"error: cannot load --checkpoint {args.checkpoint}: {e}") from None
-    results = evaluate(policy, args)
-    payload = {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device_info(),
-               "results": results, "checks": checks(results)}
-    write_json(args.out, payload)
-    return payload
+    def payload(results: dict) -> dict:
+        return {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device_info(),
+                "results": results, "checks": checks(results)}
+
+    def save(results: dict) -> None:  # after each condition: a cut-off run keeps what it measured
+        write_json(args.out, payload(results), echo=False)
+
+    results = evaluate(policy, args, done=save)
+    write_json(args.out, payload(results))
+    return payload(results)
 
 
 if __name__ == "__main__":

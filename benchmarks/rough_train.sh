@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Issue 12's rough-terrain training, one link of a chain per device call:
+#
+#   bash benchmarks/rough_train.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
+#
+# The first link (no runs/rough/checkpoints) warm-starts from the flat run's full state
+# ($INIT, default checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu) on the "mixed" grid with the
+# legged_gym curriculum; later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz
+# here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
+# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
+# on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
+set -u
+limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift
+out=${OUT:?set OUT to the folder whose files come back}
+init=${INIT:-checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu}
+export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/rough; start_from=(--init-from "$init"); fi
+(while sleep 60; do tar czf /tmp/rough.tgz runs/rough 2>/dev/null && cp /tmp/rough.tgz "$out/rough.tgz"; done) & t=$!
+start=$(date +%s)
+timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain mixed \
+  --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
+  --env-kwargs reward_tracking_sigma 0.1 curriculum True "$@" 2>&1 | grep -v -i warp \
+  | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
+kill $t
+tar czf "$out/rough.tgz" runs/rough
+timeout "${TERRAIN_S:-150}" python -m benchmarks.terrain_walk --checkpoint runs/rough --num-robots 256 \
+  --out "$out/terrain_walk.json" 2>&1 | grep -v -i warp > "$out/log_terrain_walk"
+grep "^\[" "$out/log_rough" | grep -E " it |time limit|error" | tail -n 12
+grep -E "^(stairs|rough|flat|slope)" "$out/log_terrain_walk"
