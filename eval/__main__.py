@@ -108,13 +108,17 @@ def main(argv=None) -> int:
     gpu = jax.default_backend() != "cpu"
     args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
     sweeps = [n for n in todo if experiments.REGISTRY[n].run is None]
-    policy = label = None
+    loaded = {}  # terrain flag -> (policy, label): each policy loaded once, before any run
     if sweeps:
         from eval import policies
         from rl2ac_jax.checkpoint_io import CheckpointError
 
         try:
-            policy, label = policies.resolve(args.checkpoint)
+            for terrain in sorted({experiments.REGISTRY[n].terrain for n in sweeps}):
+                loaded[terrain] = policies.resolve(args.checkpoint, terrain)
+                note = "" if args.checkpoint else policies.default_checkpoint(terrain)[1]
+                if note:
+                    print(note, file=sys.stderr)
         except (CheckpointError, FileNotFoundError, ValueError) as e:
             return _error(f"{str(e).splitlines()[0] if str(e) else type(e).__name__} "
                           "(pass --checkpoint PATH, or --checkpoint untrained for a smoke run)")
@@ -123,6 +127,7 @@ def main(argv=None) -> int:
         if exp.run is not None:
             exp.run(args)
             continue
+        policy, label = loaded[exp.terrain]
         payload = experiments.run_experiment(exp, policy, label, args)
         print("\n".join(experiments.table(payload["rows"])))
         print(f"wrote {args.out}/{name}/ (results.json, CSVs, PNGs, table.md)")

@@ -32,6 +32,7 @@ class Experiment:
     paper: str = ""  # what the paper reports, for the table
     default_seconds: float = 10.0
     run: Optional[Callable] = None  # a custom runner (args) -> dict, for non-sweep experiments
+    terrain: bool = False  # on terrain: runs the rough-terrain policy by default (eval.policies)
 
 
 def _nominal(command=(0.5, 0.0, 0.0), name="nominal"):
@@ -445,7 +446,7 @@ REGISTRY: dict[str, Experiment] = {
         Experiment("payload_sweep", "payload -4..15 kg in 1 kg steps at [0.5, 0, 0] (Fig. 10)", payload_sweep,
                    _report_payload, "baseline degrades quickly above 5 kg; RL2AC visibly better (Fig. 10)"),
         Experiment("stairs_payload", "0.15 m stairs with 4-17 kg payloads (Fig. 9)", stairs_payload, _report_stairs,
-                   "largest payload climbed: 11 kg without RL2AC, 14 kg with it"),
+                   "largest payload climbed: 11 kg without RL2AC, 14 kg with it", terrain=True),
         Experiment("leg_torque", "[-10.3, 4.82, 5.88] Nm on the RF leg (Fig. 11-14)", leg_torque, _report_leg,
                    "baseline falls after 3.7 s; RL2AC walks at about 0.405 m/s"),
         Experiment("lateral_torque", "3 kg held 0.3 m right of the base (Fig. 15-18)", lateral_torque,
@@ -453,7 +454,8 @@ REGISTRY: dict[str, Experiment] = {
         Experiment("slow_motion", "commands 0.1-0.3 m/s under a sim-to-real gap (Fig. 19-21)", slow_motion,
                    _report_slow, "hardware, command 0.2 m/s: 0.040 (baseline) vs 0.127 m/s (RL2AC)"),
         Experiment("terrains", "six terrains, plane to shrubs, at [0.5, 0, 0] (Fig. 22)", terrains, _report_terrains,
-                   "21.38% better tracking on average; velocity drop 30.1% (RL2AC) vs 43.4% (baseline)"),
+                   "21.38% better tracking on average; velocity drop 30.1% (RL2AC) vs 43.4% (baseline)",
+                   terrain=True),
         Experiment("mechanism", "what a - q encodes: tau_e vs J^T F per joint and phase (Fig. 2-3), Eq. (7) fits",
                    run=_mechanism, default_seconds=6.0,
                    paper="qualitative: normalized Kp(a - q) approximates normalized J^T F in stance (Fig. 3)"),

@@ -42,14 +42,25 @@ def untrained_policy(key: jax.Array) -> policy_lib.Policy:
     )
 
 
-def resolve(checkpoint: str | None) -> tuple[policy_lib.Policy, str]:
-    """(policy, label). checkpoint: a path, "untrained", or None for the shipped policy.
+def default_checkpoint(terrain: bool) -> tuple[pathlib.Path, str]:
+    """(path, note) of the shipped policy an experiment runs without --checkpoint: the flat one,
+    or on terrain the rough one (issue 12) when shipped. note says when terrain falls back."""
+    if terrain and policy_lib.ROUGH_CHECKPOINT.is_dir():
+        return policy_lib.ROUGH_CHECKPOINT, ""
+    note = (f"note: {policy_lib.ROUGH_CHECKPOINT.name} is not shipped yet: running the flat-ground "
+            "policy on terrain, whose stairs results mean little" if terrain else "")
+    return policy_lib.DEFAULT_CHECKPOINT, note
+
+
+def resolve(checkpoint: str | None, terrain: bool = False) -> tuple[policy_lib.Policy, str]:
+    """(policy, label). checkpoint: a path, "untrained", or None for the shipped policy (the
+    rough-terrain one for an experiment on terrain, when shipped: `default_checkpoint`).
 
     Raises CheckpointError (one line) for a missing or corrupt checkpoint.
     """
     if checkpoint == "untrained":
         return untrained_policy(jax.random.PRNGKey(0)), "untrained (random weights)"
-    path = pathlib.Path(checkpoint) if checkpoint else policy_lib.DEFAULT_CHECKPOINT
+    path = pathlib.Path(checkpoint) if checkpoint else default_checkpoint(terrain)[0]
     return policy_lib.load_policy(path, q_default=c.Q_DEFAULT), str(path)
 
 

@@ -22,3 +22,17 @@ def test_checks_apply_issue_12s_bounds():
 def test_unknown_condition_is_a_one_line_error():
     with pytest.raises(SystemExit, match="unknown condition.*stairs"):
         tw.evaluate(None, tw.Args(conditions=("stairs",)))
+
+
+def test_experiments_on_terrain_default_to_the_rough_policy_once_shipped(tmp_path, monkeypatch):
+    from eval import experiments, policies
+    from rl2ac_jax import policy as policy_lib
+
+    assert {n for n, e in experiments.REGISTRY.items() if e.terrain} == {"stairs_payload", "terrains"}
+    monkeypatch.setattr(policy_lib, "ROUGH_CHECKPOINT", tmp_path / "rl2ac_a1_rough")
+    assert policies.default_checkpoint(False) == (policy_lib.DEFAULT_CHECKPOINT, "")
+    path, note = policies.default_checkpoint(True)  # not shipped: the flat one, and a note says so
+    assert path == policy_lib.DEFAULT_CHECKPOINT and "not shipped" in note
+    (tmp_path / "rl2ac_a1_rough").mkdir()
+    assert policies.default_checkpoint(True) == (tmp_path / "rl2ac_a1_rough", "")
+    assert policies.default_checkpoint(False)[0] == policy_lib.DEFAULT_CHECKPOINT
