@@ -120,3 +120,20 @@ def test_a_truncated_metrics_line_costs_the_curve_only(run_dir, tmp_path, capsys
     ship.ship(ship.Args(run_dir=str(broken), out=str(out), walk_json=_walk_json(tmp_path, WALKING)))
     assert (out / "policy.json").exists() and not (out / "learning_curve.png").exists()
     assert "warning: no learning curve" in capsys.readouterr().err
+
+
+def test_a_terrain_walk_json_goes_into_the_record(run_dir, tmp_path):
+    path = tmp_path / "terrain.json"
+    path.write_text(json.dumps({"benchmark": "terrain_walk", "results": {"stairs_up": {"reached_top": 0.9}},
+                                "checks": {"stairs_up reached_top >= 0.8": True}}))
+    out = tmp_path / "rl2ac_a1_rough"
+    ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, WALKING),
+                        terrain_json=str(path)))
+    record = json.loads((out / "policy.json").read_text())
+    assert record["terrain_checks"] == {"stairs_up reached_top >= 0.8": True}
+    assert record["terrain_walk"]["results"]["stairs_up"]["reached_top"] == 0.9
+    # a walk JSON passed as the terrain one is refused on one line, and nothing is written
+    with pytest.raises(SystemExit, match="--terrain-json .* is not a benchmarks.terrain_walk output"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
+                            terrain_json=_walk_json(tmp_path, WALKING)))
+    assert not (tmp_path / "o").exists()

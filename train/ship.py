@@ -14,7 +14,9 @@ Issue 11's "train and ship" in one step, from a `python -m train` output folder 
   issue 11's criteria checked one by one.
 
 The walking figures come from `--walk-json` (a benchmarks.walk output measured on the GPU) or,
-without it, from running benchmarks.walk here with `--num-robots` / `--seconds`. OUT is written
+without it, from running benchmarks.walk here with `--num-robots` / `--seconds`. A rough-terrain
+policy (issue 12: `--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, a
+benchmarks.terrain_walk output, whose figures and checks policy.json records too. OUT is written
 beside itself and renamed into place when complete; an existing OUT is replaced only with
 `--force`.
 """
@@ -51,6 +53,9 @@ class Args:
     run_dir: tyro.conf.Positional[str]  # a `python -m train` output folder
     out: str = str(DEFAULT_CHECKPOINT)
     walk_json: Optional[str] = None  # a benchmarks.walk JSON of this run's policy; None: measure here
+    # a benchmarks.terrain_walk JSON of this run's policy (rough-terrain policies, issue 12): its
+    # figures and checks go into policy.json as "terrain_walk" and "terrain_checks"
+    terrain_json: Optional[str] = None
     num_robots: int = 256  # for the walk eval when measured here
     seconds: float = 10.0
     force: bool = False  # replace an existing OUT
@@ -72,15 +77,17 @@ def read_commands(run_dir: pathlib.Path) -> list[str]:
     return [line.strip() for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
 
 
-def read_walk(path: str | pathlib.Path) -> dict:
-    """The `results` of a benchmarks.walk JSON; a one-line error if it is not one."""
+def read_walk(path: str | pathlib.Path, benchmark: str = "walk", flag: str = "--walk-json") -> dict:
+    """A benchmarks.<benchmark> JSON with non-empty `results`; a one-line error if it is not one."""
     try:
         payload = json.loads(pathlib.Path(path).read_text())
         results = payload["results"]
         if not isinstance(results, dict) or not results:
             raise ValueError("empty results")
+        if payload.get("benchmark", benchmark) != benchmark:
+            raise ValueError(f"it is a {payload['benchmark']} output")
     except (OSError, ValueError, KeyError, TypeError) as e:
-        raise SystemExit(f"error: --walk-json {path} is not a benchmarks.walk output ({e})") from None
+        raise SystemExit(f"error: {flag} {path} is not a benchmarks.{benchmark} output ({e})") from None
     return payload
 
 
@@ -129,6 +136,8 @@ def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
     if out.exists() and not args.force:
         raise SystemExit(f"error: {out} exists; pass --force to replace it")
     walk_payload = read_walk(args.walk_json) if args.walk_json else None
+    terrain_payload = (read_walk(args.terrain_json, "terrain_walk", "--terrain-json")
+                       if args.terrain_json else None)
 
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -158,6 +167,9 @@ def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
         "criteria_missing": missing,
         "walks": not missing and all(c["pass"] for c in criteria.values()),
     }
+    if terrain_payload is not None:
+        record["terrain_walk"] = terrain_payload
+        record["terrain_checks"] = terrain_payload.get("checks", {})
     (tmp / "policy.json").write_text(json.dumps(record, indent=2) + "\n")
     if out.exists():
         old = out.with_name(out.name + ".old-ship")
@@ -186,6 +198,8 @@ def main(argv=None) -> int:
         print(f"{'PASS' if c['pass'] else 'FAIL'}  {name}: {c['value']:.3f}")
     for name in record["criteria_missing"]:
         print(f"MISSING  {name} (the walk eval lacks its condition)")
+    for name, ok in record.get("terrain_checks", {}).items():
+        print(f"{'PASS' if ok else 'FAIL'}  {name} (terrain)")
     print(f"shipped {out} (iteration {record['iteration']}, {record['env_steps']} env steps)")
     return 0
 
