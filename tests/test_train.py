@@ -160,6 +160,18 @@ def test_checkpoint_of_other_networks_is_refused(trainer, trained, tmp_path):
         checkpoint.restore(tmp_path, loop.abstract_state(other))
 
 
+def _spy_on_starts(monkeypatch) -> list:
+    """Records (iteration, env_steps, host state) of each Start that loop.run is given."""
+    starts, real_run = [], loop.run
+
+    def spy(trainer, start):
+        starts.append((start.iteration, start.env_steps, loop.host_copy(start.state)))
+        return real_run(trainer, start)
+
+    monkeypatch.setattr(loop, "run", spy)
+    return starts
+
+
 def test_cli_trains_then_resumes_the_step_count(tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
     assert cli.main(cli_args(out, 2, "--eval-interval", "2"), env=fake_env()) == 0
@@ -171,14 +183,7 @@ def test_cli_trains_then_resumes_the_step_count(tmp_path, monkeypatch, capsys):
     assert (meta["iteration"], meta["env_steps"]) == (2, 2 * STEPS)
     assert meta["policy"]["q_default"] == pytest.approx(np.asarray(FakeA1Env().q_default).tolist())
 
-    starts = []
-    real_run = loop.run
-
-    def spy(trainer, start):
-        starts.append((start.iteration, start.env_steps, loop.host_copy(start.state)))
-        return real_run(trainer, start)
-
-    monkeypatch.setattr(loop, "run", spy)
+    starts = _spy_on_starts(monkeypatch)
     assert cli.main(cli_args(out, 3, "--resume"), env=fake_env()) == 0
     ((iteration, env_steps, state),) = starts
     assert (iteration, env_steps) == (2, 2 * STEPS)
@@ -198,14 +203,7 @@ def test_cli_init_from_warm_starts_a_new_run(tmp_path, monkeypatch, capsys):
     src = tmp_path / "flat"
     assert cli.main(cli_args(src, 2), env=fake_env()) == 0
     saved, _ = checkpoint_io.restore(src / checkpoint_io.CHECKPOINTS_SUBDIR / "2")
-    starts = []
-    real_run = loop.run
-
-    def spy(trainer, start):
-        starts.append((start.iteration, start.env_steps, loop.host_copy(start.state)))
-        return real_run(trainer, start)
-
-    monkeypatch.setattr(loop, "run", spy)
+    starts = _spy_on_starts(monkeypatch)
     out = tmp_path / "rough"
     assert cli.main(cli_args(out, 1, "--init-from", str(src)), env=fake_env()) == 0
     ((iteration, env_steps, state),) = starts
