@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Issue 13/14's experiments at >= 256 robots and the paper's durations, in one device call, each
+# experiment cut at its own limit so a slow one leaves the others' results:
+#
+#   bash benchmarks/gpu_sweeps.sh [EXPERIMENT[:LIMIT_S] ...]    # on the GPU machine, after the install line
+#
+# Default list: heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
+# compensators gain_sweep (the flat-ground ones), 90 s each unless NAME:LIMIT says otherwise.
+# NUM_ROBOTS (default 256) and SECONDS_ (default: each experiment's own) pass through.
+# $OUT/results.tgz: the results folder (results.json, CSVs, PNGs, table.md per experiment), tarred
+# after each experiment; $OUT/log_<name>: its console.
+set -u
+out=${OUT:?set OUT to the folder whose files come back}
+export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+list=("$@")
+[ ${#list[@]} -gt 0 ] || list=(heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
+                              compensators:150 gain_sweep:150)
+extra=(--num-robots "${NUM_ROBOTS:-256}")
+[ -n "${SECONDS_:-}" ] && extra+=(--seconds "$SECONDS_")
+mkdir -p results_gpu
+for item in "${list[@]}"; do
+  name=${item%%:*}; limit=90; [ "$item" != "$name" ] && limit=${item#*:}
+  start=$(date +%s)
+  timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" --out results_gpu 2>&1 \
+    | grep -v -i warp > "$out/log_$name"
+  echo "== $name (rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s)"; tail -n 14 "$out/log_$name"
+  tar czf "$out/results.tgz" results_gpu
+done
