@@ -8,7 +8,7 @@
 # compensators gain_sweep (the flat-ground ones), 90 s each unless NAME:LIMIT says otherwise.
 # NUM_ROBOTS (default 256) and SECONDS_ (default: each experiment's own) pass through.
 # $OUT/results.tgz: the results folder (results.json, CSVs, PNGs, table.md per experiment), tarred
-# after each experiment; $OUT/log_<name>: its console.
+# after each experiment; $OUT/log: their consoles, one after the other (8 files come back at most).
 set -u
 out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
@@ -22,7 +22,9 @@ for item in "${list[@]}"; do
   name=${item%%:*}; limit=90; [ "$item" != "$name" ] && limit=${item#*:}
   start=$(date +%s)
   timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" --out results_gpu 2>&1 \
-    | grep -v -i warp > "$out/log_$name"
-  echo "== $name (rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s)"; tail -n 14 "$out/log_$name"
+    | grep -v -i warp > /tmp/log_one
+  rc=${PIPESTATUS[0]}
+  { echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; cat /tmp/log_one; } >> "$out/log"
+  echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; tail -n 14 /tmp/log_one
   tar czf "$out/results.tgz" results_gpu
 done
