@@ -3,17 +3,20 @@
 #
 #   bash benchmarks/rough_train.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
-# The first link (no runs/rough/checkpoints) warm-starts from the flat run's full state
-# ($INIT, default checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu) on the "mixed" grid with the
-# legged_gym curriculum; later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz
-# here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
+# The first link (no runs/rough/checkpoints) continues the CPU chain in $FROM (default
+# checkpoints/in_progress/rl2ac_a1_rough_cpu: copied to runs/rough, then --resume), or, with
+# FROM=none, warm-starts from the flat run's full state ($INIT, default
+# checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu); both on the "mixed" grid with the legged_gym
+# curriculum. Later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
 # $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
 set -u
 limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 init=${INIT:-checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu}
+from=${FROM:-checkpoints/in_progress/rl2ac_a1_rough_cpu}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+if [ ! -d runs/rough/checkpoints ] && [ "$from" != none ]; then rm -rf runs/rough; mkdir -p runs; cp -r "$from" runs/rough; fi
 if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/rough; start_from=(--init-from "$init"); fi
 (while sleep 60; do tar czf /tmp/rough.tgz runs/rough 2>/dev/null && cp /tmp/rough.tgz "$out/rough.tgz"; done) & t=$!
 start=$(date +%s)

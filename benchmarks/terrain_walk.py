@@ -9,8 +9,10 @@ training mix) and commanded (0.5, 0, 0) m/s; the same robots on flat ground. Con
 - "stairs_up": the hardest stairs_up tile, 0.15 m steps (the paper's Fig. 9 stairs), 20 s. The
   robot starts on the pit's platform; it "reached the top" when its base rose the whole flight
   (`rise`, 8 steps: 1.2 m) less half a step before any fall (`eval.metrics.max_height_gain`).
-- "stairs_down", "slope_up", "slope_down", "rough": the hardest tile of each, 8 s (at 0.5 m/s a
-  robot stays on its 8 m tile: past the grid's last row is the 2 m border, then the hfield's edge).
+- "stairs_down", "slope_up", "slope_down": the hardest tile of each, 8 s (at 0.5 m/s a robot
+  stays on its 8 m tile: past the grid's last row is the 2 m border, then the hfield's edge).
+- "rough": the hardest rough tile, 6 s: its noise is not zero at the tile's edge, so the step
+  down to the border 4 m out is not part of the tile (8 s runs reached it and fell there).
 - "flat": MuJoCo's plane (no hfield), 10 s.
 
 Must show (issue 12): reached the top on stairs_up >= 0.80, fall rate on rough <= 0.05, vx on
@@ -29,7 +31,7 @@ import tyro
 
 CONDITIONS = {  # name: (tile type or None for the plane, seconds); the checked ones first
     "stairs_up": ("stairs_up", 20.0),
-    "rough": ("rough", 8.0),
+    "rough": ("rough", 6.0),
     "flat": (None, 10.0),
     "stairs_down": ("stairs_down", 8.0),
     "slope_up": ("slope_up", 8.0),
