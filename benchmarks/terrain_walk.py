@@ -24,6 +24,7 @@ grid's edge after the climb, so its fall rate counts those: read `reached_top` t
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 
 import numpy as np
@@ -115,20 +116,24 @@ def main(args: Args) -> dict:
     from benchmarks._common import device_info, write_json
     from rl2ac_jax import policy as policy_lib
 
+    from rl2ac_jax.checkpoint_io import CheckpointError
+
     try:
         policy = policy_lib.load_policy(args.checkpoint)
-    except Exception as e:  # noqa: BLE001 - one line, whatever the loader raised
-        raise SystemExit(f"error: cannot load --checkpoint {args.checkpoint}: {e}") from None
+    except (CheckpointError, FileNotFoundError, ValueError) as e:
+        raise SystemExit(f"error: cannot load --checkpoint {args.checkpoint}: {str(e).splitlines()[0]}") from None
+    device = device_info()
+
     def payload(results: dict) -> dict:
-        return {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device_info(),
+        return {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device,
                 "results": results, "checks": checks(results)}
 
     def save(results: dict) -> None:  # after each condition: a cut-off run keeps what it measured
         write_json(args.out, payload(results), echo=False)
 
-    results = evaluate(policy, args, done=save)
-    write_json(args.out, payload(results))
-    return payload(results)
+    final = payload(evaluate(policy, args, done=save))
+    print(json.dumps(final, indent=2))  # the file is the last save's
+    return final
 
 
 if __name__ == "__main__":
