@@ -51,16 +51,26 @@ class Args:
     num_robots: int = 256
     seed: int = 0
     conditions: tuple[str, ...] = tuple(CONDITIONS)
+    level: int = -1  # difficulty row of the grid's tiles (-1: the hardest, issue 12's checks)
     out: str = "benchmarks/out/terrain_walk.json"
 
 
-def flight_rise(tile_type: str) -> float:
-    """Height (m) from a hardest "_up" pyramid tile's platform up to its rim (0 for the others)."""
+def difficulty(level: int) -> float:
+    """The difficulty d in [0, 1] of a row of the mixed grid (level -1: the hardest, d = 1)."""
+    from envs.a1 import terrain
+
+    if not -terrain.LEVELS <= level < terrain.LEVELS:
+        raise SystemExit(f"error: --level must be in [-{terrain.LEVELS}, {terrain.LEVELS - 1}], got {level}")
+    return (level % terrain.LEVELS) / (terrain.LEVELS - 1)
+
+
+def flight_rise(tile_type: str, d: float = 1.0) -> float:
+    """Height (m) from an "_up" pyramid tile's platform up to its rim at difficulty d (0 for the others)."""
     from envs.a1 import terrain
 
     if not tile_type.endswith("_up"):
         return 0.0
-    centre = terrain.tile_heights(tile_type, 1.0, np.zeros(1), np.zeros(1), terrain.TILE_SIZE,
+    centre = terrain.tile_heights(tile_type, d, np.zeros(1), np.zeros(1), terrain.TILE_SIZE,
                                   np.random.default_rng(0))
     return float(abs(centre[0]))
 
@@ -88,23 +98,24 @@ def evaluate(policy, args: Args, done=None) -> dict:
         raise SystemExit(f"error: unknown condition(s) {unknown}; choose from {sorted(CONDITIONS)}")
     if args.num_robots < 1:
         raise SystemExit(f"error: --num-robots must be >= 1, got {args.num_robots}")
+    d = difficulty(args.level)
     out = {}
     for name in args.conditions:
         tile_type, seconds = CONDITIONS[name]
         cond = sweeps.Condition(name, D.none(), command=COMMAND, modes=("original",),
-                                terrain=(KIND, tile_type, -1) if tile_type else None)
+                                terrain=(KIND, tile_type, args.level) if tile_type else None)
         t0 = time.perf_counter()
         (g,) = sweeps.run([cond], policy, num_robots=args.num_robots, seconds=seconds, seed=args.seed,
                           progress=False)
         row = sweeps.summary_row(g)
-        rise = round(flight_rise(tile_type), 4) if tile_type else 0.0
+        rise = round(flight_rise(tile_type, d), 4) if tile_type else 0.0
         top = g.per_robot["max_height_gain"]
         out[name] = dict(
-            tile=[KIND, tile_type, -1] if tile_type else None, seconds=seconds, n=args.num_robots,
+            tile=[KIND, tile_type, args.level] if tile_type else None, seconds=seconds, n=args.num_robots,
             mean_vx=round(row["mean_vx"], 4), vx_ci95=[round(float(v), 4) for v in row["vx_ci95"]],
             fall_rate=round(row["fall_rate"], 4), time_to_fall=row["time_to_fall"],
             max_height_gain=round(float(top.mean()), 4), rise=rise,
-            reached_top=round(float((top >= rise - terrain.step_height(1.0) / 2).mean()), 4) if rise else None,
+            reached_top=round(float((top >= rise - terrain.step_height(d) / 2).mean()), 4) if rise else None,
             wall_s_with_compile=round(time.perf_counter() - t0, 1))
         print(name, out[name], flush=True)
         if done is not None:

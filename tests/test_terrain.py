@@ -209,6 +209,10 @@ def test_curriculum_promotes_a_long_walk_demotes_a_short_one_and_respawns(mixed)
     assert new[0].tolist() == [1, rough] and new[1].tolist() == [0, rough]
     assert new[2, 1] == rough and 0 <= new[2, 0] < env.terrain.levels
     np.testing.assert_array_equal(new[3:], tiles[3:])
+    for j, kind in enumerate(env.terrain.types):  # per-type level metrics: one-hot on the column
+        on = np.asarray(after.metrics[f"terrain_on/{kind}"])[3:]
+        np.testing.assert_array_equal(on, tiles[3:, 1] == j)
+        np.testing.assert_array_equal(np.asarray(after.metrics[f"terrain_level/{kind}"])[3:], on * tiles[3:, 0])
     # Respawned at the centre of the new tile.
     np.testing.assert_allclose(np.asarray(after.pipeline_state.qpos[:3, :2]), centres[new[:3, 0], new[:3, 1]], atol=1e-5)
     assert int(after.info["step"][0]) == 0

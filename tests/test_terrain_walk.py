@@ -10,6 +10,14 @@ def test_flight_rise_is_eight_of_the_papers_steps():
     assert tw.flight_rise("stairs_up") == pytest.approx(8 * 0.15)
     assert tw.flight_rise("slope_up") == pytest.approx(0.4 * 2.5)  # slope 0.4 over 2.5 m
     assert tw.flight_rise("rough") == 0.0 and tw.flight_rise("stairs_down") == 0.0
+    assert tw.flight_rise("stairs_up", tw.difficulty(0)) == pytest.approx(8 * 0.05)  # level 0: 5 cm steps
+    assert tw.flight_rise("stairs_up", tw.difficulty(4)) == pytest.approx(8 * (0.05 + 0.1 * 4 / 9))
+
+
+def test_level_names_a_row_of_the_grid():
+    assert tw.difficulty(-1) == 1.0 and tw.difficulty(0) == 0.0 and tw.difficulty(9) == 1.0
+    with pytest.raises(SystemExit, match="--level must be in"):
+        tw.difficulty(10)
 
 
 def test_checks_apply_issue_12s_bounds():

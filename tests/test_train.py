@@ -373,9 +373,15 @@ def test_rollout_metrics_mean_terrain_level_of_all_robots():
     length = jnp.array([[3.0, 5.0], [1.0, 6.0]])  # robot 0 began a new episode at t = 1
     level = jnp.array([[2.0, 7.0], [3.0, 7.0]])  # robot 0 moved from level 2 up to 3
     episode = {"sum_reward": jnp.zeros((2, 2)), "length": length, "terrain_level": level * length}
+    on_stairs = jnp.array([[1.0, 0.0], [1.0, 0.0]]) * length  # robot 0 on stairs_up, robot 1 on rough
+    for kind, on in (("stairs_up", on_stairs), ("rough", length - on_stairs), ("slope_up", 0 * length)):
+        episode[f"terrain_on/{kind}"], episode[f"terrain_level/{kind}"] = on, on * level
     done = jnp.array([[1.0, 0.0], [0.0, 0.0]])
     extras = {"state_extras": {"episode_done": done, "episode_metrics": episode, "truncation": jnp.zeros((2, 2))}}
     data = types.Transition(observation=None, action=None, reward=jnp.zeros((2, 2)),
                             discount=None, next_observation=None, extras=extras)
     m = rollout.rollout_metrics(data)
     np.testing.assert_allclose(float(m["terrain/level"]), (2 + 7 + 3 + 7) / 4, rtol=1e-6)
+    np.testing.assert_allclose(float(m["terrain/level/stairs_up"]), (2 + 3) / 2, rtol=1e-6)  # per type
+    np.testing.assert_allclose(float(m["terrain/level/rough"]), 7.0, rtol=1e-6)
+    assert float(m["terrain/level/slope_up"]) == 0.0  # no robot on that type

@@ -184,7 +184,14 @@ def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float
             f"vx@0.5 {walk['walk/vx05/vx']:.3f} fall {walk['walk/vx05/fall']:.2f} | "
             f"vx@0.2 {walk['walk/vx02/vx']:.3f} | yaw@0.5 {walk['walk/yaw05/yaw_rate']:.3f} "
             f"fall {walk['walk/yaw05/fall']:.2f}"
-            + (f" | level {m['terrain/level']:.2f}" if "terrain/level" in m else ""))
+            + (f" | level {m['terrain/level']:.2f}" if "terrain/level" in m else "")
+            + _type_levels(m))
+
+
+def _type_levels(m: dict) -> str:
+    """' (rough 6.1 slope_up 4.0 ...)': the curriculum's mean level per terrain type, if logged."""
+    per = [(k[len("terrain/level/"):], v) for k, v in m.items() if k.startswith("terrain/level/")]
+    return f" ({' '.join(f'{name} {v:.1f}' for name, v in per)})" if per else ""
 
 
 def _log_command(output_dir: str, argv: Optional[Sequence[str]]) -> None:

@@ -77,7 +77,9 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     under only_positive clipping the others carry no signal (benchmarks/reward_at_init.py: at
     the initial action std of 1.0 about 2% of steps do). terrain/level (envs with a
     "terrain_level" metric) is the mean difficulty level of all robots over the unroll, the
-    curriculum's progress as legged_gym logs it.
+    curriculum's progress as legged_gym logs it; terrain/level/<type> the same over the robots
+    on one column type (the env's terrain_on/<type>, terrain_level/<type> metrics), which shows
+    the type that holds the mean back.
     """
     extras = data.extras["state_extras"]
     finished = extras["episode_done"]  # [T, B]
@@ -102,5 +104,11 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     if "terrain_level" in episode:  # each robot's level in its current episode: sum / length
         level = episode["terrain_level"] / jnp.maximum(episode["length"], 1.0)  # [T, B]
         metrics["terrain/level"] = jnp.mean(level)  # legged_gym's mean terrain level
+        for name in episode:  # per column type: the mean level of the robots on that type
+            if name.startswith("terrain_on/"):
+                kind = name[len("terrain_on/"):]
+                on = episode[name] > 0  # [T, B]: this robot's current episode is on that type
+                per_robot = episode[f"terrain_level/{kind}"] / jnp.maximum(episode[name], 1.0)
+                metrics[f"terrain/level/{kind}"] = jnp.sum(per_robot * on) / jnp.maximum(jnp.sum(on), 1.0)
     return metrics
 

@@ -433,8 +433,19 @@ class A1Env(Env):
         metrics = {f"reward/{k}": jnp.float32(0.0) for k in rewards.TERMS}
         metrics.update({f"termination/{k}": jnp.float32(0.0) for k in self.termination_rules()})
         metrics.update(vx=jnp.float32(0.0), fall=jnp.float32(0.0), off_tile=jnp.float32(0.0),
-                       terrain_level=keep["tile"][0].astype(jnp.float32))
+                       **self._tile_metrics(keep["tile"]))
         return State(data, obs, jnp.float32(0.0), jnp.float32(0.0), metrics, info)
+
+    def _tile_metrics(self, tile) -> dict:
+        """terrain_level (the tile's level) and, per column type of the grid, terrain_on/<type>
+        (1 on that type) and terrain_level/<type> (the level there, else 0): train/rollout.py
+        turns them into the curriculum's mean level overall and per type."""
+        level = tile[0].astype(jnp.float32)
+        out = {"terrain_level": level}
+        for j, name in enumerate(self.terrain.types if self.terrain is not None else ()):
+            on = (tile[1] == j).astype(jnp.float32)
+            out[f"terrain_on/{name}"], out[f"terrain_level/{name}"] = on, on * level
+        return out
 
     def _sample_command(self, key):
         cfg = self.config
@@ -579,7 +590,7 @@ class A1Env(Env):
         metrics = {f"reward/{k}": v for k, v in weighted.items()}
         metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in rules.items()})
         metrics.update(vx=a1_model.quat_rotate_inv(qpos[3:7], qvel[0:3])[0], fall=fell.astype(jnp.float32),
-                       off_tile=off_tile.astype(jnp.float32), terrain_level=tile[0].astype(jnp.float32))
+                       off_tile=off_tile.astype(jnp.float32), **self._tile_metrics(tile))
         out = State(data, self._obs(qpos, qvel, history, dist_now), reward, done, metrics, new_info)
         if not cfg.auto_reset:
             return out
