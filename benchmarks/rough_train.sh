@@ -6,8 +6,9 @@
 # The first link (no runs/rough/checkpoints) continues the CPU chain in $FROM (default
 # checkpoints/in_progress/rl2ac_a1_rough_cpu: copied to runs/rough, then --resume), or, with
 # FROM=none, warm-starts from the flat run's full state ($INIT, default
-# checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu); both on the "mixed" grid with the legged_gym
-# curriculum. Later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
+# checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu); both with the legged_gym curriculum on the
+# $TERRAIN grid (default mixed_stairs: "mixed" with two columns each of stairs up and down, 57%
+# stairs as legged_gym's A1 mix; the CPU chain ran on "mixed" and stalled on the stairs). Later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
 # $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
 set -u
@@ -20,7 +21,7 @@ if [ ! -d runs/rough/checkpoints ] && [ "$from" != none ]; then rm -rf runs/roug
 if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/rough; start_from=(--init-from "$init"); fi
 (while sleep 60; do tar czf /tmp/rough.tgz runs/rough 2>/dev/null && cp /tmp/rough.tgz "$out/rough.tgz"; done) & t=$!
 start=$(date +%s)
-timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain mixed \
+timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain "${TERRAIN:-mixed_stairs}" \
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
   --env-kwargs reward_tracking_sigma 0.1 curriculum True "$@" 2>&1 | grep -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"

@@ -63,6 +63,24 @@ def test_stairs_step_height_is_fig9s_015_m_at_the_hardest_level():
     assert T.FIG9_STEP_HEIGHT == 0.15 and T.step_height(1.0) == pytest.approx(0.15)
 
 
+def test_mixed_stairs_repeats_the_stairs_columns_and_counts_them_as_one_type():
+    grid = T.make_grid("mixed_stairs", levels=2)
+    assert grid.types.count("stairs_up") == 2 and grid.types.count("stairs_down") == 2
+    assert set(grid.types) == set(T.KINDS["mixed"])
+    n, nb = round(grid.tile_size / grid.scale), round(grid.border / grid.scale)
+
+    def tile_heights(j):  # the hardest row's tile of column j
+        return grid.heights[nb + j * n: nb + (j + 1) * n, nb + n: nb + 2 * n]
+
+    up = [j for j, t in enumerate(grid.types) if t == "stairs_up"]
+    np.testing.assert_array_equal(tile_heights(up[0]), tile_heights(up[1]))  # the same tile twice
+    env = A1Env(terrain="mixed_stairs", terrain_levels=2, **QUIET)
+    for j in up:  # either column is "stairs_up" in the per-type level metrics, and nothing else
+        m = env._tile_metrics(jnp.array([1, j], jnp.int32))
+        assert float(m["terrain_on/stairs_up"]) == 1.0 and float(m["terrain_level/stairs_up"]) == 1.0
+        assert sum(float(m[f"terrain_on/{t}"]) for t in set(grid.types)) == 1.0
+
+
 def test_fig22_series_names_roughness_and_friction_in_order():
     assert tuple(T.FIG22) == ("plane", "lawn", "sand", "mound", "cobbles", "shrubs")
     grid = T.make_grid("fig22", levels=1, tile_size=4.0)

@@ -152,7 +152,7 @@ class EnvConfig:
     # 1 the solve converges in one iteration in a gait, but standing feet creep ~3 cm in 5 s.
     impratio: float = 100.0
     # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
-    terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "fig22"
+    terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "mixed_stairs" | "fig22"
     terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
     terrain_tile_size: float = terrain_lib.TILE_SIZE  # m (legged_gym terrain_length)
     terrain_scale: float = terrain_lib.SCALE  # m per hfield cell
@@ -442,8 +442,9 @@ class A1Env(Env):
         turns them into the curriculum's mean level overall and per type."""
         level = tile[0].astype(jnp.float32)
         out = {"terrain_level": level}
-        for j, name in enumerate(self.terrain.types if self.terrain is not None else ()):
-            on = (tile[1] == j).astype(jnp.float32)
+        types = self.terrain.types if self.terrain is not None else ()
+        for name in dict.fromkeys(types):  # a type's columns together (mixed_stairs repeats some)
+            on = jnp.any(tile[1] == jnp.array([j for j, t in enumerate(types) if t == name])).astype(jnp.float32)
             out[f"terrain_on/{name}"], out[f"terrain_level/{name}"] = on, on * level
         return out
 

@@ -101,6 +101,10 @@ KINDS = {
     "slope": ("slope_up", "slope_down"),
     # legged_gym / DreamWaQ training mix: rough, smooth slopes, stairs up and down.
     "mixed": ("rough", "slope_up", "slope_down", "stairs_up", "stairs_down"),
+    # The same types with two columns each of stairs up and down (57% stairs): legged_gym's A1
+    # rough mix gives 60% of its columns to stairs (35% up, 25% down). A type's repeated columns
+    # are identical tiles; `Grid.tile` names the first.
+    "mixed_stairs": ("rough", "slope_up", "slope_down", "stairs_up", "stairs_down", "stairs_up", "stairs_down"),
     "fig22": tuple(FIG22),
 }
 
