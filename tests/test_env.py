@@ -16,6 +16,7 @@ from mujoco import mjx
 import envs  # noqa: F401  (registers rl2ac_a1)
 from envs.a1 import constants as c
 from envs.a1 import disturbance as D
+from envs.a1 import model as a1_model
 from envs.a1 import randomize, rewards
 from envs.a1.env import A1Env, EnvConfig, VmapEnv, training_env
 from rl2ac_jax import controller as C
@@ -101,7 +102,7 @@ def test_registered_with_brax_and_pipeline_state_is_mjx_data():
 
 
 def test_training_batch_shapes_no_nan_and_randomized_per_robot():
-    env = A1Env()
+    env = A1Env(command_mode="heading")  # legged_gym's heading commands (the yaw_rate mode: every other test)
     venv = training_env(env, 4, jax.random.PRNGKey(1))
     state = jax.jit(venv.reset)(_keys(4))
     step = jax.jit(venv.step)
@@ -127,6 +128,25 @@ def test_training_batch_shapes_no_nan_and_randomized_per_robot():
     np.testing.assert_array_equal(hist[~done, 45:], prev_hist[~done, :180])
     np.testing.assert_array_equal(hist[done], np.tile(np.asarray(state.obs["state"])[done], 5))
     assert not np.array_equal(hist[:, 45:90], hist[:, :45])  # the observations differ: the test can tell
+    # Heading mode: each robot's yaw-rate command turns it toward its own sampled heading.
+    heading = np.asarray(state.info["heading"])
+    yaw = np.asarray(a1_model.yaw(state.pipeline_state.qpos[:, 3:7]))
+    want = np.clip(0.5 * np.arctan2(np.sin(heading - yaw), np.cos(heading - yaw)), -1.0, 1.0)
+    np.testing.assert_allclose(np.asarray(state.info["command"])[:, 2], want, atol=1e-5)
+    assert np.all(np.abs(heading) <= np.pi) and np.unique(heading.round(4)).size == 4
+
+
+def test_heading_command_by_hand_and_its_default():
+
+    assert not EnvConfig().heading_command and EnvConfig(command_mode="heading").heading_command
+    assert EnvConfig(terrain="rough", curriculum=True).heading_command  # "auto": on with the curriculum
+    assert not EnvConfig(terrain="rough", curriculum=True, command_mode="yaw_rate").heading_command
+    env = A1Env(command_mode="heading")
+    cmd = jnp.array([0.5, 0.1, 0.3])
+    for heading, yaw, want in ((np.pi / 2, 0.0, np.pi / 4), (3.0, -3.0, 0.5 * (6.0 - 2 * np.pi)), (3.0, 0.0, 1.0)):
+        got = np.asarray(env._follow_heading(cmd, jnp.float32(heading), jnp.float32(yaw)))
+        np.testing.assert_allclose(got, [0.5, 0.1, want], atol=1e-6)  # wrapped, clipped to command_yaw
+    np.testing.assert_array_equal(np.asarray(A1Env()._follow_heading(cmd, 1.0, 0.0)), np.asarray(cmd))
 
 
 def test_table2_model_fields_in_range_and_differ():
@@ -305,6 +325,7 @@ def test_controller_state_resets_with_the_episode():
         (dict(episode_length=0), "episode_length"),
         (dict(command_x=(1.0, -1.0)), "command_x"),
         (dict(obs_noise=-1.0), "obs_noise"),
+        (dict(command_mode="circle"), "command_mode"),
         (dict(no_such_field=1), "unknown config field"),
     ],
 )

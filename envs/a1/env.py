@@ -35,6 +35,15 @@ actuator factors, keeping the robot's disturbance and controller settings
 episode of each robot starts at a random step (legged_gym's init_at_random_ep_len), so resets
 and command resamples do not all fall on the same steps.
 
+Commands (EnvConfig.command_mode): "yaw_rate" samples (vx, vy, yaw rate) from the ranges;
+"heading" (legged_gym's heading_command) samples a target heading in [-pi, pi) instead of the
+yaw rate and sets the yaw-rate command every step to clip(0.5 wrap(heading - yaw)), so a robot
+turns to a heading and then walks straight. "auto" (default) is heading with the terrain
+curriculum and yaw_rate otherwise: under yaw-rate commands most robots walk circles of radius
+|v_xy| / |yaw rate| and end nearer their spawn point than the curriculum's demotion distance
+(|cmd_xy| episode_s / 2) however well they track, so the curriculum cannot rise. The policy sees
+the yaw-rate command either way; fixed commands (evaluation) are kept as given.
+
 Contacts: the feet and the knees (spheres) collide with the floor; the knees' contacts are
 penalized (reward "collision"), not terminated on. Trunk contact is geometric (its box's corners,
 `model.trunk_corners`): the episode ends on it, so it is never simulated.
@@ -99,6 +108,10 @@ NUM_SCAN = SCAN_X.size * SCAN_Y.size
 PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
 
 
+COMMAND_MODES = ("auto", "yaw_rate", "heading")
+HEADING_GAIN = 0.5  # legged_gym: yaw-rate command = 0.5 wrap(heading - yaw), then clipped
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """Env settings; defaults are legged_gym's A1 and the paper's."""
@@ -122,6 +135,7 @@ class EnvConfig:
     command_y: tuple[float, float] = (-1.0, 1.0)  # m/s
     command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
     command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
+    command_mode: str = "auto"  # "yaw_rate" | "heading" (legged_gym) | "auto": heading with the curriculum
     randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
     obs_noise: float = 1.0  # legged_gym noise_level
     push_force_max: float = 0.0  # N, uniform per episode on x, y (d_t); 0: no pushes
@@ -177,6 +191,8 @@ class EnvConfig:
         for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height"):
             if getattr(self, f) < 0:
                 bad(f, "must be >= 0")
+        if self.command_mode not in COMMAND_MODES:
+            bad("command_mode", f"must be one of {COMMAND_MODES}")
         for f in ("command_x", "command_y", "command_yaw"):
             lo, hi = getattr(self, f)
             if lo > hi:
@@ -195,6 +211,12 @@ class EnvConfig:
             bad("curriculum", "needs a terrain other than 'flat'")
         if self.curriculum_init_level < 0:
             bad("curriculum_init_level", "must be >= 0")
+
+
+    @property
+    def heading_command(self) -> bool:
+        """Whether the yaw-rate command follows a sampled heading (see the module docstring)."""
+        return self.command_mode == "heading" or (self.command_mode == "auto" and self.curriculum)
 
 
 def default_config() -> EnvConfig:
@@ -389,7 +411,9 @@ class A1Env(Env):
         if cfg.init_base_vel > 0:  # free joint: world linear, body angular velocity
             twist = jax.random.uniform(jax.random.fold_in(rng, 7), (6,), minval=-1.0, maxval=1.0)
             qvel = qvel.at[0:6].set(twist * cfg.init_base_vel)
-        command = jnp.where(keep["fixed_command"] > 0, keep["command"], self._sample_command(k_cmd))
+        heading = self._sample_heading(k_cmd)
+        command = jnp.where(keep["fixed_command"] > 0, keep["command"],
+                            self._follow_heading(self._sample_command(k_cmd), heading, yaw))
         act = randomize.sample_actuator(k_act) if cfg.randomize_actuator else actuator.nominal()
         dist = keep["disturbance"]
         push = jax.random.uniform(k_push, (3,), minval=-1.0, maxval=1.0) * jnp.array([1.0, 1.0, 0.0]) * cfg.push_force_max
@@ -409,6 +433,7 @@ class A1Env(Env):
         info = {
             "rng": rng,
             "command": command,
+            "heading": heading,
             "fixed_command": keep["fixed_command"],
             "adapt": keep["adapt"],
             "step": jnp.int32(0),
@@ -453,6 +478,20 @@ class A1Env(Env):
         lo = jnp.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
         hi = jnp.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
         return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+
+    def _sample_heading(self, key) -> jax.Array:
+        """A target heading [] (rad) in [-pi, pi); 0 when command_mode does not use one."""
+        if not self.config.heading_command:
+            return jnp.float32(0.0)
+        return jax.random.uniform(jax.random.fold_in(key, 1), (), minval=-np.pi, maxval=np.pi)
+
+    def _follow_heading(self, command, heading, yaw):
+        """command [3] with its yaw rate clip(0.5 wrap(heading - yaw)) in heading mode, else as is."""
+        if not self.config.heading_command:
+            return command
+        error = jnp.arctan2(jnp.sin(heading - yaw), jnp.cos(heading - yaw))
+        lo, hi = self.config.command_yaw
+        return command.at[2].set(jnp.clip(HEADING_GAIN * error, lo, hi))
 
     def _spawn_position(self, tile, yaw):
         """Base position [3] at the tile's centre, lowest foot on the highest ground under a foot."""
@@ -566,6 +605,8 @@ class A1Env(Env):
         cmd = info["command"]
         resample = (step_count % cfg.command_resample_steps == 0) & (info["fixed_command"] == 0)
         cmd = jnp.where(resample, self._sample_command(k_cmd), cmd)
+        heading = jnp.where(resample, self._sample_heading(k_cmd), info["heading"])
+        cmd = jnp.where(info["fixed_command"] > 0, cmd, self._follow_heading(cmd, heading, a1_model.yaw(qpos[3:7])))
         obs_now = self._policy_obs(qpos, qvel, cmd, raw)
         obs_now = obs_now + cfg.obs_noise * self._noise * jax.random.uniform(k_noise, (OBS_SIZE,), minval=-1.0, maxval=1.0)
         history = jnp.concatenate([obs_now[None], info["history"][:-1]], axis=0)
@@ -574,6 +615,7 @@ class A1Env(Env):
         new_info.update(
             rng=rng,
             command=cmd,
+            heading=heading,
             step=step_count,
             last_act=raw,
             last_last_act=info["last_act"],
