@@ -8,7 +8,9 @@
 # FROM=none, warm-starts from the flat run's full state ($INIT, default
 # checkpoints/in_progress/rl2ac_a1_flat_5ms_cpu); both with the legged_gym curriculum on the
 # $TERRAIN grid (default mixed_stairs: "mixed" with two columns each of stairs up and down, 57%
-# stairs as legged_gym's A1 mix; the CPU chain ran on "mixed" and stalled on the stairs). Later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
+# stairs as legged_gym's A1 mix; the CPU chain ran on "mixed" and stalled on the stairs). The
+# robots' levels are not in the checkpoint (as in legged_gym): each link draws them anew from
+# [0, $INIT_LEVEL] (default 5); a later link may pass INIT_LEVEL=9 to start them over all rows. Later links --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the script started;
 # $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
 set -u
@@ -23,7 +25,7 @@ if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/r
 start=$(date +%s)
 timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain "${TERRAIN:-mixed_stairs}" \
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
-  --env-kwargs reward_tracking_sigma 0.1 curriculum True "$@" 2>&1 | grep -v -i warp \
+  --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" "$@" 2>&1 | grep -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough
