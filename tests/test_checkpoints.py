@@ -10,13 +10,13 @@ from envs.a1 import constants as c
 from rl2ac_jax import checkpoint_io
 from rl2ac_jax import policy as rl2ac_policy
 
-IN_PROGRESS = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "in_progress" / "rl2ac_a1_flat"
+GPU_SAVED = pathlib.Path(__file__).resolve().parent / "fixtures" / "gpu_saved_730"
 
 
 def test_gpu_saved_checkpoint_restores_here_and_acts():
-    meta = checkpoint_io.read_meta(IN_PROGRESS)
+    meta = checkpoint_io.read_meta(GPU_SAVED)
     assert "gpu" in meta["device"]  # saved on the GPU machine (orbax records cuda:0)
-    policy = rl2ac_policy.load_policy(IN_PROGRESS)
+    policy = rl2ac_policy.load_policy(GPU_SAVED)
     np.testing.assert_allclose(np.asarray(policy.q_default), c.Q_DEFAULT, rtol=1e-6)
     x = jnp.linspace(-1.0, 1.0, 45)
     obs = {"state": jnp.stack([jnp.zeros(45), x]), "history": jnp.stack([jnp.zeros(225), jnp.tile(x, 5)])}
@@ -28,7 +28,7 @@ def test_gpu_saved_checkpoint_restores_here_and_acts():
     np.testing.assert_allclose(np.asarray(out.q_ref), REFERENCE_Q_R + c.Q_DEFAULT, atol=1e-5)
 
 
-# act(IN_PROGRESS policy) for obs = zeros and obs = linspace(-1, 1, 45) (history: it, 5 times).
+# act(GPU_SAVED policy) for obs = zeros and obs = linspace(-1, 1, 45) (history: it, 5 times).
 REFERENCE_ACTION = np.array([
     [-0.4265993, -0.2002998, 0.1972803, -2.1023529, 1.2652185, 1.3936721, -0.1830162, -0.0765443,
      0.1162167, 0.3137046, 0.651067, 1.6534429],
