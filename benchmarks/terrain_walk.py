@@ -52,6 +52,7 @@ class Args:
     seed: int = 0
     conditions: tuple[str, ...] = tuple(CONDITIONS)
     level: int = -1  # difficulty row of the grid's tiles (-1: the hardest, issue 12's checks)
+    command: tuple[float, float, float] = COMMAND  # (vx, vy, yaw rate) in the body frame; issue 12 checks (0.5, 0, 0)
     out: str = "benchmarks/out/terrain_walk.json"
 
 
@@ -75,9 +76,12 @@ def flight_rise(tile_type: str, d: float = 1.0) -> float:
     return float(abs(centre[0]))
 
 
-def checks(results: dict) -> dict:
-    """{"stairs_up reached_top >= 0.8": true, ...} for the conditions that were run."""
+def checks(results: dict, command=COMMAND) -> dict:
+    """{"stairs_up reached_top >= 0.8": true, ...} for the conditions that were run; none when
+    another command than issue 12's (0.5, 0, 0) was given (a sideways climb is a diagnostic)."""
     out = {}
+    if tuple(command) != COMMAND:
+        return out
     for cond, metric, sense, bound in CHECKS:
         if cond in results:
             value = results[cond][metric]
@@ -102,7 +106,7 @@ def evaluate(policy, args: Args, done=None) -> dict:
     out = {}
     for name in args.conditions:
         tile_type, seconds = CONDITIONS[name]
-        cond = sweeps.Condition(name, D.none(), command=COMMAND, modes=("original",),
+        cond = sweeps.Condition(name, D.none(), command=tuple(args.command), modes=("original",),
                                 terrain=(KIND, tile_type, args.level) if tile_type else None)
         t0 = time.perf_counter()
         (g,) = sweeps.run([cond], policy, num_robots=args.num_robots, seconds=seconds, seed=args.seed,
@@ -137,7 +141,7 @@ def main(args: Args) -> dict:
 
     def payload(results: dict) -> dict:
         return {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device,
-                "results": results, "checks": checks(results)}
+                "results": results, "checks": checks(results, args.command)}
 
     def save(results: dict) -> None:  # after each condition: a cut-off run keeps what it measured
         write_json(args.out, payload(results), echo=False)

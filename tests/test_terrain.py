@@ -18,11 +18,13 @@ from envs.a1.env import A1Env, VmapEnv
 
 QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0)
 B = 6  # robots of every batch here (one compiled program)
+STAIRS_X, STAIRS_Y = (0.3, 1.0), (-0.3, 0.3)  # the fixture's forward commands on stairs tiles
 
 
 @pytest.fixture(scope="module")
 def mixed():
-    env = A1Env(terrain="mixed", terrain_levels=2, curriculum=True, curriculum_init_level=0, **QUIET)
+    env = A1Env(terrain="mixed", terrain_levels=2, curriculum=True, curriculum_init_level=0,
+                stairs_command_x=STAIRS_X, stairs_command_y=STAIRS_Y, **QUIET)
     venv = VmapEnv(env)
     reset = jax.jit(lambda k, tile, cmd: venv.reset(k, command=cmd, tile=tile))
     return env, reset, jax.jit(venv.step)
@@ -194,6 +196,35 @@ def test_robots_dropped_on_each_terrain_come_to_rest_at_its_height(mixed):
     np.testing.assert_allclose(np.asarray(data.qvel[:5, 2]), 0.0, atol=0.03)
 
 
+def test_stairs_tiles_sample_forward_commands_at_reset_and_resample(mixed):
+    """stairs_command_x / _y replace vx, vy's ranges on the stairs columns only, at reset and at
+    the mid-episode resample (the policy is asked to climb forward there)."""
+    env, _, step = mixed
+    venv = VmapEnv(env)
+    types = ("stairs_up", "stairs_down", "stairs_up", "rough", "slope_up", "slope_down")
+    tiles = jnp.asarray(np.stack([env.tile(t, i % 2) for i, t in enumerate(types)]))
+    stairs = np.array([t.startswith("stairs") for t in types])
+
+    def in_stairs_range(cmd):  # [B, 3] -> [B]
+        cmd = np.asarray(cmd)
+        return ((STAIRS_X[0] <= cmd[:, 0]) & (cmd[:, 0] <= STAIRS_X[1])
+                & (STAIRS_Y[0] <= cmd[:, 1]) & (cmd[:, 1] <= STAIRS_Y[1]))
+
+    state = jax.jit(lambda k, t: venv.reset(k, tile=t))(_keys(3), tiles)  # sampled commands
+    before = np.asarray(state.info["command"])
+    assert in_stairs_range(before)[stairs].all() and not in_stairs_range(before)[~stairs].all()
+    assert np.abs(before[~stairs, :2]).max() <= 1.0
+    state = state.replace(info={**state.info, "step": jnp.full((B,), env.config.command_resample_steps - 1, jnp.int32)})
+    after = np.asarray(step(state, jnp.zeros((B, 12))).info["command"])
+    assert np.all(after[:, 0] != before[:, 0])  # resampled
+    assert in_stairs_range(after)[stairs].all() and not in_stairs_range(after)[~stairs].all()
+    # Off the grid's stairs (flat, or no ranges given) the plain ranges hold; by hand:
+    key = jax.random.PRNGKey(0)
+    plain = jax.vmap(lambda k: A1Env(terrain="mixed", terrain_levels=2)._sample_command(k, tiles[0]))(
+        jax.random.split(key, 64))
+    assert float(plain[:, 0].min()) < 0.0  # stairs_command_x unset: vx from command_x's -1..1
+
+
 # ---- off-tile respawn and the curriculum ----------------------------------------------------
 
 
@@ -254,6 +285,8 @@ def test_curriculum_rule_by_hand():
         (dict(terrain="rough", terrain_scale=0.03), "terrain_scale"),
         (dict(terrain="rough", terrain_levels=0), "terrain_levels"),
         (dict(curriculum=True), "curriculum"),
+        (dict(terrain="rough", stairs_command_x=(0.3, 1.0)), "stairs_command_x.*stairs columns"),
+        (dict(terrain="mixed", stairs_command_y=(0.3, -0.3)), "stairs_command_y.*low <= high"),
     ],
 )
 def test_bad_terrain_config_is_a_one_line_value_error(kwargs, match):

@@ -134,6 +134,13 @@ class EnvConfig:
     command_x: tuple[float, float] = (-1.0, 1.0)  # m/s
     command_y: tuple[float, float] = (-1.0, 1.0)  # m/s
     command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
+    # On stairs tiles (the grid's "stairs*" columns) vx and vy come from these ranges instead; ()
+    # means command_x / command_y. A blind policy trained on +-1 everywhere climbs backward
+    # (0.106 m steps: 81% reach the top at -0.5 m/s, 6% at +0.5; benchmarks/RESULTS.md): a forward
+    # range there, e.g. --env-kwargs stairs_command_x 0.3,1 stairs_command_y -0.3,0.3, asks the
+    # climb the paper's stairs experiment needs.
+    stairs_command_x: tuple = ()  # m/s
+    stairs_command_y: tuple = ()  # m/s
     command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
     command_mode: str = "auto"  # "yaw_rate" | "heading" (legged_gym) | "auto": heading with the curriculum
     randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
@@ -193,10 +200,16 @@ class EnvConfig:
                 bad(f, "must be >= 0")
         if self.command_mode not in COMMAND_MODES:
             bad("command_mode", f"must be one of {COMMAND_MODES}")
-        for f in ("command_x", "command_y", "command_yaw"):
-            lo, hi = getattr(self, f)
-            if lo > hi:
-                bad(f, "must be (low, high) with low <= high")
+        for f in ("command_x", "command_y", "command_yaw", "stairs_command_x", "stairs_command_y"):
+            rng = getattr(self, f)
+            if f.startswith("stairs") and len(rng) == 0:
+                continue
+            if len(rng) != 2 or rng[0] > rng[1]:
+                bad(f, "must be (low, high) with low <= high" + (" or () for the plain range" if f.startswith("stairs") else ""))
+        if (self.stairs_command_x or self.stairs_command_y) and not (
+                self.terrain != "flat" and any(t.startswith("stairs") for t in terrain_lib.KINDS[self.terrain])):
+            bad("stairs_command_x" if self.stairs_command_x else "stairs_command_y",
+                "needs a terrain with stairs columns (e.g. terrain='mixed_stairs')")
         if self.terrain != "flat" and self.terrain not in terrain_lib.KINDS:
             bad("terrain", f"must be 'flat' or one of {tuple(terrain_lib.KINDS)}")
         if int(self.terrain_levels) <= 0:
@@ -413,7 +426,7 @@ class A1Env(Env):
             qvel = qvel.at[0:6].set(twist * cfg.init_base_vel)
         heading = self._sample_heading(k_cmd)
         command = jnp.where(keep["fixed_command"] > 0, keep["command"],
-                            self._follow_heading(self._sample_command(k_cmd), heading, yaw))
+                            self._follow_heading(self._sample_command(k_cmd, keep["tile"]), heading, yaw))
         act = randomize.sample_actuator(k_act) if cfg.randomize_actuator else actuator.nominal()
         dist = keep["disturbance"]
         push = jax.random.uniform(k_push, (3,), minval=-1.0, maxval=1.0) * jnp.array([1.0, 1.0, 0.0]) * cfg.push_force_max
@@ -473,10 +486,18 @@ class A1Env(Env):
             out[f"terrain_on/{name}"], out[f"terrain_level/{name}"] = on, on * level
         return out
 
-    def _sample_command(self, key):
+    def _sample_command(self, key, tile=None):
+        """A (vx, vy, yaw rate) command [3], uniform in the config's ranges; on a stairs column
+        of the grid (tile [2]: level, column) vx, vy from stairs_command_x / _y where given."""
         cfg = self.config
         lo = jnp.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
         hi = jnp.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
+        if tile is not None and self.terrain is not None and (cfg.stairs_command_x or cfg.stairs_command_y):
+            x = cfg.stairs_command_x or cfg.command_x
+            y = cfg.stairs_command_y or cfg.command_y
+            stairs = jnp.array([t.startswith("stairs") for t in self.terrain.types])[tile[1]]
+            lo = jnp.where(stairs, jnp.array([x[0], y[0], cfg.command_yaw[0]]), lo)
+            hi = jnp.where(stairs, jnp.array([x[1], y[1], cfg.command_yaw[1]]), hi)
         return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
 
     def _sample_heading(self, key) -> jax.Array:
@@ -604,7 +625,7 @@ class A1Env(Env):
         rng, k_noise, k_cmd, k_reset = jax.random.split(info["rng"], 4)
         cmd = info["command"]
         resample = (step_count % cfg.command_resample_steps == 0) & (info["fixed_command"] == 0)
-        cmd = jnp.where(resample, self._sample_command(k_cmd), cmd)
+        cmd = jnp.where(resample, self._sample_command(k_cmd, tile), cmd)
         heading = jnp.where(resample, self._sample_heading(k_cmd), info["heading"])
         cmd = jnp.where(info["fixed_command"] > 0, cmd, self._follow_heading(cmd, heading, a1_model.yaw(qpos[3:7])))
         obs_now = self._policy_obs(qpos, qvel, cmd, raw)
