@@ -12,7 +12,9 @@
 # robots' tiles (level, column) are in each checkpoint since 2026-12-18 (train/curriculum_state.py):
 # a resumed link puts every robot back on its tile, resampled to the link's robot count; an older
 # checkpoint (the CPU chain's iteration 3000) has none, and its robots are drawn anew from
-# [0, $INIT_LEVEL] (default 5). Later links --resume runs/rough (carry it: unpack the last
+# [0, $INIT_LEVEL] (default 5). On the stairs columns the commands are forward, vx in $STAIRS_X
+# (default 0.3,1), vy in $STAIRS_Y (default -0.3,0.3): on ±1 everywhere the blind policy learnt
+# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). Later links --resume runs/rough (carry it: unpack the last
 # $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
@@ -28,7 +30,8 @@ if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/r
 start=$(date +%s)
 timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain "${TERRAIN:-mixed_stairs}" \
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
-  --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" "$@" 2>&1 | grep -v -i warp \
+  --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" \
+  stairs_command_x "${STAIRS_X:-0.3,1}" stairs_command_y "${STAIRS_Y:--0.3,0.3}" "$@" 2>&1 | grep -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough
