@@ -206,12 +206,12 @@ class EnvConfig:
                 continue
             if len(rng) != 2 or rng[0] > rng[1]:
                 bad(f, "must be (low, high) with low <= high" + (" or () for the plain range" if f.startswith("stairs") else ""))
+        if self.terrain != "flat" and self.terrain not in terrain_lib.KINDS:
+            bad("terrain", f"must be 'flat' or one of {tuple(terrain_lib.KINDS)}")
         if (self.stairs_command_x or self.stairs_command_y) and not (
                 self.terrain != "flat" and any(t.startswith("stairs") for t in terrain_lib.KINDS[self.terrain])):
             bad("stairs_command_x" if self.stairs_command_x else "stairs_command_y",
                 "needs a terrain with stairs columns (e.g. terrain='mixed_stairs')")
-        if self.terrain != "flat" and self.terrain not in terrain_lib.KINDS:
-            bad("terrain", f"must be 'flat' or one of {tuple(terrain_lib.KINDS)}")
         if int(self.terrain_levels) <= 0:
             bad("terrain_levels", "must be a positive integer")
         for f in ("terrain_tile_size", "terrain_scale"):
