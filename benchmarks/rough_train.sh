@@ -14,8 +14,8 @@
 # checkpoint (the CPU chain's iteration 3000) has none, and its robots are drawn anew from
 # [0, $INIT_LEVEL] (default 5). On the stairs columns the commands are forward, vx in $STAIRS_X
 # (default 0.3,1), vy in $STAIRS_Y (default -0.3,0.3): on ±1 everywhere the blind policy learnt
-# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). Later links --resume runs/rough (carry it: unpack the last
-# $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
+# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). Later links
+# --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
 set -u
