@@ -16,7 +16,9 @@ training mix) and commanded (0.5, 0, 0) m/s; the same robots on flat ground. Con
 - "flat": MuJoCo's plane (no hfield), 10 s.
 
 Must show (issue 12): reached the top on stairs_up >= 0.80, fall rate on rough <= 0.05, vx on
-flat >= 0.45; `checks` says which pass. 20 s on stairs is long enough to also walk off the
+flat >= 0.45; `checks` says which pass. `--physics training` runs the same tiles at the physics the
+checkpoint trained with (its config.json: sim_dt, n_substeps, solver iterations), a sim-to-sim
+diagnostic: the checks are issue 12's at 1 kHz and are left out there. 20 s on stairs is long enough to also walk off the
 grid's edge after the climb, so its fall rate counts those: read `reached_top` there. Writes JSON
 (`--out`, atomically) and prints it.
 """
@@ -54,6 +56,27 @@ class Args:
     level: int = -1  # difficulty row of the grid's tiles (-1: the hardest, issue 12's checks)
     command: tuple[float, float, float] = COMMAND  # (vx, vy, yaw rate) in the body frame; issue 12 checks (0.5, 0, 0)
     out: str = "benchmarks/out/terrain_walk.json"
+    physics: str = "sweep"  # "sweep": 1 kHz PD (the checks); "training": the checkpoint's training physics
+
+
+PHYSICS_FIELDS = ("sim_dt", "n_substeps", "solver_iterations", "ls_iterations")
+
+
+def physics_overrides(physics: str, checkpoint: str) -> dict:
+    """EnvConfig fields for --physics: {} for "sweep"; the checkpoint's own for "training"."""
+    import pathlib
+
+    if physics == "sweep":
+        return {}
+    if physics != "training":
+        raise SystemExit(f"error: --physics must be 'sweep' or 'training', got {physics!r}")
+    path = pathlib.Path(checkpoint) / "config.json"
+    try:
+        env = json.loads(path.read_text())["env_config"]
+        return {f: env[f] for f in PHYSICS_FIELDS}
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"error: --physics training needs {path} with env_config "
+                         f"{list(PHYSICS_FIELDS)}: {type(e).__name__}: {e}") from None
 
 
 def difficulty(level: int) -> float:
@@ -76,11 +99,12 @@ def flight_rise(tile_type: str, d: float = 1.0) -> float:
     return float(abs(centre[0]))
 
 
-def checks(results: dict, command=COMMAND) -> dict:
+def checks(results: dict, command=COMMAND, physics: str = "sweep") -> dict:
     """{"stairs_up reached_top >= 0.8": true, ...} for the conditions that were run; none when
-    another command than issue 12's (0.5, 0, 0) was given (a sideways climb is a diagnostic)."""
+    another command than issue 12's (0.5, 0, 0) or other physics than the sweeps' were given (a
+    sideways climb, the training physics: diagnostics)."""
     out = {}
-    if tuple(command) != COMMAND:
+    if tuple(command) != COMMAND or physics != "sweep":
         return out
     for cond, metric, sense, bound in CHECKS:
         if cond in results:
@@ -103,6 +127,7 @@ def evaluate(policy, args: Args, done=None) -> dict:
     if args.num_robots < 1:
         raise SystemExit(f"error: --num-robots must be >= 1, got {args.num_robots}")
     d = difficulty(args.level)
+    overrides = physics_overrides(args.physics, args.checkpoint)
     out = {}
     for name in args.conditions:
         tile_type, seconds = CONDITIONS[name]
@@ -110,7 +135,7 @@ def evaluate(policy, args: Args, done=None) -> dict:
                                 terrain=(KIND, tile_type, args.level) if tile_type else None)
         t0 = time.perf_counter()
         (g,) = sweeps.run([cond], policy, num_robots=args.num_robots, seconds=seconds, seed=args.seed,
-                          progress=False)
+                          progress=False, env_overrides=overrides)
         row = sweeps.summary_row(g)
         rise = round(flight_rise(tile_type, d), 4) if tile_type else 0.0
         top = g.per_robot["max_height_gain"]
@@ -133,6 +158,7 @@ def main(args: Args) -> dict:
 
     from rl2ac_jax.checkpoint_io import CheckpointError
 
+    physics = physics_overrides(args.physics, args.checkpoint) or "sweep (1 kHz)"  # a bad --physics fails first
     try:
         policy = policy_lib.load_policy(args.checkpoint)
     except (CheckpointError, FileNotFoundError, ValueError) as e:
@@ -141,7 +167,8 @@ def main(args: Args) -> dict:
 
     def payload(results: dict) -> dict:
         return {"benchmark": "terrain_walk", "args": dataclasses.asdict(args), "device": device,
-                "results": results, "checks": checks(results, args.command)}
+                "physics": physics,
+                "results": results, "checks": checks(results, args.command, args.physics)}
 
     def save(results: dict) -> None:  # after each condition: a cut-off run keeps what it measured
         write_json(args.out, payload(results), echo=False)

@@ -140,10 +140,13 @@ def run(
     warmup: float = 1.0,
     progress: bool = True,
     shard: bool = True,
+    env_overrides: Optional[dict] = None,
 ) -> list[Group]:
     """Runs every (condition, mode) over num_robots robots; returns one Group each.
 
     With several devices (and shard=True) each chunk of robots is split over all of them.
+    env_overrides: EnvConfig fields set on every program's env (e.g. the training physics
+    `{"sim_dt": 0.005, "n_substeps": 4}`; default: the sweeps' 1 kHz physics).
     """
     if num_robots < 1:
         raise ValueError(f"num_robots={num_robots}: must be >= 1")
@@ -155,7 +158,8 @@ def run(
     by_program: dict = {}
     for i, r in enumerate(rs):
         spec = MODE_SPECS[groups[r.group][1]]
-        by_program.setdefault(programs.eval_config(spec.law, spec.variant or variant, kind), []).append(i)
+        by_program.setdefault(programs.eval_config(spec.law, spec.variant or variant, kind, **(env_overrides or {})),
+                              []).append(i)
     dt = programs.env(next(iter(by_program))).dt  # an env the sweep builds anyway
     steps = int(round(seconds / dt))
     order, records = [], []

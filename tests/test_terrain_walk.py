@@ -44,3 +44,44 @@ def test_experiments_on_terrain_default_to_the_rough_policy_once_shipped(tmp_pat
     (tmp_path / "rl2ac_a1_rough").mkdir()
     assert policies.default_checkpoint(True) == (tmp_path / "rl2ac_a1_rough", "")
     assert policies.default_checkpoint(False)[0] == policy_lib.DEFAULT_CHECKPOINT
+
+
+def test_training_physics_comes_from_the_checkpoints_config(tmp_path):
+    assert tw.physics_overrides("sweep", "nowhere") == {}
+    # the shipped flat policy trained at legged_gym's 5 ms x 4 with 5 solver iterations
+    assert tw.physics_overrides("training", "checkpoints/rl2ac_a1") == {
+        "sim_dt": 0.005, "n_substeps": 4, "solver_iterations": 5, "ls_iterations": 5}
+    with pytest.raises(SystemExit, match="--physics training needs .*config.json"):
+        tw.physics_overrides("training", str(tmp_path))
+    (tmp_path / "config.json").write_text('{"env_config": {"sim_dt": 0.005}}')
+    with pytest.raises(SystemExit, match="KeyError: 'n_substeps'"):
+        tw.physics_overrides("training", str(tmp_path))
+    with pytest.raises(SystemExit, match="--physics must be 'sweep' or 'training'"):
+        tw.physics_overrides("5ms", "checkpoints/rl2ac_a1")
+
+
+def test_checks_are_left_out_at_the_training_physics():
+    results = {"stairs_up": {"reached_top": 0.85}}
+    assert tw.checks(results, physics="training") == {}
+    assert tw.checks(results, physics="sweep") == {"stairs_up reached_top >= 0.8": True}
+
+
+def test_the_sweep_builds_its_envs_with_the_overrides(monkeypatch):
+    from eval import programs, sweeps
+    from envs.a1 import disturbance as D
+
+    seen = []
+
+    def eval_config(*args, **overrides):
+        seen.append(overrides)
+        raise RuntimeError("stop before building an env")
+
+    monkeypatch.setattr(programs, "eval_config", eval_config)
+    cond = sweeps.Condition("flat", D.none(), command=(0.5, 0.0, 0.0), modes=("original",))
+    with pytest.raises(RuntimeError, match="stop before"):
+        sweeps.run([cond], None, num_robots=1, seconds=1.0, env_overrides={"sim_dt": 0.005, "n_substeps": 4})
+    assert seen == [{"sim_dt": 0.005, "n_substeps": 4}]
+    seen.clear()
+    with pytest.raises(RuntimeError, match="stop before"):
+        sweeps.run([cond], None, num_robots=1, seconds=1.0)
+    assert seen == [{}]
