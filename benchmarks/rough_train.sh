@@ -14,7 +14,9 @@
 # checkpoint (the CPU chain's iteration 3000) has none, and its robots are drawn anew from
 # [0, $INIT_LEVEL] (default 5). On the stairs columns the commands are forward, vx in $STAIRS_X
 # (default 0.3,1), vy in $STAIRS_Y (default -0.3,0.3): on ±1 everywhere the blind policy learnt
-# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). Later links
+# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). The contact solve
+# takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
+# converged on stairs, and the same policy climbs half as well (RESULTS.md, fifteenth session). Later links
 # --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots) into $OUT/terrain_walk.json.
@@ -31,7 +33,8 @@ start=$(date +%s)
 timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain "${TERRAIN:-mixed_stairs}" \
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
   --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" \
-  stairs_command_x "${STAIRS_X:-0.3,1}" stairs_command_y "${STAIRS_Y:--0.3,0.3}" "$@" 2>&1 | grep -v -i warp \
+  stairs_command_x "${STAIRS_X:-0.3,1}" stairs_command_y "${STAIRS_Y:--0.3,0.3}" \
+  solver_iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough

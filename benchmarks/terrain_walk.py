@@ -16,10 +16,14 @@ training mix) and commanded (0.5, 0, 0) m/s; the same robots on flat ground. Con
 - "flat": MuJoCo's plane (no hfield), 10 s.
 
 Must show (issue 12): reached the top on stairs_up >= 0.80, fall rate on rough <= 0.05, vx on
-flat >= 0.45; `checks` says which pass. `--physics training` runs the same tiles at the physics the
-checkpoint trained with (its config.json: sim_dt, n_substeps, solver iterations), a sim-to-sim
-diagnostic: the checks are issue 12's at 1 kHz and are left out there. 20 s on stairs is long enough to also walk off the
-grid's edge after the climb, so its fall rate counts those: read `reached_top` there. Writes JSON
+flat >= 0.45; `checks` says which pass. 20 s on stairs is long enough to also walk off the grid's
+edge after the climb, so its fall rate counts those: read `reached_top` there.
+
+Physics: the sweeps' 1 ms x 20, with 10 Newton iterations on the grid's tiles (3 on the plane):
+3 are not converged on stairs (eval/programs.py TERRAIN_SOLVER_ITERATIONS). `--solver-iterations N`
+sets them everywhere; `--physics training` runs the checkpoint's training physics instead (its
+config.json: sim_dt, n_substeps, solver iterations), a sim-to-sim diagnostic: the checks are issue
+12's at 1 kHz and are left out there. Writes JSON
 (`--out`, atomically) and prints it.
 """
 
@@ -57,23 +61,28 @@ class Args:
     command: tuple[float, float, float] = COMMAND  # (vx, vy, yaw rate) in the body frame; issue 12 checks (0.5, 0, 0)
     out: str = "benchmarks/out/terrain_walk.json"
     physics: str = "sweep"  # "sweep": 1 kHz PD (the checks); "training": the checkpoint's training physics
+    solver_iterations: int = 0  # Newton iterations; 0: the physics' own (sweep: 10 on the grid, eval/programs.py)
 
 
 PHYSICS_FIELDS = ("sim_dt", "n_substeps", "solver_iterations", "ls_iterations")
 
 
-def physics_overrides(physics: str, checkpoint: str) -> dict:
-    """EnvConfig fields for --physics: {} for "sweep"; the checkpoint's own for "training"."""
+def physics_overrides(physics: str, checkpoint: str, solver_iterations: int = 0) -> dict:
+    """EnvConfig fields for --physics: {} for "sweep"; the checkpoint's own for "training"; then
+    solver_iterations when > 0."""
     import pathlib
 
+    if solver_iterations < 0:
+        raise SystemExit(f"error: --solver-iterations must be >= 1 (or 0: the physics' own), got {solver_iterations}")
+    extra = {"solver_iterations": solver_iterations} if solver_iterations else {}
     if physics == "sweep":
-        return {}
+        return extra
     if physics != "training":
         raise SystemExit(f"error: --physics must be 'sweep' or 'training', got {physics!r}")
     path = pathlib.Path(checkpoint) / "config.json"
     try:
         env = json.loads(path.read_text())["env_config"]
-        return {f: env[f] for f in PHYSICS_FIELDS}
+        return {**{f: env[f] for f in PHYSICS_FIELDS}, **extra}
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"error: --physics training needs {path} with env_config "
                          f"{list(PHYSICS_FIELDS)}: {type(e).__name__}: {e}") from None
@@ -127,7 +136,7 @@ def evaluate(policy, args: Args, done=None) -> dict:
     if args.num_robots < 1:
         raise SystemExit(f"error: --num-robots must be >= 1, got {args.num_robots}")
     d = difficulty(args.level)
-    overrides = physics_overrides(args.physics, args.checkpoint)
+    overrides = physics_overrides(args.physics, args.checkpoint, args.solver_iterations)
     out = {}
     for name in args.conditions:
         tile_type, seconds = CONDITIONS[name]
@@ -154,11 +163,13 @@ def evaluate(policy, args: Args, done=None) -> dict:
 
 def main(args: Args) -> dict:
     from benchmarks._common import device_info, write_json
+    from eval import programs
     from rl2ac_jax import policy as policy_lib
-
     from rl2ac_jax.checkpoint_io import CheckpointError
 
-    physics = physics_overrides(args.physics, args.checkpoint) or "sweep (1 kHz)"  # a bad --physics fails first
+    overrides = physics_overrides(args.physics, args.checkpoint, args.solver_iterations)  # a bad value fails first
+    physics = {"name": args.physics, "env_overrides": overrides,
+               "grid_solver_iterations": overrides.get("solver_iterations", programs.TERRAIN_SOLVER_ITERATIONS)}
     try:
         policy = policy_lib.load_policy(args.checkpoint)
     except (CheckpointError, FileNotFoundError, ValueError) as e:

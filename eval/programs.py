@@ -28,8 +28,18 @@ _ENVS: dict = {}
 _PROGRAMS: dict = {}
 
 
+# Newton iterations of the contact solve on a terrain grid. EnvConfig's 3 are converged in a gait on
+# flat ground, but not on stairs: the rough policy's forward climb of the 0.15 m flight at 1 ms
+# reached the top for 0.19 of 16 robots with 3 iterations, 0.50 with 5, 0.69 with 10 and 0.62 with 20
+# (benchmarks/RESULTS.md, "The stairs need 10 solver iterations").
+TERRAIN_SOLVER_ITERATIONS = 10
+
+
 def eval_config(law: str = "rl2ac", variant: str = "diagonal", terrain: str = "flat", **overrides) -> EnvConfig:
-    """The evaluation env: one episode per robot (no auto-reset, no time limit), the law to test."""
+    """The evaluation env: one episode per robot (no auto-reset, no time limit), the law to test;
+    on a terrain grid with TERRAIN_SOLVER_ITERATIONS unless `overrides` sets solver_iterations."""
+    if terrain != "flat":
+        overrides.setdefault("solver_iterations", TERRAIN_SOLVER_ITERATIONS)
     return EnvConfig(controller=law, variant=variant, terrain=terrain, auto_reset=False, episode_length=10**9,
                      **overrides)
 

@@ -85,3 +85,18 @@ def test_the_sweep_builds_its_envs_with_the_overrides(monkeypatch):
     with pytest.raises(RuntimeError, match="stop before"):
         sweeps.run([cond], None, num_robots=1, seconds=1.0)
     assert seen == [{}]
+
+
+def test_solver_iterations_override_either_physics():
+    assert tw.physics_overrides("sweep", "nowhere", 5) == {"solver_iterations": 5}
+    assert tw.physics_overrides("training", "checkpoints/rl2ac_a1", 10)["solver_iterations"] == 10
+    with pytest.raises(SystemExit, match="--solver-iterations must be >= 1"):
+        tw.physics_overrides("sweep", "nowhere", -1)
+
+
+def test_the_evaluation_env_converges_the_contact_solve_on_terrain():
+    from eval import programs
+
+    assert programs.eval_config("pd").solver_iterations == 3  # EnvConfig's, converged on the plane
+    assert programs.eval_config("pd", terrain="mixed").solver_iterations == programs.TERRAIN_SOLVER_ITERATIONS == 10
+    assert programs.eval_config("pd", terrain="mixed", solver_iterations=4).solver_iterations == 4
