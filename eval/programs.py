@@ -31,7 +31,7 @@ _PROGRAMS: dict = {}
 # Newton iterations of the contact solve on a terrain grid. EnvConfig's 3 are converged in a gait on
 # flat ground, but not on stairs: the rough policy's forward climb of the 0.15 m flight at 1 ms
 # reached the top for 0.19 of 16 robots with 3 iterations, 0.50 with 5, 0.69 with 10 and 0.62 with 20
-# (benchmarks/RESULTS.md, "The stairs need 10 solver iterations").
+# (benchmarks/RESULTS.md, "5491, and the stairs need 10 solver iterations").
 TERRAIN_SOLVER_ITERATIONS = 10
 
 
