@@ -112,13 +112,16 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
 def main(args: Args) -> dict:
     terrains = ("flat",) if args.terrain == "flat" else ("flat", args.terrain)
     results = {}
+    payload = {"benchmark": "env_step", "args": dataclasses.asdict(args), "device": device_info(), "results": results}
     for n in args.num_robots:
-        results[str(n)] = {t: bench(n, args, t) for t in terrains}
+        results[str(n)] = {}
+        for t in terrains:  # written after each part: a run cut by its time limit keeps what finished
+            results[str(n)][t] = bench(n, args, t)
+            write_json(args.out, payload)
         if args.terrain != "flat":
             rate = lambda t: results[str(n)][t]["pd"]["physics_steps_per_s"]  # noqa: E731
             results[str(n)][f"{args.terrain}_vs_flat"] = round(rate(args.terrain) / rate("flat"), 4)
-    payload = {"benchmark": "env_step", "args": dataclasses.asdict(args), "device": device_info(), "results": results}
-    write_json(args.out, payload)
+            write_json(args.out, payload)
     return payload
 
 
