@@ -128,12 +128,44 @@ def test_a_terrain_walk_json_goes_into_the_record(run_dir, tmp_path):
                                 "checks": {"stairs_up reached_top >= 0.8": True}}))
     out = tmp_path / "rl2ac_a1_rough"
     ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, WALKING),
-                        terrain_json=str(path)))
+                        terrain_json=(str(path),)))
     record = json.loads((out / "policy.json").read_text())
     assert record["terrain_checks"] == {"stairs_up reached_top >= 0.8": True}
+    assert record["terrain_checks_missing"] == ["rough", "flat"]
     assert record["terrain_walk"]["results"]["stairs_up"]["reached_top"] == 0.9
     # a walk JSON passed as the terrain one is refused on one line, and nothing is written
     with pytest.raises(SystemExit, match="--terrain-json .* is not a benchmarks.terrain_walk output"):
         ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
-                            terrain_json=_walk_json(tmp_path, WALKING)))
+                            terrain_json=(_walk_json(tmp_path, WALKING),)))
+    assert not (tmp_path / "o").exists()
+
+
+def _terrain_json(tmp_path, name, results, checks, checkpoint="runs/r"):
+    path = tmp_path / name
+    path.write_text(json.dumps({"benchmark": "terrain_walk", "args": {"checkpoint": checkpoint, "num_robots": 256},
+                                "results": results, "checks": checks}))
+    return str(path)
+
+
+def test_terrain_jsons_run_apart_are_merged(run_dir, tmp_path):
+    """The CPU runs the stairs and rough/flat apart: ship merges them, and refuses a mismatch."""
+    stairs = _terrain_json(tmp_path, "s.json", {"stairs_up": {"reached_top": 0.9}},
+                           {"stairs_up reached_top >= 0.8": True})
+    rest = _terrain_json(tmp_path, "r.json", {"rough": {"fall_rate": 0.0}, "flat": {"mean_vx": 0.44}},
+                         {"rough fall_rate <= 0.05": True, "flat mean_vx >= 0.45": False})
+    out = tmp_path / "rl2ac_a1_rough"
+    ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=_walk_json(tmp_path, WALKING),
+                        terrain_json=(stairs, rest)))
+    record = json.loads((out / "policy.json").read_text())
+    assert record["terrain_checks"] == {"stairs_up reached_top >= 0.8": True, "rough fall_rate <= 0.05": True,
+                                        "flat mean_vx >= 0.45": False}
+    assert record["terrain_checks_missing"] == [] and record["terrain_walk"]["merged_from"] == [stairs, rest]
+    assert set(record["terrain_walk"]["results"]) == {"stairs_up", "rough", "flat"}
+    other = _terrain_json(tmp_path, "o.json", {"flat": {"mean_vx": 0.5}}, {}, checkpoint="runs/other")
+    with pytest.raises(SystemExit, match="has checkpoint 'runs/other'"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
+                            terrain_json=(stairs, other)))
+    with pytest.raises(SystemExit, match="repeats flat"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
+                            terrain_json=(rest, _terrain_json(tmp_path, "f.json", {"flat": {"mean_vx": 0.5}}, {}))))
     assert not (tmp_path / "o").exists()

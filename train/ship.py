@@ -15,8 +15,10 @@ Issue 11's "train and ship" in one step, from a `python -m train` output folder 
 
 The walking figures come from `--walk-json` (a benchmarks.walk output measured on the GPU) or,
 without it, from running benchmarks.walk here with `--num-robots` / `--seconds`. A rough-terrain
-policy (issue 12: `--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, a
-benchmarks.terrain_walk output, whose figures and checks policy.json records too. OUT is written
+policy (issue 12: `--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, one or more
+benchmarks.terrain_walk outputs of the same checkpoint (on the CPU the stairs, the rough tile and
+flat ground are run apart); their figures and checks, merged, go into policy.json too, with the
+checks of issue 12 that none of them ran listed as missing. OUT is written
 beside itself and renamed into place when complete; an existing OUT is replaced only with
 `--force`.
 """
@@ -53,9 +55,9 @@ class Args:
     run_dir: tyro.conf.Positional[str]  # a `python -m train` output folder
     out: str = str(DEFAULT_CHECKPOINT)
     walk_json: Optional[str] = None  # a benchmarks.walk JSON of this run's policy; None: measure here
-    # a benchmarks.terrain_walk JSON of this run's policy (rough-terrain policies, issue 12): its
-    # figures and checks go into policy.json as "terrain_walk" and "terrain_checks"
-    terrain_json: Optional[str] = None
+    # benchmarks.terrain_walk JSONs of this run's policy (rough-terrain policies, issue 12), one
+    # per condition or several in one: merged into policy.json as "terrain_walk" / "terrain_checks"
+    terrain_json: tuple[str, ...] = ()
     num_robots: int = 256  # for the walk eval when measured here
     seconds: float = 10.0
     force: bool = False  # replace an existing OUT
@@ -89,6 +91,39 @@ def read_walk(path: str | pathlib.Path, benchmark: str = "walk", flag: str = "--
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"error: {flag} {path} is not a benchmarks.{benchmark} output ({e})") from None
     return payload
+
+
+def read_terrain(paths: tuple[str, ...] | list[str]) -> dict:
+    """benchmarks.terrain_walk outputs of one checkpoint under one physics and command, merged:
+    {"benchmark", "merged_from", "args": [each], "device", "physics", "results", "checks"}; a
+    one-line error when they disagree or a condition appears twice."""
+    payloads = [read_walk(p, "terrain_walk", "--terrain-json") for p in paths]
+    if len(payloads) == 1:
+        return payloads[0]
+    first = payloads[0]
+    results, checks = {}, {}
+    for path, payload in zip(paths, payloads):
+        for key in ("checkpoint", "command", "physics", "num_robots", "level"):
+            mine, theirs = (payload.get("args") or {}).get(key), (first.get("args") or {}).get(key)
+            if mine != theirs:
+                raise SystemExit(f"error: --terrain-json {path} has {key} {mine!r}, {paths[0]} has "
+                                 f"{theirs!r}; pass outputs of one checkpoint and one setting")
+        twice = sorted(set(results) & set(payload["results"]))
+        if twice:
+            raise SystemExit(f"error: --terrain-json {path} repeats {', '.join(twice)}; pass each "
+                             "condition once")
+        results.update(payload["results"])
+        checks.update(payload.get("checks", {}))
+    return {"benchmark": "terrain_walk", "merged_from": [str(p) for p in paths],
+            "args": [p.get("args") for p in payloads], "device": first.get("device"),
+            "physics": first.get("physics"), "results": results, "checks": checks}
+
+
+def missing_terrain_checks(results: dict) -> list[str]:
+    """Issue 12's conditions (benchmarks.terrain_walk.CHECKS) that the terrain outputs did not run."""
+    from benchmarks.terrain_walk import CHECKS
+
+    return [cond for cond, *_ in CHECKS if cond not in results]
 
 
 def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots: int, seconds: float) -> dict:
@@ -136,8 +171,7 @@ def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
     if out.exists() and not args.force:
         raise SystemExit(f"error: {out} exists; pass --force to replace it")
     walk_payload = read_walk(args.walk_json) if args.walk_json else None
-    terrain_payload = (read_walk(args.terrain_json, "terrain_walk", "--terrain-json")
-                       if args.terrain_json else None)
+    terrain_payload = read_terrain(args.terrain_json) if args.terrain_json else None
 
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -170,6 +204,7 @@ def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
     if terrain_payload is not None:
         record["terrain_walk"] = terrain_payload
         record["terrain_checks"] = terrain_payload.get("checks", {})
+        record["terrain_checks_missing"] = missing_terrain_checks(terrain_payload["results"])
     (tmp / "policy.json").write_text(json.dumps(record, indent=2) + "\n")
     if out.exists():
         old = out.with_name(out.name + ".old-ship")
@@ -200,6 +235,8 @@ def main(argv=None) -> int:
         print(f"MISSING  {name} (the walk eval lacks its condition)")
     for name, ok in record.get("terrain_checks", {}).items():
         print(f"{'PASS' if ok else 'FAIL'}  {name} (terrain)")
+    for cond in record.get("terrain_checks_missing", []):
+        print(f"MISSING  {cond} (no --terrain-json ran it)")
     print(f"shipped {out} (iteration {record['iteration']}, {record['env_steps']} env steps)")
     return 0
 
