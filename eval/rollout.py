@@ -34,7 +34,7 @@ class Record:
     k_hat: jax.Array  # [12] K_hat (diagonal; the diagonal of K_hat for "full")
     tau_comp: jax.Array  # [12] compensation torque of the last substep
     contact: jax.Array  # [4] foot contacts FR, FL, RR, RL (gait diagram)
-    alive: jax.Array  # [] 1 until the robot first falls
+    alive: jax.Array  # [] 1 until the robot first falls (leaving its terrain tile is not a fall)
 
 
 def k_hat_diagonal(ctrl) -> jax.Array:
@@ -93,7 +93,9 @@ def make_rollout(env, in_axes, num_steps: int, record_fn=None):
             state, alive = carry
             out = policy_lib.act(policy, state.obs)
             state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
-            alive = alive * (1.0 - state.done)
+            # metrics["fall"], not done: done also flags a truncation (a robot that walked off its
+            # tile, envs/a1/env.py), which without auto_reset walks on and is not a fall
+            alive = alive * (1.0 - state.metrics["fall"])
             return (state, alive), rec_fn(model, state, out, alive)
 
         (state, _), recs = jax.lax.scan(body, (state, jnp.ones(state.done.shape)), None, num_steps)

@@ -144,7 +144,7 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
             state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
             v_xy = state.obs["velocity"][:, :2]  # [B, 2] true body velocity
             g_xy = jax.vmap(a1_model.projected_gravity)(state.pipeline_state.qpos[:, 3:7])[:, :2]
-            alive = alive * (1.0 - jax.lax.stop_gradient(state.done))
+            alive = alive * (1.0 - jax.lax.stop_gradient(state.metrics["fall"]))
             tracking = jnp.sum((v_xy - command[:, :2]) ** 2, -1) + cfg.w_tilt * jnp.sum(g_xy ** 2, -1)
             cost = jnp.where(alive > 0, tracking, cfg.fall_cost)  # [B]
             return (state, alive), (cost, v_xy[:, 0] * alive, alive)
