@@ -453,9 +453,11 @@ REGISTRY: dict[str, Experiment] = {
                    _report_lateral, "baseline drifts right; RL2AC walks straight, gait close to original"),
         Experiment("slow_motion", "commands 0.1-0.3 m/s under a sim-to-real gap (Fig. 19-21)", slow_motion,
                    _report_slow, "hardware, command 0.2 m/s: 0.040 (baseline) vs 0.127 m/s (RL2AC)"),
+        # 8 s: a robot spawned at its 8 m tile's centre stays on it (4 m at 0.5 m/s); the next
+        # tile's noise does not meet this one's at the seam, a step of up to 2x the amplitude
         Experiment("terrains", "six terrains, plane to shrubs, at [0.5, 0, 0] (Fig. 22)", terrains, _report_terrains,
                    "21.38% better tracking on average; velocity drop 30.1% (RL2AC) vs 43.4% (baseline)",
-                   terrain=True),
+                   terrain=True, default_seconds=8.0),
         Experiment("mechanism", "what a - q encodes: tau_e vs J^T F per joint and phase (Fig. 2-3), Eq. (7) fits",
                    run=_mechanism, default_seconds=6.0,
                    paper="qualitative: normalized Kp(a - q) approximates normalized J^T F in stance (Fig. 3)"),
