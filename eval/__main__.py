@@ -43,6 +43,10 @@ class Args:
     only: Optional[str] = None
     """Comma-separated condition names to keep (the part before the first '|', e.g.
     payload_10kg,sim_to_real_0.2 for compensators); default: all of the experiment's."""
+    rl2ac_settings: Optional[str] = None
+    """RL2AC's settings for every condition instead of the experiment's (the paper's), e.g.
+    'kappa=4.5,lambda0=1,k0=5' (fields kappa, lambda0, k0, gamma0; unnamed ones take the controller's
+    defaults, rl2ac_jax/controller.py Params). The ablation modes' own overrides still apply."""
     disturbance: str = "heavy_load"
     """--experiment tune: the disturbance to tune on (heavy_load, leg_torque, lateral_torque, slow_motion)."""
     tune_steps: int = 30
@@ -95,6 +99,16 @@ def main(argv=None) -> int:
     if args.tune_steps < 1 or not args.tune_lr > 0 or args.tune_window < 0:
         return _error(f"--tune-steps must be >= 1, --tune-lr > 0, --tune-window >= 0 (got {args.tune_steps}, "
                       f"{args.tune_lr}, {args.tune_window})")
+    if args.rl2ac_settings is not None:
+        try:
+            override = experiments.parse_rl2ac_settings(args.rl2ac_settings)
+        except ValueError as e:
+            return _error(str(e))
+        gridded = [n for n in todo if n in experiments.GRIDDED or experiments.REGISTRY[n].run is not None]
+        if gridded:
+            return _error(f"--rl2ac-settings sets the settings of a sweep's conditions; {gridded[0]!r} chooses its "
+                          "own (grid or tuning): drop --rl2ac-settings or that experiment")
+        args = dataclasses.replace(args, rl2ac_settings=",".join(f"{k}={v:g}" for k, v in override.items()))
     if args.only is not None:
         wanted = {n.strip() for n in args.only.split(",") if n.strip()}
         for name in todo:

@@ -17,7 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from envs.a1 import disturbance as D
-from eval import io, plots, sweeps
+from eval import batch, io, plots, sweeps
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 DT = 0.02  # policy step
@@ -392,6 +392,33 @@ def condition_names(exp: Experiment) -> list[str]:
     return list(dict.fromkeys(c.name.split("|")[0] for c in exp.conditions()))
 
 
+# Experiments whose conditions carry their own grid of settings (--rl2ac-settings would flatten it).
+GRIDDED = ("compensators", "gain_sweep")
+RL2AC_FIELDS = batch.LAW_FIELDS["rl2ac"]
+
+
+def parse_rl2ac_settings(text: str) -> dict:
+    """'kappa=4.5,lambda0=1,k0=5' -> {"kappa": 4.5, ...}; a one-line ValueError on a bad entry."""
+    out = {}
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or key not in RL2AC_FIELDS:
+            raise ValueError(f"--rl2ac-settings entry {item!r}: write NAME=VALUE with NAME one of {', '.join(RL2AC_FIELDS)}")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--rl2ac-settings entry {item!r}: {value.strip()!r} is not a number") from None
+        if not np.isfinite(v) or v < 0 or (key in ("k0", "gamma0") and v == 0):
+            raise ValueError(f"--rl2ac-settings entry {item!r}: kappa and lambda0 must be >= 0, k0 and gamma0 > 0")
+        out[key] = v
+    if not out:
+        raise ValueError(f"--rl2ac-settings {text!r} names no setting (e.g. kappa=4.5,lambda0=1,k0=5)")
+    return out
+
+
 def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     out = Path(args.out) / exp.name
     seconds = args.seconds if args.seconds is not None else exp.default_seconds
@@ -400,6 +427,9 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     if getattr(args, "modes", None):  # --modes: every condition that runs "proposed" runs these
         modes = tuple(m.strip() for m in args.modes.split(",") if m.strip())
         conditions = [dataclasses.replace(c, modes=modes) if "proposed" in c.modes else c for c in conditions]
+    if getattr(args, "rl2ac_settings", None):  # --rl2ac-settings: RL2AC's settings everywhere
+        override = parse_rl2ac_settings(args.rl2ac_settings)
+        conditions = [dataclasses.replace(c, settings=dict(override)) for c in conditions]
     if getattr(args, "only", None):  # --only: keep the named conditions (and their grid points)
         wanted = {n.strip() for n in args.only.split(",") if n.strip()}
         conditions = [c for c in conditions if c.name.split("|")[0] in wanted]
@@ -409,12 +439,13 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     wall = time.perf_counter() - t0
     extra = exp.report(groups, rows, out) or []
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
-                "only": getattr(args, "only", None),
+                "only": getattr(args, "only", None), "rl2ac_settings": getattr(args, "rl2ac_settings", None),
                 "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)
     md = [f"# {exp.name}: {exp.description}", "", f"Policy: {policy_label}. {args.num_robots} robots per row, "
-          f"{seconds:g} s each, seed {args.seed}.", "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra
+          f"{seconds:g} s each, seed {args.seed}." + (f" RL2AC settings {args.rl2ac_settings} (--rl2ac-settings), "
+          "not the paper's." if getattr(args, "rl2ac_settings", None) else ""), "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra
     io.write_text(out / "table.md", "\n".join(md) + "\n")
     return payload
 

@@ -186,3 +186,30 @@ def test_two_modes_with_identical_settings_give_identical_robots(policy):
     for name, x in original.sample.items():
         np.testing.assert_array_equal(x, baseline.sample[name], err_msg=name)
     assert np.abs(original.path[-1, 0] - original.path[-1, 1]).max() > 1e-4  # the robots differ
+
+
+def test_cli_rl2ac_settings_replace_the_papers_in_every_proposed_row(tmp_path, capsys):
+    """--rl2ac-settings: every RL2AC row runs (and records) the given settings instead of the
+    experiment's (the fast start's Γ0 too); bad entries and gridded experiments are one-line errors."""
+    import json
+
+    from eval import __main__ as cli
+
+    argv = ["--experiment", "heavy_load", "--checkpoint", "untrained", "--num-robots", "1", "--seconds", "0.1",
+            "--modes", "baseline,proposed,no_composite", "--rl2ac-settings", "kappa=4.5, k0=5", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    payload = json.loads((tmp_path / "heavy_load" / "results.json").read_text())
+    by = {(r["condition"], r["mode"]): r["settings"] for r in payload["rows"]}
+    assert by["payload_19kg", "proposed"] == by["payload_19kg_fast_start", "proposed"] == {"kappa": 4.5, "k0": 5.0}
+    assert by["payload_19kg", "no_composite"] == {"kappa": 0.0, "k0": 5.0}  # the mode's override wins
+    assert by["payload_19kg", "baseline"] is None
+    assert payload["settings"]["rl2ac_settings"] == "kappa=4.5,k0=5"
+    assert "kappa=4.5,k0=5" in (tmp_path / "heavy_load" / "table.md").read_text()
+    for bad, words in ((["--rl2ac-settings", "kapa=1"], "write NAME=VALUE"),
+                       (["--rl2ac-settings", "k0=0"], "k0 and gamma0 > 0"),
+                       (["--rl2ac-settings", "kappa=x"], "is not a number"),
+                       (["--experiment", "gain_sweep", "--rl2ac-settings", "kappa=1"], "chooses its own")):
+        capsys.readouterr()
+        assert cli.main(["--checkpoint", "untrained", "--experiment", "heavy_load", "--out", str(tmp_path)] + bad) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and words in err and "\n" not in err, err
