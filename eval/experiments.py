@@ -167,14 +167,20 @@ def _report_terrains(groups, rows, out):
                  "Velocity on the Fig. 22 terrain stand-ins", reference=([0, 5], [0.5, 0.5]))
     _csv_rows(rows, out / "terrains.csv")
     by = {(r["condition"], r["mode"]): r for r in rows}
+    both = [t for t in FIG22_ORDER if (t, "baseline") in by and (t, "proposed") in by]
+    if not both:  # e.g. --modes proposed,no_composite: nothing to compare against
+        return ["", "The Fig. 22 comparison needs the baseline and proposed modes of a terrain; this run has none."]
     gains = [(by[t, "baseline"]["tracking_error"] - by[t, "proposed"]["tracking_error"]) / max(by[t, "baseline"]["tracking_error"], 1e-9)
-             for t in FIG22_ORDER]
+             for t in both]
 
     def drop(mode):
+        if ("plane", mode) not in by or ("shrubs", mode) not in by:
+            return float("nan")
         v0, v5 = by["plane", mode]["mean_vx"], by["shrubs", mode]["mean_vx"]
         return (v0 - v5) / v0 if abs(v0) > 1e-6 else float("nan")
 
-    return ["", f"Tracking error improvement of RL2AC over the baseline, mean over the six terrains: "
+    over = "the six terrains" if len(both) == len(FIG22_ORDER) else ", ".join(both)
+    return ["", f"Tracking error improvement of RL2AC over the baseline, mean over {over}: "
                 f"{100 * float(np.mean(gains)):.1f}% (paper: 21.38%). Velocity drop plane -> shrubs: "
                 f"baseline {100 * drop('baseline'):.1f}%, RL2AC {100 * drop('proposed'):.1f}% (paper: 43.4% vs 30.1%). "
                 "Terrains are simulation stand-ins (envs/a1/terrain.py FIG22), not the paper's real ones."]
@@ -437,12 +443,12 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
                         seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
-    extra = exp.report(groups, rows, out) or []
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
                 "only": getattr(args, "only", None), "rl2ac_settings": getattr(args, "rl2ac_settings", None),
                 "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
-    io.write_json(out / "results.json", payload)
+    io.write_json(out / "results.json", payload)  # before the report: a report's error loses no rollout
+    extra = exp.report(groups, rows, out) or []
     md = [f"# {exp.name}: {exp.description}", "", f"Policy: {policy_label}. {args.num_robots} robots per row, "
           f"{seconds:g} s each, seed {args.seed}." + (f" RL2AC settings {args.rl2ac_settings} (--rl2ac-settings), "
           "not the paper's." if getattr(args, "rl2ac_settings", None) else ""), "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra

@@ -213,3 +213,24 @@ def test_cli_rl2ac_settings_replace_the_papers_in_every_proposed_row(tmp_path, c
         assert cli.main(["--checkpoint", "untrained", "--experiment", "heavy_load", "--out", str(tmp_path)] + bad) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and words in err and "\n" not in err, err
+
+
+def test_terrains_summary_compares_only_the_terrains_that_ran_both_modes(tmp_path):
+    """Fig. 22's summary line from rows alone: the paper's two figures from baseline and proposed,
+    a plain sentence (no KeyError, which once lost a 16-minute run) when --modes drops the baseline."""
+    from eval import experiments as E
+
+    def row(t, mode, vx, err):
+        return dict(condition=t, mode=mode, value=float(E.FIG22_ORDER.index(t)), num_robots=4, mean_vx=vx,
+                    vx_ci95=[vx - 0.01, vx + 0.01], fall_rate=0.0, tracking_error=err)
+
+    rows = [row(t, m, vx, err) for t in E.FIG22_ORDER
+            for m, vx, err in (("baseline", 0.40 if t == "plane" else 0.30, 0.2), ("proposed", 0.45, 0.1))]
+    line = E._report_terrains([], rows, tmp_path)[1]
+    assert "mean over the six terrains: 50.0%" in line  # (0.2 - 0.1) / 0.2 on every terrain
+    assert "baseline 25.0%, RL2AC 0.0%" in line  # (0.40 - 0.30) / 0.40; proposed does not drop
+    line = E._report_terrains([], [r for r in rows if r["mode"] == "proposed"], tmp_path)[1]
+    assert "needs the baseline and proposed" in line
+    some = [r for r in rows if r["condition"] in ("lawn", "sand")]
+    assert "mean over lawn, sand: 50.0%" in E._report_terrains([], some, tmp_path)[1]
+    assert (tmp_path / "terrains.png").exists() and (tmp_path / "terrains.csv").exists()
