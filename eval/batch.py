@@ -26,13 +26,16 @@ from typing import Any, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.a1 import disturbance as dist_lib
 from envs.a1.env import A1Env
 from rl2ac_jax import pytree_params
 
 # Per-robot settings each law's Params takes from a row (vmapped: one program serves any grid).
-LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0"), "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0"),
+# RL2AC's k_hat_max is the projection bound on |K_hat| (controller.Params; None there is inf here).
+LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max"),
+              "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max"),
               "integral": ("ki", "tau_i_max"), "dob": ("cutoff", "d_max"), "pd": ()}
 
 
@@ -82,7 +85,8 @@ def law_params(env: A1Env, rows: Sequence[Row]) -> tuple:
     if unknown:
         raise ValueError(f"settings {unknown} are not per-robot fields of law {law!r}; choose from {fields}")
     base = env.ctrl_params
-    values = [{f: float(r.settings.get(f, getattr(base, f))) for f in fields} for r in rows]
+    default = {f: np.inf if getattr(base, f) is None else getattr(base, f) for f in fields}
+    values = [{f: float(r.settings.get(f, default[f])) for f in fields} for r in rows]
     for v in {tuple(sorted(v.items())) for v in values}:  # each robot's settings, validated as one robot's
         base.replace(**dict(v))
     per_robot = {f: jnp.asarray([v[f] for v in values], jnp.float32) for f in fields}

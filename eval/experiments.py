@@ -417,8 +417,9 @@ def parse_rl2ac_settings(text: str) -> dict:
             v = float(value)
         except ValueError:
             raise ValueError(f"--rl2ac-settings entry {item!r}: {value.strip()!r} is not a number") from None
-        if not np.isfinite(v) or v < 0 or (key in ("k0", "gamma0") and v == 0):
-            raise ValueError(f"--rl2ac-settings entry {item!r}: kappa and lambda0 must be >= 0, k0 and gamma0 > 0")
+        if not np.isfinite(v) or v < 0 or (key in ("k0", "gamma0", "k_hat_max") and v == 0):
+            raise ValueError(f"--rl2ac-settings entry {item!r}: kappa and lambda0 must be >= 0, "
+                             "k0, gamma0 and k_hat_max > 0")
         out[key] = v
     if not out:
         raise ValueError(f"--rl2ac-settings {text!r} names no setting (e.g. kappa=4.5,lambda0=1,k0=5)")

@@ -206,7 +206,8 @@ def test_cli_rl2ac_settings_replace_the_papers_in_every_proposed_row(tmp_path, c
     assert payload["settings"]["rl2ac_settings"] == "kappa=4.5,k0=5"
     assert "kappa=4.5,k0=5" in (tmp_path / "heavy_load" / "table.md").read_text()
     for bad, words in ((["--rl2ac-settings", "kapa=1"], "write NAME=VALUE"),
-                       (["--rl2ac-settings", "k0=0"], "k0 and gamma0 > 0"),
+                       (["--rl2ac-settings", "k0=0"], "k0, gamma0 and k_hat_max > 0"),
+                       (["--rl2ac-settings", "k_hat_max=0"], "k0, gamma0 and k_hat_max > 0"),
                        (["--rl2ac-settings", "kappa=x"], "is not a number"),
                        (["--experiment", "gain_sweep", "--rl2ac-settings", "kappa=1"], "chooses its own")):
         capsys.readouterr()

@@ -107,14 +107,18 @@ def test_held_out_candidates_with_different_gamma0_and_k0_share_a_batch(a1):
     from eval import batch as batch_lib
 
     rows = [batch_lib.Row(group=g, disturbance=D.none(), adapt=True, settings=s) for g, s in
-            enumerate([dict(kappa=1.0, k0=30.0, gamma0=6.0), dict(kappa=2.0, k0=5.0, gamma0=1.0), {}])]
+            enumerate([dict(kappa=1.0, k0=30.0, gamma0=6.0), dict(kappa=2.0, k0=5.0, gamma0=1.0, k_hat_max=4.0), {}])]
     params, axes = batch_lib.law_params(a1["env"], rows)
     np.testing.assert_allclose(np.asarray(params.gamma0), [6.0, 1.0, float(a1["env"].ctrl_params.gamma0)])
+    kmax = float(a1["env"].ctrl_params.k_hat_max)
+    np.testing.assert_allclose(np.asarray(params.k_hat_max), [kmax, 4.0, kmax])  # the K_hat bound, per robot
     np.testing.assert_allclose(np.asarray(params.k0), [30.0, 5.0, float(a1["env"].ctrl_params.k0)])
     assert axes.gamma0 == 0 and axes.kp is None
     bad = rows + [batch_lib.Row(group=3, disturbance=D.none(), adapt=True, settings=dict(k0=5.0, gamma0=6.0))]
     with pytest.raises(ValueError, match="gamma0"):
         batch_lib.law_params(a1["env"], bad)
+    with pytest.raises(ValueError, match="k_hat_max"):
+        batch_lib.law_params(a1["env"], rows + [batch_lib.Row(group=3, disturbance=D.none(), settings=dict(k_hat_max=-1.0))])
 
 
 def test_a1_gradient_is_zero_when_the_adapt_gate_is_off(a1):
