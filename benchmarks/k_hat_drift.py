@@ -14,6 +14,7 @@ show against time.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import tyro
@@ -26,20 +27,27 @@ SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
     "lateral_paper": dict(kappa=4.5, lambda0=1.0, k0=20.0),  # Section VII-A
     "heavy_paper": dict(kappa=1.2, lambda0=3.0, k0=20.0),  # Section VI-A
     "robust_default": dict(kappa=4.5, lambda0=1.0, k0=5.0),  # the gain sweep's (RESULTS.md)
+    "fast_start": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0),  # what catches 19 kg (RESULTS.md)
+    # The same with K_hat projected onto |K_hat| <= k_hat_max (controller.Params; default 1000):
+    "lateral_paper_kmax5": dict(kappa=4.5, lambda0=1.0, k0=20.0, k_hat_max=5.0),
+    "fast_start_kmax30": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0, k_hat_max=30.0),
 }
+DEFAULT_SETTINGS = ("lateral_paper", "heavy_paper", "robust_default")
 
 DISTURBANCES = {  # name: (disturbance, command)
     "none": (D.none(), (0.5, 0.0, 0.0)),
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0)),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0)),
+    "19kg": (D.payload(19.0), (0.5, 0.0, 0.0)),
 }
+DEFAULT_DISTURBANCES = ("none", "dumbbell_3kg_right", "sim_to_real_0.2")
 
 
 @dataclasses.dataclass(frozen=True)
 class Args:
     checkpoint: str | None = None  # default: the shipped policy
-    disturbances: tuple[str, ...] = tuple(DISTURBANCES)
-    settings: tuple[str, ...] = tuple(SETTINGS)
+    disturbances: tuple[str, ...] = DEFAULT_DISTURBANCES
+    settings: tuple[str, ...] = DEFAULT_SETTINGS
     num_robots: int = 32
     seconds: float = 20.0
     every: float = 2.0  # seconds between the reported samples
@@ -89,7 +97,34 @@ def main(args: Args) -> dict:
     payload = {"rows": rows, "rl2ac_settings": SETTINGS, "device": device_info(),
                "settings": dict(dataclasses.asdict(args), policy=label)}
     write_json(args.out, payload)
+    plot(payload, str(Path(args.out).with_suffix(".png")))
     return payload
+
+
+def plot(payload: dict, path: str) -> None:
+    """Robots alive and mean |K̂| against time: one column per disturbance, one line per setting."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dists = list(dict.fromkeys(r["condition"].split("|")[0] for r in payload["rows"]))
+    fig, axes = plt.subplots(2, len(dists), figsize=(3.6 * len(dists), 5.0), sharex=True, squeeze=False)
+    for j, d in enumerate(dists):
+        for r in (r for r in payload["rows"] if r["condition"].split("|")[0] == d):
+            name = r["condition"].split("|")[1]
+            style = dict(color="k", ls="--") if name == "pd" else {}
+            axes[0, j].plot(r["t"], r["alive"], marker=".", label=name, **style)
+            if name != "pd":
+                axes[1, j].plot(r["t"], r["k_hat_abs_mean"], marker=".", label=name)
+        axes[0, j].set(title=d, ylim=(-0.02, 1.02))
+        axes[1, j].set(xlabel="t (s)")
+    axes[0, 0].set(ylabel="robots alive")
+    axes[1, 0].set(ylabel="|K̂| of the robot mean,\nmean of 12 joints (Nm/rad)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
