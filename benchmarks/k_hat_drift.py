@@ -31,6 +31,10 @@ SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
     # The same with K_hat projected onto |K_hat| <= k_hat_max (controller.Params; default 1000):
     "lateral_paper_kmax5": dict(kappa=4.5, lambda0=1.0, k0=20.0, k_hat_max=5.0),
     "fast_start_kmax30": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0, k_hat_max=30.0),
+    # ... and with K_hat leaking at sigma 1/s (sigma-modification, controller.Params.sigma):
+    "lateral_paper_sigma0.3": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=0.3),
+    "lateral_paper_sigma1": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=1.0),
+    "fast_start_sigma0.3": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0, sigma=0.3),
 }
 DEFAULT_SETTINGS = ("lateral_paper", "heavy_paper", "robust_default")
 

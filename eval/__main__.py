@@ -45,9 +45,9 @@ class Args:
     payload_10kg,sim_to_real_0.2 for compensators); default: all of the experiment's."""
     rl2ac_settings: Optional[str] = None
     """RL2AC's settings for every condition instead of the experiment's (the paper's), e.g.
-    'kappa=4.5,lambda0=1,k0=5' (fields kappa, lambda0, k0, gamma0 and k_hat_max, the bound on |K_hat|;
-    unnamed ones take the controller's defaults, rl2ac_jax/controller.py Params). The ablation modes'
-    own overrides still apply."""
+    'kappa=4.5,lambda0=1,k0=5' (fields kappa, lambda0, k0, gamma0; and, not in the paper, k_hat_max,
+    the bound on |K_hat|, and sigma, K_hat's leakage in 1/s; unnamed ones take the controller's
+    defaults, rl2ac_jax/controller.py Params). The ablation modes' own overrides still apply."""
     disturbance: str = "heavy_load"
     """--experiment tune: the disturbance to tune on (heavy_load, leg_torque, lateral_torque, slow_motion)."""
     tune_steps: int = 30

@@ -33,9 +33,10 @@ from envs.a1.env import A1Env
 from rl2ac_jax import pytree_params
 
 # Per-robot settings each law's Params takes from a row (vmapped: one program serves any grid).
-# RL2AC's k_hat_max is the projection bound on |K_hat| (controller.Params; None there is inf here).
-LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max"),
-              "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max"),
+# RL2AC's k_hat_max is the projection bound on |K_hat| (controller.Params; None there is inf here),
+# sigma the leakage of K_hat (0: the paper's Eq. 12).
+LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
+              "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
               "integral": ("ki", "tau_i_max"), "dob": ("cutoff", "d_max"), "pd": ()}
 
 

@@ -8,7 +8,8 @@ action ``a`` and the CENet's reference ``q_ref`` (= q_r) held fixed over the pol
     Gamma   : P = Gamma^-1,  P <- (1 - dt lambda) P + dt phi phi^T      (Eq. 13, information form)
     s       = qd - alpha (q_ref - q),   alpha = Kp / Kd    (Eq. 10, K_s = K_d)
     eps     = tau_measured - tau_prev                      (Eq. 11, prediction error)
-    K_hat  <- K_hat - dt Gamma phi (s + kappa eps)^T       (Eq. 12, stance joints only)
+    K_hat  <- (1 - dt sigma) K_hat - dt Gamma phi (s + kappa eps)^T   (Eq. 12, stance joints only;
+                                                           sigma = 0 in the paper, see Params)
     tau     = stance * K_hat^T phi + Kp (a - q) - Kd qd    (Eq. 15 = Eq. 9)
 
 The gain is stepped in information form (DESIGN.md): with c = 1 - dt lambda > 0 the new P is
@@ -87,6 +88,11 @@ class Params:
     k_hat_max: projection bound on |K_hat| elementwise (None: off). The default, 1000 Nm/rad,
       is 50x the A1's Kp: it never binds in normal use and keeps K_hat finite when the
       prediction error cannot vanish (a measured torque that does not follow the command).
+    sigma: leakage rate of K_hat in 1/s (sigma-modification, K_hat' = Eq. 12 - sigma K_hat; not
+      in the paper, whose law is sigma = 0, the default). Eq. (12) has no term that pulls K_hat
+      back, and on a walking leg phi (s + kappa eps) keeps a mean of one sign, so K_hat drifts
+      for as long as a rollout lasts (RESULTS.md, "K_hat drifts"); sigma > 0 bounds it near
+      that mean / sigma at the price of a small steady bias. 0 <= dt * sigma <= 1.
     tau_limit: optional symmetric torque limit applied to the command (None: unclipped).
       Set it to the actuator's limit: then eps (Eq. 11) sees only what the actuator model
       changes (motor strength, friction), not saturation, which would wind K_hat up.
@@ -101,6 +107,7 @@ class Params:
     dt: Any = 0.001
     k_hat_max: Any = 1000.0
     tau_limit: Any = None
+    sigma: Any = 0.0
     variant: str = "diagonal"  # static (pytree aux data)
 
     def __post_init__(self):
@@ -108,7 +115,7 @@ class Params:
             raise ValueError(f"Params.variant={self.variant!r}: must be one of {VARIANTS}")
         vals = {
             name: _concrete(getattr(self, name))
-            for name in ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt")
+            for name in ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt", "sigma")
         }
         if any(v is None for v in vals.values()):
             return  # traced or a vmap axis spec: validated where it was built
@@ -119,6 +126,8 @@ class Params:
             ("lambda0", np.all(vals["lambda0"] >= 0), "must be >= 0"),
             ("k0", np.all(vals["k0"] > 0), "must be > 0"),
             ("dt", np.all(vals["dt"] > 0), "must be > 0"),
+            ("sigma", np.all(vals["sigma"] >= 0) and np.all(vals["dt"] * vals["sigma"] <= 1.0),
+             "must be >= 0 with dt * sigma <= 1"),
             (
                 "gamma0",
                 np.all(np.isfinite(vals["gamma0"])) and np.all(vals["gamma0"] > 0)
@@ -148,7 +157,7 @@ class Params:
             raise ValueError(f"Params.tau_limit={self.tau_limit!r}: must be > 0 or None")
 
 
-NUMERIC_FIELDS = ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt", "k_hat_max", "tau_limit")
+NUMERIC_FIELDS = ("kp", "kd", "kappa", "lambda0", "k0", "gamma0", "dt", "k_hat_max", "tau_limit", "sigma")
 
 
 pytree_params.register(Params, NUMERIC_FIELDS, ("variant",))
@@ -270,13 +279,15 @@ def step(
     eps = tau_measured - state.tau_prev  # Eq. (11)
     err = s + params.kappa * eps
     if params.variant == "diagonal":
-        k_hat = state.k_hat - params.dt * stance * gamma * phi * err  # Eq. (12), per joint
+        leak = 1.0 - params.dt * params.sigma  # sigma-modification (Params.sigma; 0: Eq. 12 as written)
+        k_hat = leak * state.k_hat - params.dt * stance * gamma * phi * err  # Eq. (12), per joint
         if params.k_hat_max is not None:
             k_hat = jnp.clip(k_hat, -params.k_hat_max, params.k_hat_max)
         tau_comp = stance * k_hat * phi
     else:
         # Eq. (12): K_hat is [n_in, n_out]; output joint j adapts only in stance.
-        k_hat = state.k_hat - params.dt * jnp.outer(gamma @ phi, stance * err)
+        leak = 1.0 - params.dt * params.sigma
+        k_hat = leak * state.k_hat - params.dt * jnp.outer(gamma @ phi, stance * err)
         if params.k_hat_max is not None:
             k_hat = jnp.clip(k_hat, -params.k_hat_max, params.k_hat_max)
         tau_comp = stance * (k_hat.T @ phi)

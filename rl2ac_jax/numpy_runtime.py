@@ -281,7 +281,8 @@ class ControllerParams:
 
     kappa weighs the prediction error (Eq. 12); lambda0, k0 bound the forgetting rate and the gain
     (Eq. 14); dt is the substep (s); k_hat_max the projection bound on |K_hat| (None: off);
-    tau_limit clips the command (None: unclipped).
+    tau_limit clips the command (None: unclipped); sigma the leakage of K_hat in 1/s (0: Eq. 12
+    as the paper writes it; see controller.Params).
     """
 
     kp: object = 30.0
@@ -293,6 +294,7 @@ class ControllerParams:
     dt: float = 0.001
     k_hat_max: Optional[float] = 1000.0
     tau_limit: Optional[float] = None
+    sigma: float = 0.0
     variant: str = "diagonal"
 
     def __post_init__(self):
@@ -307,6 +309,7 @@ class ControllerParams:
             ("k0", self.k0 > 0, "must be > 0"),
             ("dt", self.dt > 0, "must be > 0"),
             ("lambda0", self.dt * self.lambda0 <= 1.0, "dt * lambda0 must be <= 1"),
+            ("sigma", self.sigma >= 0 and self.dt * self.sigma <= 1.0, "must be >= 0 with dt * sigma <= 1"),
             ("gamma0", np.all(g0 > 0) if g0.ndim < 2 else bool(np.all(np.linalg.eigvalsh(g0) > 0)),
              "must be positive (definite)"),
             ("gamma0", (np.linalg.norm(g0) if g0.ndim == 2 else np.max(np.abs(g0))) < self.k0,
@@ -402,12 +405,14 @@ def controller_step(params: ControllerParams, state: ControllerState, action, q_
     eps = tau_measured - state.tau_prev  # Eq. (11)
     err = s + params.kappa * eps
     if params.variant == "diagonal":
-        k_hat = state.k_hat - params.dt * stance * gamma * phi * err  # Eq. (12), per joint
+        leak = 1.0 - params.dt * params.sigma  # sigma-modification (0: Eq. 12 as written)
+        k_hat = leak * state.k_hat - params.dt * stance * gamma * phi * err  # Eq. (12), per joint
         if params.k_hat_max is not None:
             k_hat = np.clip(k_hat, -params.k_hat_max, params.k_hat_max)
         tau_comp = stance * k_hat * phi
     else:
-        k_hat = state.k_hat - params.dt * np.outer(gamma @ phi, stance * err)  # Eq. (12), [n_in, n_out]
+        leak = 1.0 - params.dt * params.sigma
+        k_hat = leak * state.k_hat - params.dt * np.outer(gamma @ phi, stance * err)  # Eq. (12), [n_in, n_out]
         if params.k_hat_max is not None:
             k_hat = np.clip(k_hat, -params.k_hat_max, params.k_hat_max)
         tau_comp = stance * (k_hat.T @ phi)

@@ -228,6 +228,29 @@ def test_tau_limit_clips_the_command_and_stops_windup():
     assert float(jnp.max(jnp.abs(state.k_hat))) < 0.3 * 20.0 * float(jnp.max(jnp.abs(s)))
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_sigma_leaks_k_hat_by_one_minus_dt_sigma_per_substep(variant):
+    """sigma-modification: K_hat' = (1 - dt sigma) K_hat - dt Gamma phi (s + kappa eps)^T. With
+    phi = 0 the adaptive term is 0 and K_hat decays geometrically; sigma = 0 keeps it (Eq. 12)."""
+    p = C.Params(kappa=1.2, sigma=50.0, variant=variant)
+    k0 = jnp.full((N,) if variant == "diagonal" else (N, N), 2.0)
+    state = C.init(p, N).replace(k_hat=k0)
+    a, _, q, qd, tau_m, _ = _inputs(jax.random.PRNGKey(3))
+    for _ in range(10):
+        state, _ = C.step(p, state, a, a, q, qd, tau_m, jnp.ones(N))  # q_ref = a: phi = 0
+    np.testing.assert_allclose(np.asarray(state.k_hat), 2.0 * (1 - 1e-3 * 50.0) ** 10, rtol=1e-5)
+    kept = C.init(p.replace(sigma=0.0), N).replace(k_hat=k0)
+    kept, _ = C.step(p.replace(sigma=0.0), kept, a, a, q, qd, tau_m, jnp.ones(N))
+    np.testing.assert_array_equal(np.asarray(kept.k_hat), np.asarray(k0))
+    # with phi != 0 the leak adds to Eq. (12)'s step, the same step as without it
+    a, q_ref, q, qd, tau_m, stance = _inputs(jax.random.PRNGKey(4))
+    s0 = C.init(p, N).replace(k_hat=k0)
+    with_leak, _ = C.step(p, s0, a, q_ref, q, qd, tau_m, stance)
+    without, _ = C.step(p.replace(sigma=0.0), s0, a, q_ref, q, qd, tau_m, stance)
+    np.testing.assert_allclose(np.asarray(with_leak.k_hat), np.asarray(without.k_hat) - 1e-3 * 50.0 * np.asarray(k0),
+                               rtol=1e-5, atol=1e-6)
+
+
 def test_k_hat_projection_bounds_the_gain():
     p = C.Params(kappa=25.0, k_hat_max=3.0)
     state = C.init(p, N)
@@ -254,6 +277,8 @@ def test_k_hat_projection_bounds_the_gain():
         (dict(variant="tridiagonal"), "variant"),
         (dict(k_hat_max=-1.0), "k_hat_max"),
         (dict(tau_limit=0.0), "tau_limit"),
+        (dict(sigma=-0.1), "sigma"),
+        (dict(sigma=2000.0, dt=1e-3), "sigma"),
     ],
 )
 def test_invalid_params_raise(kwargs, field):

@@ -178,8 +178,8 @@ def _jax_trajectory(params, inputs, dtype):
     return [np.asarray(x) for x in out]
 
 
-@pytest.mark.parametrize("variant", ["diagonal", "full"])
-def test_numpy_rl2ac_matches_jax_over_2000_substeps(variant):
+@pytest.mark.parametrize("variant, sigma", [("diagonal", 0.0), ("full", 0.0), ("diagonal", 0.5)])
+def test_numpy_rl2ac_matches_jax_over_2000_substeps(variant, sigma):
     """The same 2000 substeps through controller.step (JAX) and numpy_runtime (float64).
 
     Against JAX in float64 (jax.enable_x64): the same equations, so <= 1e-5 relative (measured
@@ -188,7 +188,7 @@ def test_numpy_rl2ac_matches_jax_over_2000_substeps(variant):
     |JAX value| over the whole trajectory.
     """
     settings = dict(kp=c.KP, kd=c.KD, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0, dt=0.001, tau_limit=c.TORQUE_LIMIT,
-                    variant=variant)
+                    sigma=sigma, variant=variant)
     params = ctrl_lib.Params(**settings)
     inputs = _trajectory()
     assert 0.3 < inputs["stance"].mean() < 0.8 and np.abs(np.diff(inputs["stance"], axis=0)).sum() > 20
@@ -226,7 +226,7 @@ def test_controller_params_check_like_jax():
         rt.ControllerParams(lambda0=2000.0)
     with pytest.raises(ValueError, match="variant"):
         rt.ControllerParams(variant="block")
-    for bad in (dict(gamma0=25.0), dict(gamma0=-1.0), dict(kd=0.0), dict(tau_limit=-1.0)):
+    for bad in (dict(gamma0=25.0), dict(gamma0=-1.0), dict(kd=0.0), dict(tau_limit=-1.0), dict(sigma=-1.0)):
         with pytest.raises(ValueError):
             rt.ControllerParams(**bad)
         with pytest.raises(ValueError):
