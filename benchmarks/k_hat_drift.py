@@ -3,7 +3,7 @@
     python -m benchmarks.k_hat_drift --num-robots 32 --seconds 20 --out benchmarks/out/k_hat_drift.json
 
 Eq. (12) integrates K̂ by Γ φ (s + κ ε) with no leakage on K̂ itself: Eq. (14)'s forgetting bounds
-Γ, not K̂. If φ (s + κ ε) keeps a nonzero mean (a q_r that lags q, an ε that cannot vanish), K̂
+Γ, not K̂. If φ (s + κ ε) keeps a nonzero mean (a q_r that leads q by a policy step, an ε that cannot vanish), K̂
 grows for as long as the rollout runs. At 4 s the sweeps saw no harm; at the paper's 10 s the
 lateral-torque robots with RL2AC fell more than without it (RESULTS.md). This runs RL2AC for
 longer than the paper's rollouts, with and without a disturbance, and reports the robots alive
