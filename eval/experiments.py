@@ -18,7 +18,7 @@ import numpy as np
 
 from envs.a1 import disturbance as D
 from eval import batch, io, plots, sweeps
-from rl2ac_jax.controller import PAPER_SETTINGS
+from rl2ac_jax.controller import PAPER_SETTINGS, ROBUST_SETTINGS
 
 DT = 0.02  # policy step
 
@@ -481,15 +481,20 @@ RL2AC_FIELDS = batch.LAW_FIELDS["rl2ac"]
 
 
 def parse_rl2ac_settings(text: str) -> dict:
-    """'kappa=4.5,lambda0=1,k0=5' -> {"kappa": 4.5, ...}; a one-line ValueError on a bad entry."""
+    """'kappa=4.5,lambda0=1,k0=5' -> {"kappa": 4.5, ...}; a one-line ValueError on a bad entry.
+    The word 'robust' stands for ROBUST_SETTINGS; entries after it override its fields."""
     out = {}
     for item in (t.strip() for t in text.split(",")):
         if not item:
             continue
+        if item == "robust":
+            out.update(ROBUST_SETTINGS)
+            continue
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or key not in RL2AC_FIELDS:
-            raise ValueError(f"--rl2ac-settings entry {item!r}: write NAME=VALUE with NAME one of {', '.join(RL2AC_FIELDS)}")
+            raise ValueError(f"--rl2ac-settings entry {item!r}: write NAME=VALUE with NAME one of "
+                             f"{', '.join(RL2AC_FIELDS)}, or the word robust")
         try:
             v = float(value)
         except ValueError:

@@ -252,3 +252,15 @@ def test_leakage_sweep_grids_sigma_and_its_report_picks_the_best_point(tmp_path)
         row = next(line for line in text.splitlines() if line.startswith(f"| {name} |"))
         assert f"(κ {b0['kappa']:g}, k0 {b0['k0']:g}, σ 0)" in row and f"σ {b1['sigma']:g})" in row, row
     assert (tmp_path / "tracking_error_k0_20.png").exists()
+
+
+def test_rl2ac_settings_word_robust_is_the_leaky_default_and_later_entries_override_it():
+    from rl2ac_jax import controller as ctrl
+
+    assert experiments.parse_rl2ac_settings("robust") == ctrl.ROBUST_SETTINGS
+    assert ctrl.ROBUST_SETTINGS["sigma"] > 0  # the leakage that stops K̂'s drift (RESULTS.md)
+    ctrl.Params(**ctrl.ROBUST_SETTINGS)  # a valid setting
+    got = experiments.parse_rl2ac_settings("robust, sigma=0.5,k_hat_max=30")
+    assert got == {**ctrl.ROBUST_SETTINGS, "sigma": 0.5, "k_hat_max": 30.0}
+    with pytest.raises(ValueError, match="or the word robust"):
+        experiments.parse_rl2ac_settings("robustly")
