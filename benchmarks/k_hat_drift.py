@@ -35,6 +35,7 @@ SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
     "lateral_paper_sigma0.3": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=0.3),
     "lateral_paper_sigma1": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=1.0),
     "fast_start_sigma0.3": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0, sigma=0.3),
+    "heavy_paper_sigma0.3": dict(kappa=1.2, lambda0=3.0, k0=20.0, sigma=0.3),
 }
 DEFAULT_SETTINGS = ("lateral_paper", "heavy_paper", "robust_default")
 
