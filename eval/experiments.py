@@ -293,16 +293,16 @@ def _grid_key(settings: dict) -> tuple[float, float, float, float]:
 
 
 def leakage_sweep():
-    """A κ × k0 × σ grid over the paper's 10 s: Eq. (12)'s K̂ drifts for as long as a robot walks
+    """A κ × λ0 × k0 × σ grid over the paper's 10 s: Eq. (12)'s K̂ drifts for as long as a robot walks
     (benchmarks/k_hat_drift.py), and a leakage σ (σ-modification, `Params.sigma`; not in the paper)
     settles it. Does one leaky setting track under every disturbance and leave the undisturbed
     robot alone? The 4 s gain sweep cannot tell: the drift shows after it ends."""
     conds = []
     for name, (d, command) in LEAK_DISTURBANCES.items():
         conds.append(sweeps.Condition(f"{name}|pd", d, command=command, modes=("baseline",)))
-        for kappa, k0, sigma in itertools.product(GRID_KAPPA_LEAK, GRID_K0_LEAK, GRID_SIGMA):
-            conds.append(sweeps.Condition(f"{name}|k{kappa}|k0{k0}|s{sigma}", d, command=command,
-                                          settings=dict(kappa=kappa, lambda0=LEAK_LAMBDA0, k0=k0, sigma=sigma),
+        for kappa, lam, k0, sigma in itertools.product(GRID_KAPPA_LEAK, GRID_LAMBDA0_LEAK, GRID_K0_LEAK, GRID_SIGMA):
+            conds.append(sweeps.Condition(f"{name}|k{kappa}|l{lam}|k0{k0}|s{sigma}", d, command=command,
+                                          settings=dict(kappa=kappa, lambda0=lam, k0=k0, sigma=sigma),
                                           modes=("proposed",)))
     return conds
 
@@ -315,17 +315,17 @@ LEAK_DISTURBANCES = {"none": (D.none(), (0.5, 0.0, 0.0)),
 GRID_KAPPA_LEAK = (1.2, 4.5, 10.0)  # the paper's κ values (PAPER_SETTINGS)
 GRID_K0_LEAK = (5.0, 20.0)
 GRID_SIGMA = (0.0, 0.3, 1.0, 3.0)  # 1/s; 0 is the paper's law
-LEAK_LAMBDA0 = 1.0  # the paper's λ0 in three of its four experiments
+GRID_LAMBDA0_LEAK = (1.0, 3.0)  # the paper's two λ0 values
 
 
-def _leak_key(settings: dict) -> tuple[float, float, float]:
-    """(κ, k0, σ) of a leakage_sweep row."""
-    return (settings["kappa"], settings["k0"], float(settings.get("sigma", 0.0)))
+def _leak_key(settings: dict) -> tuple[float, float, float, float]:
+    """(κ, λ0, k0, σ) of a leakage_sweep row."""
+    return (settings["kappa"], settings["lambda0"], settings["k0"], float(settings.get("sigma", 0.0)))
 
 
 def _report_leakage(groups, rows, out):
-    """Score per (κ, k0, σ): mean over the disturbances of the tracking error (a fall counts as the
-    full error), as the gain sweep's; a heatmap κ × σ per k0, and per disturbance PD, the paper's
+    """Score per (κ, λ0, k0, σ): mean over the disturbances of the tracking error (a fall counts as the
+    full error), as the gain sweep's; a heatmap κ × σ per (λ0, k0), and per disturbance PD, the paper's
     law at its best (σ = 0), the best leaky point and the best-scoring setting."""
     prop = [r for r in rows if r["mode"] == "proposed"]
     base = {r["condition"].split("|")[0]: r for r in rows if r["mode"] == "baseline"}
@@ -337,32 +337,32 @@ def _report_leakage(groups, rows, out):
         return []
     score = {k: float(np.mean([per[d][k]["tracking_error"] for d in per])) for k in keys}
     best = min(score, key=score.get)
-    paper_best = min((k for k in keys if k[2] == 0.0), key=score.get, default=None)
-    for k0 in GRID_K0_LEAK:
-        if any((kp, k0, sg) not in score for kp in GRID_KAPPA_LEAK for sg in GRID_SIGMA):
+    paper_best = min((k for k in keys if k[3] == 0.0), key=score.get, default=None)
+    for lam, k0 in itertools.product(GRID_LAMBDA0_LEAK, GRID_K0_LEAK):
+        if any((kp, lam, k0, sg) not in score for kp in GRID_KAPPA_LEAK for sg in GRID_SIGMA):
             continue
-        m = np.array([[score[(kp, k0, sg)] for kp in GRID_KAPPA_LEAK] for sg in GRID_SIGMA])
+        m = np.array([[score[(kp, lam, k0, sg)] for kp in GRID_KAPPA_LEAK] for sg in GRID_SIGMA])
         plots.heatmap(m, [f"κ={k:g}" for k in GRID_KAPPA_LEAK], [f"σ={s:g}" for s in GRID_SIGMA],
-                      out / f"tracking_error_k0_{k0:g}.png",
-                      f"mean tracking error (m/s), λ0 = {LEAK_LAMBDA0:g}, k0 = {k0:g}", "m/s")
+                      out / f"tracking_error_l{lam:g}_k0_{k0:g}.png",
+                      f"mean tracking error (m/s), λ0 = {lam:g}, k0 = {k0:g}", "m/s")
     _csv_rows(rows, out / "leakage_sweep.csv")
 
     def cell(r):
         return f"{r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, {r['vx_ci95'][1]:.3f}], {r['fall_rate']:.2f}, {r['tracking_error']:.3f}"
 
     def name(k):
-        return f"(κ {k[0]:g}, k0 {k[1]:g}, σ {k[2]:g})"
+        return f"(κ {k[0]:g}, λ0 {k[1]:g}, k0 {k[2]:g}, σ {k[3]:g})"
 
     lines = ["", "v_x [95% CI], fall rate, tracking error:", "",
              "| disturbance | PD | the paper's law (σ = 0) at its best here | the best leaky setting here (σ > 0) | "
              f"the best-scoring setting {name(best)} |", "|---|---|---|---|---|"]
     for d, mine in per.items():
-        k0_ = min((k for k in mine if k[2] == 0.0), key=lambda k: mine[k]["tracking_error"], default=None)
-        k1_ = min((k for k in mine if k[2] > 0.0), key=lambda k: mine[k]["tracking_error"], default=None)
+        k0_ = min((k for k in mine if k[3] == 0.0), key=lambda k: mine[k]["tracking_error"], default=None)
+        k1_ = min((k for k in mine if k[3] > 0.0), key=lambda k: mine[k]["tracking_error"], default=None)
         lines.append(f"| {d} | {cell(base[d]) if d in base else '—'} | "
                      + (f"{name(k0_)}: {cell(mine[k0_])}" if k0_ else "—") + " | "
                      + (f"{name(k1_)}: {cell(mine[k1_])}" if k1_ else "—") + f" | {cell(mine[best])} |")
-    lines += ["", f"Mean tracking error over the {len(per)} disturbances (λ0 = {LEAK_LAMBDA0:g}): "
+    lines += ["", f"Mean tracking error over the {len(per)} disturbances: "
               + (f"PD {np.mean([b['tracking_error'] for b in base.values()]):.4f} m/s; " if base else "")
               + (f"the paper's law at its best {name(paper_best)} {score[paper_best]:.4f}; " if paper_best else "")
               + f"best {name(best)} {score[best]:.4f} m/s."]
@@ -585,7 +585,7 @@ REGISTRY: dict[str, Experiment] = {
                    "each tuned on a grid", compensators, _report_compensators, "not in the paper"),
         Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
                    gain_sweep, _report_gains, "not in the paper"),
-        Experiment("leakage_sweep", "κ x k0 x leakage σ grid over 10 s, undisturbed and under three disturbances "
+        Experiment("leakage_sweep", "κ x λ0 x k0 x leakage σ grid over 10 s, undisturbed and under three disturbances "
                    "(K̂ drift, a robust leaky default)", leakage_sweep, _report_leakage, "not in the paper"),
         Experiment("tune", "κ, λ0, k0, Γ0 tuned by gradient of a disturbed rollout (--disturbance), vs the grid "
                    "and the paper on held-out robots", run=_tune, default_seconds=5.0, paper="not in the paper"),

@@ -67,10 +67,11 @@ PAPER_SETTINGS = {
     "terrains": dict(kappa=25.0, lambda0=1.0, k0=20.0),  # Section VII-C
 }
 
-# Not the paper's: one setting for every disturbance over long rollouts. lateral_torque's
-# (kappa, lambda0, k0) with a leakage sigma = 1 /s, which stops Eq. (12)'s drift of k_hat; the best
-# mean score of the 10 s leakage sweep (RESULTS.md, "K̂ drifts"). `--rl2ac-settings robust`.
-ROBUST_SETTINGS = dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=1.0)
+# Not the paper's: one setting for every disturbance over long rollouts. heavy_load's
+# (kappa, lambda0, k0) with a leakage sigma = 0.3 /s, which stops Eq. (12)'s drift of k_hat and
+# keeps the gain under loads, the RF-leg torque, the dumbbell and the sim-to-real gap over 10-20 s
+# (RESULTS.md, "K̂ drifts"). `--rl2ac-settings robust`.
+ROBUST_SETTINGS = dict(kappa=1.2, lambda0=3.0, k0=20.0, sigma=0.3)
 
 
 _concrete = pytree_params.concrete

@@ -222,13 +222,14 @@ def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
 
 
 def test_leakage_sweep_grids_sigma_and_its_report_picks_the_best_point(tmp_path):
-    """The leakage sweep covers κ × k0 × σ (σ = 0, the paper's law, included) per disturbance, the
+    """The leakage sweep covers κ × λ0 × k0 × σ (σ = 0, the paper's law, included) per disturbance, the
     undisturbed robot among them, each a valid setting; its report names each disturbance's best
     σ = 0 and σ > 0 points and the best mean score (rows made up here)."""
     from rl2ac_jax import controller as ctrl
 
     conds = experiments.leakage_sweep()
-    per = len(experiments.GRID_KAPPA_LEAK) * len(experiments.GRID_K0_LEAK) * len(experiments.GRID_SIGMA) + 1
+    per = (len(experiments.GRID_KAPPA_LEAK) * len(experiments.GRID_LAMBDA0_LEAK) * len(experiments.GRID_K0_LEAK)
+           * len(experiments.GRID_SIGMA) + 1)
     assert len(conds) == per * len(experiments.LEAK_DISTURBANCES) and "none" in experiments.LEAK_DISTURBANCES
     assert len({c.name for c in conds}) == len(conds)
     assert 0.0 in experiments.GRID_SIGMA and max(experiments.GRID_SIGMA) > 0
@@ -244,14 +245,15 @@ def test_leakage_sweep_grids_sigma_and_its_report_picks_the_best_point(tmp_path)
         if r["mode"] == "proposed":
             score.setdefault(experiments._leak_key(r["settings"]), []).append(r["tracking_error"])
     k = min(score, key=lambda k: np.mean(score[k]))
-    assert f"the best-scoring setting (κ {k[0]:g}, k0 {k[1]:g}, σ {k[2]:g})" in text
+    assert f"the best-scoring setting (κ {k[0]:g}, λ0 {k[1]:g}, k0 {k[2]:g}, σ {k[3]:g})" in text
     for name in experiments.LEAK_DISTURBANCES:
         mine = [r for r in out if r["mode"] == "proposed" and r["condition"].startswith(f"{name}|")]
         b0 = min((r for r in mine if r["settings"]["sigma"] == 0), key=lambda r: r["tracking_error"])["settings"]
         b1 = min((r for r in mine if r["settings"]["sigma"] > 0), key=lambda r: r["tracking_error"])["settings"]
         row = next(line for line in text.splitlines() if line.startswith(f"| {name} |"))
-        assert f"(κ {b0['kappa']:g}, k0 {b0['k0']:g}, σ 0)" in row and f"σ {b1['sigma']:g})" in row, row
-    assert (tmp_path / "tracking_error_k0_20.png").exists()
+        assert f"(κ {b0['kappa']:g}, λ0 {b0['lambda0']:g}, k0 {b0['k0']:g}, σ 0)" in row, row
+        assert f"σ {b1['sigma']:g})" in row, row
+    assert (tmp_path / "tracking_error_l3_k0_20.png").exists()
 
 
 def test_rl2ac_settings_word_robust_is_the_leaky_default_and_later_entries_override_it():
