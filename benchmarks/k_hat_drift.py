@@ -22,11 +22,12 @@ import tyro
 from benchmarks._common import device_info, write_json
 from envs.a1 import disturbance as D
 from eval import policies, sweeps
+from rl2ac_jax import controller as ctrl
 
 SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
     "lateral_paper": dict(kappa=4.5, lambda0=1.0, k0=20.0),  # Section VII-A
     "heavy_paper": dict(kappa=1.2, lambda0=3.0, k0=20.0),  # Section VI-A
-    "robust_default": dict(kappa=4.5, lambda0=1.0, k0=5.0),  # the gain sweep's (RESULTS.md)
+    "robust_default": dict(kappa=4.5, lambda0=1.0, k0=5.0),  # the 4 s gain sweep's (not ROBUST_SETTINGS)
     "fast_start": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0),  # what catches 19 kg (RESULTS.md)
     # The same with K_hat projected onto |K_hat| <= k_hat_max (controller.Params; default 1000):
     "lateral_paper_kmax5": dict(kappa=4.5, lambda0=1.0, k0=20.0, k_hat_max=5.0),
@@ -35,7 +36,7 @@ SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
     "lateral_paper_sigma0.3": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=0.3),
     "lateral_paper_sigma1": dict(kappa=4.5, lambda0=1.0, k0=20.0, sigma=1.0),
     "fast_start_sigma0.3": dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=196.0, sigma=0.3),
-    "heavy_paper_sigma0.3": dict(kappa=1.2, lambda0=3.0, k0=20.0, sigma=0.3),
+    "heavy_paper_sigma0.3": dict(ctrl.ROBUST_SETTINGS),  # (1.2, 3, 20), sigma 0.3: --rl2ac-settings robust
 }
 DEFAULT_SETTINGS = ("lateral_paper", "heavy_paper", "robust_default")
 

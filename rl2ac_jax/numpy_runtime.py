@@ -404,14 +404,15 @@ def controller_step(params: ControllerParams, state: ControllerState, action, q_
     s = qd - alpha * (q_ref - q)  # Eq. (10)
     eps = tau_measured - state.tau_prev  # Eq. (11)
     err = s + params.kappa * eps
+    # sigma-modification (Params.sigma; 0: Eq. 12 as written). It leaks every joint's K_hat, in
+    # swing too: only the adaptation term is stance-gated.
+    leak = 1.0 - params.dt * params.sigma
     if params.variant == "diagonal":
-        leak = 1.0 - params.dt * params.sigma  # sigma-modification (0: Eq. 12 as written)
         k_hat = leak * state.k_hat - params.dt * stance * gamma * phi * err  # Eq. (12), per joint
         if params.k_hat_max is not None:
             k_hat = np.clip(k_hat, -params.k_hat_max, params.k_hat_max)
         tau_comp = stance * k_hat * phi
     else:
-        leak = 1.0 - params.dt * params.sigma
         k_hat = leak * state.k_hat - params.dt * np.outer(gamma @ phi, stance * err)  # Eq. (12), [n_in, n_out]
         if params.k_hat_max is not None:
             k_hat = np.clip(k_hat, -params.k_hat_max, params.k_hat_max)
