@@ -6,7 +6,9 @@
 #
 # Default list: heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
 # compensators gain_sweep (the flat-ground ones), 90 s each unless NAME:LIMIT says otherwise.
-# NUM_ROBOTS (default 256) and SECONDS_ (default: each experiment's own) pass through.
+# NUM_ROBOTS (default 256) and SECONDS_ (default: each experiment's own) pass through;
+# RL2AC_SETTINGS (e.g. "robust") goes to every experiment that does not grid its own settings,
+# and OUT_DIR (default results_gpu) names the results folder.
 # $OUT/results.tgz: the results folder (results.json, CSVs, PNGs, table.md per experiment), tarred
 # after each experiment; $OUT/log: their consoles, one after the other (8 files come back at most).
 set -u
@@ -17,14 +19,18 @@ list=("$@")
                               compensators:150 gain_sweep:150)
 extra=(--num-robots "${NUM_ROBOTS:-256}")
 [ -n "${SECONDS_:-}" ] && extra+=(--seconds "$SECONDS_")
-mkdir -p results_gpu
+dir=${OUT_DIR:-results_gpu}
+mkdir -p "$dir"
 for item in "${list[@]}"; do
   name=${item%%:*}; limit=90; [ "$item" != "$name" ] && limit=${item#*:}
+  own=()
+  case $name in compensators|gain_sweep|leakage_sweep) ;;
+    *) [ -n "${RL2AC_SETTINGS:-}" ] && own=(--rl2ac-settings "$RL2AC_SETTINGS") ;; esac
   start=$(date +%s)
-  timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" --out results_gpu 2>&1 \
+  timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" ${own[@]+"${own[@]}"} --out "$dir" 2>&1 \
     | grep -v -i warp > /tmp/log_one
   rc=${PIPESTATUS[0]}
   { echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; cat /tmp/log_one; } >> "$out/log"
   echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; tail -n 14 /tmp/log_one
-  tar czf "$out/results.tgz" results_gpu
+  tar czf "$out/results.tgz" "$dir"
 done

@@ -375,7 +375,8 @@ def compensators():
     each at its best grid point, so no law is handicapped by a bad setting."""
     # Every law at its default on the undisturbed robot too: a compensator that changes a gait with
     # nothing to compensate fights the policy (the integral law and the DOB do; RL2AC does not).
-    conds = [sweeps.Condition("nominal", D.none(), settings=dict(PAPER_SETTINGS["heavy_load"]), modes=COMPENSATOR_MODES)]
+    conds = [sweeps.Condition("nominal", D.none(), settings=dict(PAPER_SETTINGS["heavy_load"]), modes=COMPENSATOR_MODES),
+             sweeps.Condition("nominal|rl2ac|robust", D.none(), settings=dict(ROBUST_SETTINGS), modes=("proposed",))]
     for name, (d, command, paper_key) in COMPENSATOR_DISTURBANCES.items():
         s = dict(PAPER_SETTINGS[paper_key])
         conds.append(sweeps.Condition(name, d, command=command, settings=s, modes=COMPENSATOR_MODES))
@@ -386,6 +387,10 @@ def compensators():
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}|fast", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
                                           modes=("proposed",)))
+        # and the leaky one-for-all setting (`--rl2ac-settings robust`): over 10 s the paper's
+        # law drifts ("K̂ drifts" in RESULTS.md), so a comparison at the paper's durations needs it
+        conds.append(sweeps.Condition(f"{name}|rl2ac|robust", d, command=command,
+                                      settings=dict(ROBUST_SETTINGS), modes=("proposed",)))
         for ki, tmax in itertools.product(GRID_KI, GRID_TAU_I):
             conds.append(sweeps.Condition(f"{name}|integral|ki{ki}|t{tmax}", d, command=command,
                                           law_settings={"integral": dict(ki=ki, tau_i_max=tmax)}, modes=("integral",)))
@@ -420,8 +425,10 @@ def _report_compensators(groups, rows, out):
         for law in ("baseline",) + COMPENSATOR_MODES[1:]:
             default = [r for r in mine if r["condition"] == name and r["mode"] == law]
             grid_law = {"proposed": "rl2ac"}.get(law, law)
-            grid = [r for r in mine if r["condition"].startswith(f"{name}|{grid_law}|")]
-            for label, cand in (("default", default), ("best of grid", grid)):
+            grid = [r for r in mine if r["condition"].startswith(f"{name}|{grid_law}|")
+                    and not r["condition"].endswith("|robust")]
+            robust = [r for r in mine if r["condition"] == f"{name}|rl2ac|robust"] if law == "proposed" else []
+            for label, cand in (("default", default), ("robust, leaky", robust), ("best of grid", grid)):
                 if not cand:
                     continue
                 r = min(cand, key=lambda r: r["tracking_error"])
@@ -429,13 +436,16 @@ def _report_compensators(groups, rows, out):
                     ", ".join(f"{k}={v:g}" for k, v in sorted(r["settings"].items())) or "env defaults")
                 lines.append(f"| {name} | {law} ({label}) | {setting} | {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
                              f"{r['vx_ci95'][1]:.3f}] | {r['fall_rate']:.2f} | {r['tracking_error']:.3f} |")
-                if label == "best of grid" or not grid:
+                if label == "best of grid" or (label == "default" and not grid):
                     best_rows.append(dict(r, condition=name, mode=law))
+                elif label == "robust, leaky":
+                    best_rows.append(dict(r, condition=name, mode="proposed (robust)"))
         plots.law_bars([b for b in best_rows if b["condition"] == name], out / f"{name}.png",
                        f"{name}: tracking error per law (best setting)")
     _csv_rows(rows, out / "compensators.csv")
     lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
-              f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}; integral Ki × τ_i,max = "
+              f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
+              f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
               f"{GRID_KI} × {GRID_TAU_I}; DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
     return lines
 

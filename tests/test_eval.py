@@ -167,12 +167,14 @@ def _made_up_rows(conds, seed):
 def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     """The compensators experiment's conditions cover every law and grid point per disturbance,
     and its report takes each law's least-tracking-error setting (rows made up here)."""
+    from rl2ac_jax.controller import ROBUST_SETTINGS as ROBUST
+
     conds = experiments.compensators()
     names = [c.name for c in conds]
     assert len(names) == len(set(names))
     per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
-        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1
-    assert len(conds) == 1 + per * len(experiments.COMPENSATOR_DISTURBANCES)
+        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1 + 1  # + the default, + robust
+    assert len(conds) == 2 + per * len(experiments.COMPENSATOR_DISTURBANCES)
     rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
     text = "\n".join(lines)
@@ -183,7 +185,10 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
         want = f"| {name} | integral (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
         assert want in text, want
         assert f"| {name} | integral (default) | env defaults |" in text
-        rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|")]
+        rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|") and not r["condition"].endswith("|robust")]
+        rob = next(r for r in rows if r["condition"] == f"{name}|rl2ac|robust")
+        assert rob["settings"] == ROBUST and f"| {name} | proposed (robust, leaky) | " + ", ".join(
+            f"{k}={v:g}" for k, v in sorted(ROBUST.items())) + f" | {rob['mean_vx']:.3f}" in text
         assert {r["settings"]["k0"] for r in rl} == {20.0, experiments.FAST_START_19KG["k0"]}
         b = min(rl, key=lambda r: r["tracking_error"])["settings"]
         assert ", ".join(f"{k}={v:g}" for k, v in sorted(b.items())) in text
@@ -191,6 +196,7 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     assert set(conds[0].modes) == set(experiments.COMPENSATOR_MODES) and conds[0].name == "nominal"
     for law in experiments.COMPENSATOR_MODES:
         assert f"| nominal | {law} (default) |" in text, law
+    assert "| nominal | proposed (robust, leaky) |" in text
     assert (tmp_path / "nominal.png").exists()
 
 
