@@ -404,6 +404,9 @@ COMPENSATOR_DISTURBANCES = {  # name: (disturbance, command, the paper's RL2AC s
     "payload_19kg": (D.payload(19.0), (0.5, 0.0, 0.0), "heavy_load"),
     "payload_10kg": (D.payload(10.0), (0.5, 0.0, 0.0), "heavy_load"),
     "rf_torque": (D.leg_torque("FR"), (0.5, 0.0, 0.0), "leg_torque"),
+    # the one leg torque a policy can walk under here (leg_torque's "rf_torque_hip_mirrored")
+    "rf_torque_hip_mirrored": (D.leg_torque("FR", (-D.RF_LEG_TORQUE[0],) + tuple(D.RF_LEG_TORQUE[1:])),
+                               (0.5, 0.0, 0.0), "leg_torque"),
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0), "lateral_torque"),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0), "slow_motion"),
 }
