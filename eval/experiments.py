@@ -81,15 +81,18 @@ def _report_payload(groups, rows, out):
     return []
 
 
+# The RF torque with its hip part mirrored (+10.3 Nm), the one leg torque a policy walks under here.
+RF_TORQUE_HIP_MIRRORED = (-D.RF_LEG_TORQUE[0],) + tuple(D.RF_LEG_TORQUE[1:])  # (hip, thigh, calf) Nm
+
+
 def leg_torque():
     s = PAPER_SETTINGS["leg_torque"]
     # From the reset, and from 1 s on, when the robot is walking (the paper does not say which).
     # And with the hip part mirrored (+10.3 Nm): the paper describes an inward movement of the RF
     # leg; on our FR (hip axis +x) -10.3 Nm swings the foot outward (benchmarks/leg_torque_variants.py).
-    hip, thigh, calf = D.RF_LEG_TORQUE
     return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s),
             sweeps.Condition("rf_torque_from_1s", D.leg_torque("FR", onset=LEG_TORQUE_ONSET), settings=s),
-            sweeps.Condition("rf_torque_hip_mirrored", D.leg_torque("FR", (-hip, thigh, calf)), settings=s)]
+            sweeps.Condition("rf_torque_hip_mirrored", D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), settings=s)]
 
 
 LEG_TORQUE_ONSET = 1.0  # s
@@ -405,8 +408,7 @@ COMPENSATOR_DISTURBANCES = {  # name: (disturbance, command, the paper's RL2AC s
     "payload_10kg": (D.payload(10.0), (0.5, 0.0, 0.0), "heavy_load"),
     "rf_torque": (D.leg_torque("FR"), (0.5, 0.0, 0.0), "leg_torque"),
     # the one leg torque a policy can walk under here (leg_torque's "rf_torque_hip_mirrored")
-    "rf_torque_hip_mirrored": (D.leg_torque("FR", (-D.RF_LEG_TORQUE[0],) + tuple(D.RF_LEG_TORQUE[1:])),
-                               (0.5, 0.0, 0.0), "leg_torque"),
+    "rf_torque_hip_mirrored": (D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), (0.5, 0.0, 0.0), "leg_torque"),
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0), "lateral_torque"),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0), "slow_motion"),
 }
