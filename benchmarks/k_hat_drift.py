@@ -22,6 +22,7 @@ import tyro
 from benchmarks._common import device_info, write_json
 from envs.a1 import disturbance as D
 from eval import policies, sweeps
+from eval.experiments import RF_TORQUE_HIP_MIRRORED
 from rl2ac_jax import controller as ctrl
 
 SETTINGS = {  # name: RL2AC (κ, λ0, k0, Γ0)
@@ -45,6 +46,9 @@ DISTURBANCES = {  # name: (disturbance, command)
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0)),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0)),
     "19kg": (D.payload(19.0), (0.5, 0.0, 0.0)),
+    # leg_torque's one RF torque a policy walks under (eval/experiments.py); the rows then also
+    # give the FR leg's K_hat and mean compensation beside the torque they must cancel.
+    "rf_torque_hip_mirrored": (D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), (0.5, 0.0, 0.0)),
 }
 DEFAULT_DISTURBANCES = ("none", "dumbbell_3kg_right", "sim_to_real_0.2")
 
@@ -93,6 +97,7 @@ def main(args: Args) -> dict:
         r["alive"] = [float(g.mean_trace["alive"][i]) for i in idx]
         r["k_hat_abs_mean"] = [float(k_abs[i].mean()) for i in idx]
         r["k_hat_abs_max"] = [float(k_abs[i].max()) for i in idx]
+        r.update(_per_joint(g, dt))
         rows.append(r)
         print(f"{r['condition']:34s} vx {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, {r['vx_ci95'][1]:.3f}] "
               f"falls {r['fall_rate']:.2f}")
@@ -100,11 +105,40 @@ def main(args: Args) -> dict:
         print("    alive  " + " ".join(f"{a:6.2f}" for a in r["alive"]))
         print("    |K| mn " + " ".join(f"{k:6.2f}" for k in r["k_hat_abs_mean"]))
         print("    |K| mx " + " ".join(f"{k:6.2f}" for k in r["k_hat_abs_max"]))
+        tau_d = np.asarray(r["disturbance_torque"])
+        for j in np.flatnonzero(tau_d):  # the disturbed joints: what RL2AC gives against what it must
+            print(f"    joint {j:2d}: tau_d {tau_d[j]:+6.2f} Nm, mean comp {r['tau_comp_mean'][j]:+6.2f} Nm "
+                  f"(stance {r['tau_comp_stance_mean'][j]:+6.2f}), K_hat end {r['k_hat_end'][j]:+7.2f} Nm/rad, "
+                  f"|phi| {r['phi_abs_mean'][j]:.3f} rad, stance {r['stance_fraction'][j]:.2f}")
     payload = {"rows": rows, "rl2ac_settings": SETTINGS, "device": device_info(),
                "settings": dict(dataclasses.asdict(args), policy=label)}
     write_json(args.out, payload)
     plot(payload, str(Path(args.out).with_suffix(".png")))
     return payload
+
+
+def _per_joint(g, dt: float, warmup: float = 1.0) -> dict:
+    """Per joint [12], after the warm-up: the disturbance torque to cancel, RL2AC's mean
+    compensation (over robots and time, swing included: the gate gives 0 there), the mean over
+    stance only, the final mean K_hat, and, from the first robot's record, the mean |phi| =
+    |a - q_ref| and the stance fraction (Eq. 15: comp = stance * K_hat * phi)."""
+    t0 = int(round(warmup / dt))
+    tau_d = np.asarray(g.condition.disturbance.joint_torque, np.float64)  # [12]
+    comp = np.asarray(g.mean_trace["tau_comp"][t0:], np.float64)  # [T', 12]
+    s = g.sample
+    leg_contact = np.asarray(s["contact"][t0:], np.float64)  # [T', 4]
+    stance = np.repeat(leg_contact, 3, axis=-1)  # [T', 12]: a leg's three joints
+    comp0 = np.asarray(s["tau_comp"][t0:], np.float64)
+    phi = np.abs(np.asarray(s["a"][t0:], np.float64) - np.asarray(s["q_ref"][t0:], np.float64))
+    frac = stance.mean(0)
+    return {
+        "disturbance_torque": tau_d.tolist(),
+        "tau_comp_mean": comp.mean(0).tolist(),
+        "tau_comp_stance_mean": ((comp0 * stance).sum(0) / np.maximum(stance.sum(0), 1)).tolist(),
+        "k_hat_end": np.asarray(g.mean_trace["k_hat"][-1], np.float64).reshape(-1)[:12].tolist(),
+        "phi_abs_mean": phi.mean(0).tolist(),
+        "stance_fraction": frac.tolist(),
+    }
 
 
 def plot(payload: dict, path: str) -> None:
