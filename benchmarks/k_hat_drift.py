@@ -106,6 +106,8 @@ def main(args: Args) -> dict:
         print("    |K| mn " + " ".join(f"{k:6.2f}" for k in r["k_hat_abs_mean"]))
         print("    |K| mx " + " ".join(f"{k:6.2f}" for k in r["k_hat_abs_max"]))
         tau_d = np.asarray(r["disturbance_torque"])
+        if np.any(tau_d) and r["sample_robot_fell"]:
+            print("    (robot 0, whose record gives stance, |phi| and the stance mean, fell)")
         for j in np.flatnonzero(tau_d):  # the disturbed joints: what RL2AC gives against what it must
             print(f"    joint {j:2d}: tau_d {tau_d[j]:+6.2f} Nm, mean comp {r['tau_comp_mean'][j]:+6.2f} Nm "
                   f"(stance {r['tau_comp_stance_mean'][j]:+6.2f}), K_hat end {r['k_hat_end'][j]:+7.2f} Nm/rad, "
@@ -121,7 +123,8 @@ def _per_joint(g, dt: float, warmup: float = 1.0) -> dict:
     """Per joint [12], after the warm-up: the disturbance torque to cancel, RL2AC's mean
     compensation (over robots and time, swing included: the gate gives 0 there), the mean over
     stance only, the final mean K_hat, and, from the first robot's record, the mean |phi| =
-    |a - q_ref| and the stance fraction (Eq. 15: comp = stance * K_hat * phi)."""
+    |a - q_ref| and the stance fraction (Eq. 15: comp = stance * K_hat * phi), with whether that
+    robot fell."""
     t0 = int(round(warmup / dt))
     tau_d = np.asarray(g.condition.disturbance.joint_torque, np.float64)  # [12]
     comp = np.asarray(g.mean_trace["tau_comp"][t0:], np.float64)  # [T', 12]
@@ -138,6 +141,8 @@ def _per_joint(g, dt: float, warmup: float = 1.0) -> dict:
         "k_hat_end": np.asarray(g.mean_trace["k_hat"][-1], np.float64).reshape(-1)[:12].tolist(),
         "phi_abs_mean": phi.mean(0).tolist(),
         "stance_fraction": frac.tolist(),
+        # the stance mean, |phi| and stance fraction are robot 0's: a robot that fell early says little
+        "sample_robot_fell": bool(np.asarray(g.per_robot["fell"])[0]) if "fell" in g.per_robot else None,
     }
 
 

@@ -21,7 +21,8 @@ def _group(T=100, R=3):
     k_hat = np.tile(np.linspace(0, 5, T)[:, None], (1, 12)).astype(np.float32)
     mean_trace = {"tau_comp": comp, "k_hat": k_hat}
     sample = {"contact": contact, "tau_comp": comp, "a": a, "q_ref": q_ref}
-    return sweeps.Group(cond, "proposed", {}, mean_trace, sample, np.zeros((T, R, 2)))
+    per_robot = {"fell": np.array([True, False, False][:R])}
+    return sweeps.Group(cond, "proposed", per_robot, mean_trace, sample, np.zeros((T, R, 2)))
 
 
 def test_per_joint_separates_stance_from_the_swing_average():
@@ -35,6 +36,7 @@ def test_per_joint_separates_stance_from_the_swing_average():
     np.testing.assert_allclose(r["tau_comp_mean"][:3], [-0.5, -0.25, 0.125], rtol=1e-6)  # x 1/4
     np.testing.assert_allclose(r["phi_abs_mean"], 0.2, rtol=1e-5)
     np.testing.assert_allclose(r["k_hat_end"], 5.0, rtol=1e-6)
+    assert r["sample_robot_fell"] is True
 
 
 def test_per_joint_drops_the_warmup():
