@@ -376,13 +376,18 @@ def compensators():
     """Issue 14: every law on the same robots and seeds, under the paper's disturbances. Each law
     runs at its default and over a grid (one vmapped program per law), and the report compares
     each at its best grid point, so no law is handicapped by a bad setting."""
-    # Every law at its default on the undisturbed robot too: a compensator that changes a gait with
-    # nothing to compensate fights the policy (the integral law and the DOB do; RL2AC does not).
-    conds = [sweeps.Condition("nominal", D.none(), settings=dict(PAPER_SETTINGS["heavy_load"]), modes=COMPENSATOR_MODES),
-             sweeps.Condition("nominal|rl2ac|robust", D.none(), settings=dict(ROBUST_SETTINGS), modes=("proposed",))]
-    for name, (d, command, paper_key) in COMPENSATOR_DISTURBANCES.items():
+    # Every law and grid point on the undisturbed robot too: a compensator that changes a gait with
+    # nothing to compensate fights the policy (the integral law and the DOB do; RL2AC does not),
+    # and the report gives what each disturbance's best setting costs there.
+    nominal = ("nominal", (D.none(), (0.5, 0.0, 0.0), "heavy_load"))
+    conds = []
+    for name, (d, command, paper_key) in (nominal,) + tuple(COMPENSATOR_DISTURBANCES.items()):
         s = dict(PAPER_SETTINGS[paper_key])
         conds.append(sweeps.Condition(name, d, command=command, settings=s, modes=COMPENSATOR_MODES))
+        # the leaky one-for-all setting (`--rl2ac-settings robust`): over 10 s the paper's law
+        # drifts ("K̂ drifts" in RESULTS.md), so a comparison at the paper's durations needs it
+        conds.append(sweeps.Condition(f"{name}|rl2ac|robust", d, command=command,
+                                      settings=dict(ROBUST_SETTINGS), modes=("proposed",)))
         for kappa, lam in itertools.product(GRID_KAPPA, GRID_LAMBDA0):
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, k0=20.0), modes=("proposed",)))
@@ -390,10 +395,6 @@ def compensators():
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}|fast", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
                                           modes=("proposed",)))
-        # and the leaky one-for-all setting (`--rl2ac-settings robust`): over 10 s the paper's
-        # law drifts ("K̂ drifts" in RESULTS.md), so a comparison at the paper's durations needs it
-        conds.append(sweeps.Condition(f"{name}|rl2ac|robust", d, command=command,
-                                      settings=dict(ROBUST_SETTINGS), modes=("proposed",)))
         for ki, tmax in itertools.product(GRID_KI, GRID_TAU_I):
             conds.append(sweeps.Condition(f"{name}|integral|ki{ki}|t{tmax}", d, command=command,
                                           law_settings={"integral": dict(ki=ki, tau_i_max=tmax)}, modes=("integral",)))
@@ -447,11 +448,40 @@ def _report_compensators(groups, rows, out):
                     best_rows.append(dict(r, condition=name, mode="proposed (robust)"))
         plots.law_bars([b for b in best_rows if b["condition"] == name], out / f"{name}.png",
                        f"{name}: tracking error per law (best setting)")
+    lines += _undisturbed_price(rows)
     _csv_rows(rows, out / "compensators.csv")
     lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
               f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
               f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
               f"{GRID_KI} × {GRID_TAU_I}; DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
+    return lines
+
+
+def _undisturbed_price(rows) -> list[str]:
+    """Each disturbance's best grid setting per law, run on the undisturbed robot: what a setting
+    that wins under one disturbance costs a robot with nothing to compensate (v_x and tracking
+    error against PD's, same robots). Needs the nominal grid rows; [] without them (--only)."""
+    by_cond = {(r["condition"], r["mode"]): r for r in rows}
+    pd = by_cond.get(("nominal", "baseline"))
+    if pd is None:
+        return []
+    lines = ["", "What each disturbance's best setting costs undisturbed (the same setting on the nominal "
+             f"robots; PD there: v_x {pd['mean_vx']:.3f}, tracking error {pd['tracking_error']:.3f}):", "",
+             "| best under | law | setting | undisturbed v_x (m/s) [95% CI] | fall rate | tracking error (m/s) |",
+             "|---|---|---|---|---:|---:|"]
+    for name in COMPENSATOR_DISTURBANCES:
+        for law, grid_law in (("proposed", "rl2ac"), ("integral", "integral"), ("dob", "dob")):
+            grid = [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
+                    and not r["condition"].endswith("|robust")]
+            if not grid:
+                continue
+            best = min(grid, key=lambda r: r["tracking_error"])
+            twin = by_cond.get(("nominal" + best["condition"][len(name):], best["mode"]))
+            if twin is None:
+                continue
+            setting = ", ".join(f"{k}={v:g}" for k, v in sorted((best["settings"] or {}).items())) or "env defaults"
+            lines.append(f"| {name} | {law} | {setting} | {twin['mean_vx']:.3f} [{twin['vx_ci95'][0]:.3f}, "
+                         f"{twin['vx_ci95'][1]:.3f}] | {twin['fall_rate']:.2f} | {twin['tracking_error']:.3f} |")
     return lines
 
 

@@ -174,7 +174,7 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     assert len(names) == len(set(names))
     per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
         experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1 + 1  # + the default, + robust
-    assert len(conds) == 2 + per * len(experiments.COMPENSATOR_DISTURBANCES)
+    assert len(conds) == per * (1 + len(experiments.COMPENSATOR_DISTURBANCES))  # nominal runs the grids too
     rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
     text = "\n".join(lines)
@@ -198,6 +198,22 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
         assert f"| nominal | {law} (default) |" in text, law
     assert "| nominal | proposed (robust, leaky) |" in text
     assert (tmp_path / "nominal.png").exists()
+    # each disturbance's best grid setting per law, looked up on the undisturbed robots
+    assert "What each disturbance's best setting costs undisturbed" in text
+    by = {(r["condition"], r["mode"]): r for r in rows}
+    for name in experiments.COMPENSATOR_DISTURBANCES:
+        for grid_law, mode in (("rl2ac", "proposed"), ("integral", "integral"), ("dob", "dob")):
+            grid = [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
+                    and not r["condition"].endswith("|robust")]
+            best = min(grid, key=lambda r: r["tracking_error"])
+            twin = by[("nominal" + best["condition"][len(name):], mode)]
+            assert twin["settings"] == best["settings"]
+            setting = ", ".join(f"{k}={v:g}" for k, v in sorted(best["settings"].items()))
+            assert (f"| {name} | {mode} | {setting} | {twin['mean_vx']:.3f} [{twin['vx_ci95'][0]:.3f}, "
+                    f"{twin['vx_ci95'][1]:.3f}] | {twin['fall_rate']:.2f} | {twin['tracking_error']:.3f} |") in text
+    # without the nominal rows (--only) the section is left out, not filled with the wrong robots
+    rest = [r for r in rows if not r["condition"].startswith("nominal")]
+    assert not any("costs undisturbed" in ln for ln in experiments._report_compensators([], rest, tmp_path))
 
 
 def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
