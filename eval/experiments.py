@@ -430,9 +430,7 @@ def _report_compensators(groups, rows, out):
             continue
         for law in ("baseline",) + COMPENSATOR_MODES[1:]:
             default = [r for r in mine if r["condition"] == name and r["mode"] == law]
-            grid_law = {"proposed": "rl2ac"}.get(law, law)
-            grid = [r for r in mine if r["condition"].startswith(f"{name}|{grid_law}|")
-                    and not r["condition"].endswith("|robust")]
+            grid = _grid_rows(mine, name, {"proposed": "rl2ac"}.get(law, law))
             robust = [r for r in mine if r["condition"] == f"{name}|rl2ac|robust"] if law == "proposed" else []
             for label, cand in (("default", default), ("robust, leaky", robust), ("best of grid", grid)):
                 if not cand:
@@ -471,8 +469,7 @@ def _undisturbed_price(rows) -> list[str]:
              "|---|---|---|---|---:|---:|"]
     for name in COMPENSATOR_DISTURBANCES:
         for law, grid_law in (("proposed", "rl2ac"), ("integral", "integral"), ("dob", "dob")):
-            grid = [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
-                    and not r["condition"].endswith("|robust")]
+            grid = _grid_rows(rows, name, grid_law)
             if not grid:
                 continue
             best = min(grid, key=lambda r: r["tracking_error"])
@@ -482,7 +479,14 @@ def _undisturbed_price(rows) -> list[str]:
             setting = ", ".join(f"{k}={v:g}" for k, v in sorted((best["settings"] or {}).items())) or "env defaults"
             lines.append(f"| {name} | {law} | {setting} | {twin['mean_vx']:.3f} [{twin['vx_ci95'][0]:.3f}, "
                          f"{twin['vx_ci95'][1]:.3f}] | {twin['fall_rate']:.2f} | {twin['tracking_error']:.3f} |")
-    return lines
+    return lines if len(lines) > 5 else []  # a header with no row says nothing
+
+
+def _grid_rows(rows, name: str, grid_law: str) -> list[dict]:
+    """The rows of one disturbance's grid for one law ("rl2ac", "integral", "dob"), without the
+    leaky robust row, which the report shows on its own."""
+    return [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
+            and not r["condition"].endswith("|robust")]
 
 
 # ---- running -----------------------------------------------------------------------------------

@@ -214,6 +214,8 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     # without the nominal rows (--only) the section is left out, not filled with the wrong robots
     rest = [r for r in rows if not r["condition"].startswith("nominal")]
     assert not any("costs undisturbed" in ln for ln in experiments._report_compensators([], rest, tmp_path))
+    only_nominal = [r for r in rows if r["condition"].startswith("nominal")]
+    assert not any("costs undisturbed" in ln for ln in experiments._report_compensators([], only_nominal, tmp_path))
 
 
 def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
