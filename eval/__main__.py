@@ -38,7 +38,8 @@ class Args:
     """RL2AC variant: diagonal or full."""
     modes: Optional[str] = None
     """Comma-separated modes for every condition that runs 'proposed' (eval/sweeps.py MODE_SPECS:
-    original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob);
+    original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob,
+    integral_now, dob_now);
     default: each experiment's own."""
     only: Optional[str] = None
     """Comma-separated condition names to keep (the part before the first '|', e.g.

@@ -13,7 +13,7 @@ from eval import io  # noqa: E402
 
 COLORS = {"original": "tab:green", "baseline": "tab:red", "proposed": "tab:blue", "no_composite": "tab:cyan",
           "no_forgetting": "tab:purple", "ungated": "tab:olive", "full": "tab:gray", "integral": "tab:orange",
-          "dob": "tab:brown", "proposed (robust)": "tab:pink"}  # every mode of eval/sweeps.py MODE_SPECS,
+          "dob": "tab:brown", "integral_now": "gold", "dob_now": "sienna", "proposed (robust)": "tab:pink"}  # every mode of eval/sweeps.py MODE_SPECS,
 # and the compensators report's leaky RL2AC row
 JOINTS = [f"{leg} {j}" for leg in c.LEG_NAMES for j in ("hip", "thigh", "calf")]
 

@@ -16,8 +16,8 @@ differs.
 
 Issue 14's modes run the alternatives on the same robots and seeds (`MODE_SPECS`): RL2AC's
 ablations "no_composite" (kappa = 0), "no_forgetting" (lambda0 = 0), "ungated" (no stance
-gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob"
-(rl2ac_jax/laws.py). Robots of the same (law, variant) share one program; the original,
+gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob", with
+"integral_now" and "dob_now" referenced to the CENet's reference for now (rl2ac_jax/laws.py). Robots of the same (law, variant) share one program; the original,
 baseline, proposed and the settings-only ablations all run in the RL2AC program.
 
 Each robot is a `Row` (eval/batch.py, which stacks rows into a batch); the jitted programs come
@@ -63,6 +63,8 @@ MODE_SPECS = {
     "full": ModeSpec(variant="full"),
     "integral": ModeSpec(law="integral"),
     "dob": ModeSpec(law="dob"),
+    "integral_now": ModeSpec(law="integral_now"),
+    "dob_now": ModeSpec(law="dob_now"),
 }
 MODES = tuple(MODE_SPECS)
 CLIMB_HEIGHT = 0.3  # m: a robot "climbed" the stairs when its base rose two 0.15 m steps (Fig. 9)

@@ -22,6 +22,10 @@ No acceleration is differentiated: with p = Q(s) (w_c J_n qd + tau_o),
 The observer runs every substep; its estimate acts only on stance joints (a swinging leg's
 "disturbance" is its own swing). J_n: the diagonal of the joint-space mass matrix at the default
 pose (`envs.a1.model.nominal_inertia`).
+
+`reference="now"` (law "dob_now"): the policy's load is Kp (a - r) with r the CENet's reference
+for now (rl2ac_jax/reference.py) instead of its 20 ms-ahead q_ref, whose lead on a stance leg
+reads as a disturbance.
 """
 
 from __future__ import annotations
@@ -35,6 +39,9 @@ from flax import struct
 
 from rl2ac_jax import controller as C
 from rl2ac_jax import pytree_params
+from rl2ac_jax import reference as reference_lib
+
+REFERENCES = ("q_ref", "now")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,6 +51,8 @@ class Params:
     kp, kd: PD gains of Eq. (2). inertia: J_n, kg m^2, scalar or [n]. cutoff: w_c, rad/s.
     d_max: bound of |d_hat|, Nm. dt: substep, s. tau_limit: optional torque limit.
     nominal_load: subtract the policy's load Kp (a - q_ref) from the measured torque, static.
+    reference: "q_ref" (default) or "now" (the reference for now, reference.py), static.
+    policy_dt: the policy step, s (the ramp of reference "now").
     """
 
     kp: Any = 20.0
@@ -53,39 +62,49 @@ class Params:
     d_max: Any = 20.0
     dt: Any = 0.001
     tau_limit: Any = None
+    policy_dt: Any = 0.02
     nominal_load: bool = True  # static
+    reference: str = "q_ref"  # static
 
     def __post_init__(self):
-        pytree_params.check(self, positive=("kp", "kd", "inertia", "cutoff", "d_max", "dt"),
+        if self.reference not in REFERENCES:
+            raise ValueError(f"Params.reference={self.reference!r}: must be one of {REFERENCES}")
+        pytree_params.check(self, positive=("kp", "kd", "inertia", "cutoff", "d_max", "dt", "policy_dt"),
                             optional_positive=("tau_limit",))
         c, dt = pytree_params.concrete(self.cutoff), pytree_params.concrete(self.dt)
         if c is not None and dt is not None and not (c * dt <= 1.0).all():
             raise ValueError(f"Params.cutoff={self.cutoff!r}: cutoff * dt must be <= 1 (forward Euler)")
 
 
-pytree_params.register(Params, ("kp", "kd", "inertia", "cutoff", "d_max", "dt", "tau_limit"), ("nominal_load",))
+pytree_params.register(Params, ("kp", "kd", "inertia", "cutoff", "d_max", "dt", "tau_limit", "policy_dt"),
+                       ("nominal_load", "reference"))
 
 
 @struct.dataclass
 class State:
     """p: the observer's filter state [n]; d_hat: the estimate [n]; tau_prev: last command [n];
-    tau_comp: the compensation -stance d_hat of the last substep [n]."""
+    tau_comp: the compensation -stance d_hat of the last substep [n]; ref: the reference for now
+    (reference.State; used by reference "now")."""
 
     p: jax.Array
     d_hat: jax.Array
     tau_prev: jax.Array
     tau_comp: jax.Array
+    ref: reference_lib.State
 
 
 def init(params: Params, num_joints: int) -> State:
     zeros = jnp.zeros((num_joints,), jnp.float32)
-    return State(p=zeros, d_hat=zeros, tau_prev=zeros, tau_comp=zeros)
+    return State(p=zeros, d_hat=zeros, tau_prev=zeros, tau_comp=zeros, ref=reference_lib.init(num_joints))
 
 
 def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stance):
     """One substep (all [n]): update the observer with the last substep's measured torque, then
     command PD minus the stance-gated estimate."""
     w, jn = params.cutoff, params.inertia
+    ref = state.ref
+    if params.reference == "now":
+        ref, q_ref = reference_lib.now(ref, q_ref, q, params.dt, params.policy_dt)
     tau_o = tau_measured - params.kp * (action - q_ref) if params.nominal_load else tau_measured
     p = state.p + params.dt * w * (w * jn * qd + tau_o - state.p)
     d_hat = jnp.clip(w * jn * qd - p, -params.d_max, params.d_max)
@@ -93,4 +112,4 @@ def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stanc
     tau = tau_comp + C.pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:
         tau = jnp.clip(tau, -params.tau_limit, params.tau_limit)
-    return State(p=p, d_hat=d_hat, tau_prev=tau, tau_comp=tau_comp), tau
+    return State(p=p, d_hat=d_hat, tau_prev=tau, tau_comp=tau_comp, ref=ref), tau

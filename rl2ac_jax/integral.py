@@ -4,6 +4,7 @@ One call of :func:`step` is one 1 kHz substep for one robot, with the controller
 (`rl2ac_jax.controller.step`'s arguments and return):
 
     e      = q_ref - q          (error = "q_ref", default)   or   a - q   (error = "action")
+             or r - q, r the CENet's reference for now (error = "q_ref_now", rl2ac_jax/reference.py)
     xi    <- clip(xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)    (stance-gated, anti-windup)
     tau    = Kp (a - q) - Kd qd + stance Ki xi
 
@@ -19,6 +20,10 @@ policy expects the joint to be next (the reference RL2AC's Eq. 10 tracks), so q_
 zero in the conditions the policy knows and nonzero only under a disturbance it does not. On the
 toy plant (eval/plant.py) this is the difference between removing the disturbance and moving
 the joint to a (tests/test_compensators.py).
+
+`error="q_ref_now"` (law "integral_now"): q_r is the prediction for the *next* policy step, 20 ms
+ahead, so on a stance leg q_r - q is biased in the direction of travel even undisturbed; this
+compares q with the straight line between the last two predictions instead (reference.py).
 """
 
 from __future__ import annotations
@@ -32,8 +37,9 @@ from flax import struct
 
 from rl2ac_jax import controller as C
 from rl2ac_jax import pytree_params
+from rl2ac_jax import reference
 
-ERRORS = ("q_ref", "action")
+ERRORS = ("q_ref", "action", "q_ref_now")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,7 +48,9 @@ class Params:
 
     kp, kd: PD gains of Eq. (2). ki: integral gain, Nm / (rad s). tau_i_max: anti-windup bound
     of |Ki xi|, Nm. dt: substep, s. tau_limit: optional torque limit of the command.
-    error: "q_ref" (q_ref - q, default) or "action" (a - q), static.
+    error: "q_ref" (q_ref - q, default), "action" (a - q) or "q_ref_now" (r - q, r the reference
+    for now between the last two q_ref, reference.py), static. policy_dt: the policy step, s
+    (the ramp of "q_ref_now"; the env checks it against its own).
     """
 
     kp: Any = 20.0
@@ -51,40 +59,48 @@ class Params:
     tau_i_max: Any = 10.0
     dt: Any = 0.001
     tau_limit: Any = None
+    policy_dt: Any = 0.02
     error: str = "q_ref"  # static
 
     def __post_init__(self):
         if self.error not in ERRORS:
             raise ValueError(f"Params.error={self.error!r}: must be one of {ERRORS}")
-        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt"), optional_positive=("tau_limit",))
+        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"), optional_positive=("tau_limit",))
 
 
-pytree_params.register(Params, ("kp", "kd", "ki", "tau_i_max", "dt", "tau_limit"), ("error",))
+pytree_params.register(Params, ("kp", "kd", "ki", "tau_i_max", "dt", "tau_limit", "policy_dt"), ("error",))
 
 
 @struct.dataclass
 class State:
     """xi: the stance-gated integral of the error [n] (rad s); tau_prev: last command [n];
-    tau_comp: the integral term stance Ki xi of the last substep [n]."""
+    tau_comp: the integral term stance Ki xi of the last substep [n]; ref: the reference for now
+    (reference.State; carried whatever the error, used by "q_ref_now")."""
 
     xi: jax.Array
     tau_prev: jax.Array
     tau_comp: jax.Array
+    ref: reference.State
 
 
 def init(params: Params, num_joints: int) -> State:
     zeros = jnp.zeros((num_joints,), jnp.float32)
-    return State(xi=zeros, tau_prev=zeros, tau_comp=zeros)
+    return State(xi=zeros, tau_prev=zeros, tau_comp=zeros, ref=reference.init(num_joints))
 
 
 def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stance):
     """One substep (all [n]); tau_measured is unused (the law needs no torque sensing)."""
     del tau_measured
-    e = (q_ref if params.error == "q_ref" else action) - q
+    ref = state.ref
+    if params.error == "q_ref_now":
+        ref, target = reference.now(ref, q_ref, q, params.dt, params.policy_dt)
+    else:
+        target = q_ref if params.error == "q_ref" else action
+    e = target - q
     bound = params.tau_i_max / params.ki
     xi = jnp.clip(state.xi + params.dt * stance * e, -bound, bound)
     tau_comp = stance * params.ki * xi
     tau = tau_comp + C.pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:
         tau = jnp.clip(tau, -params.tau_limit, params.tau_limit)
-    return State(xi=xi, tau_prev=tau, tau_comp=tau_comp), tau
+    return State(xi=xi, tau_prev=tau, tau_comp=tau_comp, ref=ref), tau

@@ -10,7 +10,9 @@ every joint). Adding a compensator means adding its module and one line to `LAWS
     "rl2ac"         Eq. (9)-(15), rl2ac_jax/controller.py
     "rl2ac_ungated" the same law adapting and compensating on every joint, stance or swing
     "integral"      rl2ac_jax/integral.py
+    "integral_now"  the same, its error referenced to the CENet's reference for now (reference.py)
     "dob"           rl2ac_jax/dob.py
+    "dob_now"       the same, the policy's load referenced to the reference for now
 
 RL2AC's other ablations are settings, not laws: no composite term (kappa = 0), no forgetting
 (lambda0 = 0), the full 12 x 12 variant (Params.variant = "full").
@@ -69,11 +71,13 @@ class Law:
     uses_q_ref: bool = True  # action [24] = [a, q_r - q_default]; False: action [12], q_ref = a
     gated: bool = True  # stance = foot contact x adapt; False: adapt on every joint
     needs_stance: bool = True  # False (PD): the env skips the contact test
+    static: tuple = ()  # ((field, value), ...): static settings this law fixes on its Params
 
     def make_params(self, kp, kd, tau_limit=None, variant: str = "diagonal", **settings):
         """This law's Params with the env's gains; `variant` only for the RL2AC laws."""
         if self.params is controller.Params:
             settings = {"variant": variant, **settings}
+        settings = {**dict(self.static), **settings}
         return self.params(kp=kp, kd=kd, tau_limit=tau_limit, **settings)
 
 
@@ -82,7 +86,9 @@ LAWS = {
     "rl2ac": Law("rl2ac", controller.Params, controller.init, controller.step),
     "rl2ac_ungated": Law("rl2ac_ungated", controller.Params, controller.init, controller.step, gated=False),
     "integral": Law("integral", integral.Params, integral.init, integral.step),
+    "integral_now": Law("integral_now", integral.Params, integral.init, integral.step, static=(("error", "q_ref_now"),)),
     "dob": Law("dob", dob.Params, dob.init, dob.step),
+    "dob_now": Law("dob_now", dob.Params, dob.init, dob.step, static=(("reference", "now"),)),
 }
 NAMES = tuple(LAWS)
 

@@ -39,7 +39,8 @@ def _run(name, z=None, steps=2):
 
 def test_action_layout_and_state_come_from_the_law():
     sizes = {name: A1Env(controller=name, **QUIET).action_size for name in laws.NAMES}
-    assert sizes == {"pd": 12, "rl2ac": 24, "rl2ac_ungated": 24, "integral": 24, "dob": 24}
+    assert sizes == {"pd": 12, "rl2ac": 24, "rl2ac_ungated": 24, "integral": 24, "integral_now": 24, "dob": 24,
+                     "dob_now": 24}
     assert isinstance(A1Env(controller="integral", **QUIET).ctrl_params, integral.Params)
     env = A1Env(controller="dob", **QUIET)
     np.testing.assert_allclose(np.asarray(env.ctrl_params.inertia), a1_model.nominal_inertia(env.mj_model))
@@ -88,6 +89,17 @@ def test_integral_and_dob_compensate_a_standing_robot():
         else:
             gate = np.repeat(on, 3).astype(np.float32)
             np.testing.assert_allclose(np.asarray(ctrl.tau_comp), -gate * np.asarray(ctrl.d_hat), rtol=1e-6)
+
+
+def test_the_now_laws_fix_their_reference_and_take_the_envs_policy_step():
+    i_now, d_now = A1Env(controller="integral_now", **QUIET), A1Env(controller="dob_now", **QUIET)
+    assert (i_now.ctrl_params.error, d_now.ctrl_params.reference) == ("q_ref_now", "now")
+    assert A1Env(controller="integral", **QUIET).ctrl_params.error == "q_ref"
+    assert i_now.ctrl_params.policy_dt == d_now.ctrl_params.policy_dt == pytest.approx(i_now.dt)
+    coarse = A1Env(controller="integral_now", sim_dt=0.005, n_substeps=4, **QUIET)
+    assert (coarse.ctrl_params.dt, coarse.ctrl_params.policy_dt) == (0.005, pytest.approx(0.02))
+    with pytest.raises(ValueError, match=r"^ctrl_params.policy_dt=0.01 differs from the env's policy step"):
+        A1Env(controller="integral_now", ctrl_params=integral.Params(kp=30.0, policy_dt=0.01, error="q_ref_now"))
 
 
 def test_bad_controller_choices_are_one_line_errors():

@@ -302,6 +302,10 @@ class A1Env(Env):
         if isinstance(law_dt, (int, float)) and abs(law_dt - config.sim_dt) > 1e-12:
             raise ValueError(f"ctrl_params.dt={law_dt!r} differs from EnvConfig.sim_dt={config.sim_dt!r}: "
                              f"build the params with dt={config.sim_dt!r}")
+        law_policy_dt = getattr(self.ctrl_params, "policy_dt", None)
+        if isinstance(law_policy_dt, (int, float)) and abs(law_policy_dt - self.dt) > 1e-12:
+            raise ValueError(f"ctrl_params.policy_dt={law_policy_dt!r} differs from the env's policy step "
+                             f"sim_dt * n_substeps = {self.dt!r}: build the params with policy_dt={self.dt!r}")
         if getattr(self.ctrl_params, "variant", config.variant) != config.variant:
             raise ValueError(
                 f"ctrl_params.variant={self.ctrl_params.variant!r} differs from EnvConfig.variant={config.variant!r}"
@@ -327,6 +331,8 @@ class A1Env(Env):
         """The A1's settings of the alternative laws (issue 14's grids tune them): DOB's nominal
         inertia J_n is the joint-space mass matrix diagonal at the home pose."""
         step = {"dt": self.config.sim_dt} if "dt" in {f.name for f in dataclasses.fields(self.law.params)} else {}
+        if self.law.params in (dob_lib.Params, integral_lib.Params):
+            step["policy_dt"] = self.dt  # the ramp of the reference for now (rl2ac_jax/reference.py)
         if self.law.params is dob_lib.Params:
             return dict(inertia=a1_model.nominal_inertia(self.mj_model), cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX, **step)
         if self.law.params is integral_lib.Params:

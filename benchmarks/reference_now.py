@@ -1,0 +1,81 @@
+"""Benchmark: is the q_r lead what makes the integral law and the DOB change the undisturbed gait?
+(MJX, CPU, about 15 minutes at the defaults)
+
+    python -m benchmarks.reference_now --num-robots 16 --seconds 10 --out benchmarks/out/reference_now.json
+
+Undisturbed, the integral law walks faster than commanded and the DOB slower (RESULTS.md,
+compensators). The CENet's q_r is the joint position expected at the *next* policy step, so on a
+stance leg q_r - q is biased in the direction of travel. "integral_now" and "dob_now" reference
+the same laws to the straight line between the last two predictions, the reference for now
+(rl2ac_jax/reference.py). This runs PD and the four laws at their defaults on the same robots,
+undisturbed and under the compensators experiment's disturbances the policy walks under, and
+prints, per row, v_x [95% CI], fall rate, tracking error and, for the first robot after the first
+second, the mean compensation torque on each stance thigh and calf (FR, FL, RR, RL).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import tyro
+
+from benchmarks._common import device_info, write_json
+from envs.a1 import disturbance as D
+from eval import experiments, policies, sweeps
+from rl2ac_jax.controller import PAPER_SETTINGS
+
+MODES = ("baseline", "integral", "integral_now", "dob", "dob_now")
+DISTURBANCES = ("payload_10kg", "rf_torque_hip_mirrored", "dumbbell_3kg_right", "sim_to_real_0.2")
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    checkpoint: str | None = None  # default: the shipped policy
+    num_robots: int = 16
+    seconds: float = 10.0
+    warmup: float = 1.0  # seconds left out of the means
+    seed: int = 0
+    only: str | None = None  # comma-separated subset of nominal + DISTURBANCES
+    out: str = "benchmarks/out/reference_now.json"
+
+
+def stance_torque(g: sweeps.Group, warmup_steps: int) -> list[float]:
+    """Mean tau_comp [12] of robot 0 over its stance samples after the warm-up (rad-free, Nm)."""
+    tau = np.asarray(g.sample["tau_comp"][warmup_steps:])  # [T, 12]
+    stance = np.repeat(np.asarray(g.sample["contact"][warmup_steps:]) > 0.5, 3, axis=1)  # [T, 12]
+    n = np.maximum(stance.sum(0), 1)
+    return ((tau * stance).sum(0) / n).round(3).tolist()
+
+
+def main(args: Args) -> dict:
+    names = ("nominal",) + DISTURBANCES
+    keep = names if args.only is None else tuple(s.strip() for s in args.only.split(","))
+    bad = sorted(set(keep) - set(names))
+    if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
+        raise SystemExit(f"error: need --only within {names} (got {bad or keep}), --num-robots >= 1 and "
+                         f"--seconds > --warmup >= 0 (got {args.num_robots}, {args.seconds}, {args.warmup})")
+    policy, label = policies.resolve(args.checkpoint)
+    table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
+    conds = [sweeps.Condition(n, table[n][0], command=table[n][1], settings=dict(PAPER_SETTINGS[table[n][2]]),
+                              modes=MODES) for n in keep]
+    groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
+                        warmup=args.warmup, progress=False)
+    rows = []
+    for g in groups:
+        r = sweeps.summary_row(g)
+        t0 = int(round(args.warmup / (args.seconds / g.sample["q"].shape[0])))
+        r["robot0_stance_tau_comp"] = stance_torque(g, t0)
+        rows.append(r)
+        legs = np.asarray(r["robot0_stance_tau_comp"]).reshape(4, 3)[:, 1:]  # thigh, calf per leg
+        print(f"{r['condition']:24s} {r['mode']:13s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
+              f"{r['vx_ci95'][1]:.3f}]  falls {r['fall_rate']:.2f}  track {r['tracking_error']:.3f}  "
+              "stance tau_comp (thigh, calf) " + " ".join(f"{t:+.2f},{c:+.2f}" for t, c in legs))
+    payload = {"rows": rows, "modes": MODES, "device": device_info(),
+               "settings": dict(dataclasses.asdict(args), policy=label)}
+    write_json(args.out, payload)
+    return payload
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
