@@ -37,6 +37,7 @@ class Args:
     warmup: float = 1.0  # seconds left out of the means
     seed: int = 0
     only: str | None = None  # comma-separated subset of nominal + DISTURBANCES
+    modes: str | None = None  # comma-separated subset of MODES
     out: str = "benchmarks/out/reference_now.json"
 
 
@@ -51,14 +52,16 @@ def stance_torque(g: sweeps.Group, warmup_steps: int) -> list[float]:
 def main(args: Args) -> dict:
     names = ("nominal",) + DISTURBANCES
     keep = names if args.only is None else tuple(s.strip() for s in args.only.split(","))
-    bad = sorted(set(keep) - set(names))
+    modes = MODES if args.modes is None else tuple(s.strip() for s in args.modes.split(","))
+    bad = sorted(set(keep) - set(names)) + sorted(set(modes) - set(MODES))
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
-        raise SystemExit(f"error: need --only within {names} (got {bad or keep}), --num-robots >= 1 and "
-                         f"--seconds > --warmup >= 0 (got {args.num_robots}, {args.seconds}, {args.warmup})")
+        raise SystemExit(f"error: need --only within {names} and --modes within {MODES} (got {bad}), "
+                         f"--num-robots >= 1 and --seconds > --warmup >= 0 "
+                         f"(got {args.num_robots}, {args.seconds}, {args.warmup})")
     policy, label = policies.resolve(args.checkpoint)
     table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
     conds = [sweeps.Condition(n, table[n][0], command=table[n][1], settings=dict(PAPER_SETTINGS[table[n][2]]),
-                              modes=MODES) for n in keep]
+                              modes=modes) for n in keep]
     groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
                         warmup=args.warmup, progress=False)
     rows = []
@@ -71,7 +74,7 @@ def main(args: Args) -> dict:
         print(f"{r['condition']:24s} {r['mode']:13s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
               f"{r['vx_ci95'][1]:.3f}]  falls {r['fall_rate']:.2f}  track {r['tracking_error']:.3f}  "
               "stance tau_comp (thigh, calf) " + " ".join(f"{t:+.2f},{c:+.2f}" for t, c in legs))
-    payload = {"rows": rows, "modes": MODES, "device": device_info(),
+    payload = {"rows": rows, "modes": modes, "device": device_info(),
                "settings": dict(dataclasses.asdict(args), policy=label)}
     write_json(args.out, payload)
     return payload

@@ -23,9 +23,13 @@ The observer runs every substep; its estimate acts only on stance joints (a swin
 "disturbance" is its own swing). J_n: the diagonal of the joint-space mass matrix at the default
 pose (`envs.a1.model.nominal_inertia`).
 
-`reference="now"` (law "dob_now"): the policy's load is Kp (a - r) with r the CENet's reference
-for now (rl2ac_jax/reference.py) instead of its 20 ms-ahead q_ref, whose lead on a stance leg
-reads as a disturbance.
+`reference="now"` (law "dob_now"): the torque the policy expects is the PD's along the motion it
+expects, Kp (a - r) - Kd r_dot, with r, r_dot the CENet's reference for now and its slope
+(rl2ac_jax/reference.py), instead of Kp (a - q_ref). Two things differ: q_ref is 20 ms ahead, and
+Kp (a - q_ref) leaves out the damping -Kd qd that a sweeping stance leg receives by design, so
+the plain estimate reads both as a disturbance and its compensation brakes the sweep.
+
+    tau_o  = tau_measured - (Kp (a - r) - Kd r_dot)                    (reference "now")
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ class Params:
     kp, kd: PD gains of Eq. (2). inertia: J_n, kg m^2, scalar or [n]. cutoff: w_c, rad/s.
     d_max: bound of |d_hat|, Nm. dt: substep, s. tau_limit: optional torque limit.
     nominal_load: subtract the policy's load Kp (a - q_ref) from the measured torque, static.
-    reference: "q_ref" (default) or "now" (the reference for now, reference.py), static.
+    reference: "q_ref" (default) or "now" (the PD along the reference for now, reference.py), static.
     policy_dt: the policy step, s (the ramp of reference "now").
     """
 
@@ -104,8 +108,11 @@ def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stanc
     w, jn = params.cutoff, params.inertia
     ref = state.ref
     if params.reference == "now":
-        ref, q_ref = reference_lib.now(ref, q_ref, q, params.dt, params.policy_dt)
-    tau_o = tau_measured - params.kp * (action - q_ref) if params.nominal_load else tau_measured
+        ref, r, r_dot = reference_lib.now(ref, q_ref, q, params.dt, params.policy_dt)
+        expected = C.pd_torque(params.kp, params.kd, action, r, r_dot)  # the PD along the expected motion
+    else:
+        expected = params.kp * (action - q_ref)
+    tau_o = tau_measured - expected if params.nominal_load else tau_measured
     p = state.p + params.dt * w * (w * jn * qd + tau_o - state.p)
     d_hat = jnp.clip(w * jn * qd - p, -params.d_max, params.d_max)
     tau_comp = -stance * d_hat

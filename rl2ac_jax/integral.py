@@ -93,7 +93,7 @@ def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stanc
     del tau_measured
     ref = state.ref
     if params.error == "q_ref_now":
-        ref, target = reference.now(ref, q_ref, q, params.dt, params.policy_dt)
+        ref, target, _ = reference.now(ref, q_ref, q, params.dt, params.policy_dt)
     else:
         target = q_ref if params.error == "q_ref" else action
     e = target - q

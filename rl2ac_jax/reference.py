@@ -13,7 +13,7 @@ two predictions,
     r(tau) = q_r[k-1] + (tau / T) (q_r[k] - q_r[k-1]),   tau = 0, dt, ..., T - dt, T = policy step,
 
 so r heads for q_r[k], due when the step ends, and q - r is zero when the joint moves as the
-policy expected. This is not in the paper (its Eq. (10) uses q_r itself); the integral law and the DOB
+policy expected; its slope r_dot = (q_r[k] - q_r[k-1]) / T is the velocity it expects. This is not in the paper (its Eq. (10) uses q_r itself); the integral law and the DOB
 take it as an option (`error="q_ref_now"`, `reference="now"`).
 
 The law sees only its per-substep arguments, so a new policy step is detected by q_r changing
@@ -43,11 +43,13 @@ def init(num_joints: int) -> State:
     return State(q_ref_last=zeros, q_ref_start=zeros, tau=jnp.zeros((), jnp.float32), primed=jnp.zeros((), jnp.float32))
 
 
-def now(state: State, q_ref, q, dt, policy_dt) -> tuple[State, jax.Array]:
-    """(state, r [n]): r(tau) above for this substep (q_ref, q [n]; dt, policy_dt in s)."""
+def now(state: State, q_ref, q, dt, policy_dt) -> tuple[State, jax.Array, jax.Array]:
+    """(state, r [n], r_dot [n]): r(tau) above and its slope for this substep (q_ref, q [n];
+    dt, policy_dt in s)."""
     new = jnp.any(q_ref != state.q_ref_last) | (state.primed == 0)
     start = jnp.where(new, jnp.where(state.primed > 0, state.q_ref_last, q), state.q_ref_start)
     tau = jnp.where(new, 0.0, state.tau + dt)
     frac = jnp.clip(tau / policy_dt, 0.0, 1.0)
     r = start + frac * (q_ref - start)
-    return State(q_ref_last=q_ref, q_ref_start=start, tau=tau, primed=jnp.ones_like(state.primed)), r
+    r_dot = (q_ref - start) / policy_dt
+    return State(q_ref_last=q_ref, q_ref_start=start, tau=tau, primed=jnp.ones_like(state.primed)), r, r_dot

@@ -16,15 +16,18 @@ DT, T = 0.001, 0.004  # 4 substeps per policy step
 def test_the_ramp_by_hand_across_two_policy_steps_and_a_held_prediction():
     q0 = jnp.array([0.1, -0.2])
     p1, p2 = jnp.array([0.5, 0.2]), jnp.array([0.3, 0.6])
-    s, got = reference.init(2), []
+    s, got, slope = reference.init(2), [], []
     for q_ref in [p1] * 4 + [p2] * 4 + [p2] * 2:  # two steps, then the same q_r again
-        s, r = reference.now(s, q_ref, q0, DT, T)
+        s, r, r_dot = reference.now(s, q_ref, q0, DT, T)
         got.append(np.asarray(r))
+        slope.append(np.asarray(r_dot))
     frac = np.array([0.0, 0.25, 0.5, 0.75])[:, None]
     want = np.concatenate([q0 + frac * (p1 - q0),  # first step: from the measured q
                            p1 + frac * (p2 - p1),  # second: from the last prediction
                            np.repeat(p2[None], 2, 0)])  # held q_r: the ramp reaches its end and stays
     np.testing.assert_allclose(np.stack(got), want, rtol=1e-6, atol=1e-7)
+    want_dot = np.stack([(p1 - q0) / T] * 4 + [(p2 - p1) / T] * 6)  # the expected velocity, rad/s
+    np.testing.assert_allclose(np.stack(slope), want_dot, rtol=1e-5, atol=1e-5)
 
 
 def _expected_motion(law, params, steps=5, n=3):
@@ -51,18 +54,18 @@ def test_integral_now_integrates_nothing_on_the_expected_motion_q_ref_does():
     np.testing.assert_allclose(np.asarray(lead.xi), want, rtol=1e-4)
 
 
-def test_dob_now_takes_the_policys_load_at_the_reference_for_now():
+def test_dob_now_takes_the_policys_pd_along_the_reference_for_now():
     base = dob.Params(kp=30.0, kd=0.75, inertia=0.05, cutoff=40.0, d_max=15.0, policy_dt=T)
     a, q_ref, q = jnp.array([0.3, 0.1]), jnp.array([0.2, 0.4]), jnp.array([0.0, 0.2])
     qd, tau_m = jnp.array([1.0, -1.0]), jnp.array([2.0, 3.0])
     s1, _ = dob.step(base.replace(reference="now"), dob.init(base, 2), a, q_ref, q, qd, tau_m, jnp.ones(2))
-    r = q  # the first substep of the first step: the ramp starts at the measured q
-    tau_o = tau_m - 30.0 * (a - r)
+    r, r_dot = q, (q_ref - q) / T  # the first substep of the first step: the ramp starts at the measured q
+    tau_o = tau_m - (30.0 * (a - r) - 0.75 * r_dot)
     np.testing.assert_allclose(np.asarray(s1.p), 0.001 * 40.0 * (40.0 * 0.05 * qd + tau_o), rtol=1e-5, atol=1e-6)
     q2 = q + 0.01
     s2, _ = dob.step(base.replace(reference="now"), s1, a, q_ref, q2, qd, tau_m, jnp.ones(2))
     r2 = q + 0.25 * (q_ref - q)  # the second substep: a quarter of the way from the start to q_ref
-    p2 = np.asarray(s1.p) + 0.001 * 40.0 * (40.0 * 0.05 * qd + tau_m - 30.0 * (a - r2) - np.asarray(s1.p))
+    p2 = np.asarray(s1.p) + 0.001 * 40.0 * (40.0 * 0.05 * qd + tau_m - (30.0 * (a - r2) - 0.75 * r_dot) - np.asarray(s1.p))
     np.testing.assert_allclose(np.asarray(s2.p), p2, rtol=1e-5, atol=1e-6)
     with pytest.raises(ValueError, match=r"^Params.reference='later': must be one of"):
         dob.Params(reference="later")
