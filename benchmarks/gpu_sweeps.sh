@@ -16,7 +16,7 @@ out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
 list=("$@")
 [ ${#list[@]} -gt 0 ] || list=(heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
-                              compensators:150 gain_sweep:150)
+                              compensators:300 gain_sweep:150)
 extra=(--num-robots "${NUM_ROBOTS:-256}")
 [ -n "${SECONDS_:-}" ] && extra+=(--seconds "$SECONDS_")
 dir=${OUT_DIR:-results_gpu}

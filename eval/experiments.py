@@ -395,9 +395,9 @@ def compensators():
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}|fast", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
                                           modes=("proposed",)))
-        for ki, tmax in itertools.product(GRID_KI, GRID_TAU_I):
-            conds.append(sweeps.Condition(f"{name}|integral|ki{ki}|t{tmax}", d, command=command,
-                                          law_settings={"integral": dict(ki=ki, tau_i_max=tmax)}, modes=("integral",)))
+        for law, (ki, tmax) in itertools.product(INTEGRAL_LAWS, itertools.product(GRID_KI, GRID_TAU_I)):
+            conds.append(sweeps.Condition(f"{name}|{law}|ki{ki}|t{tmax}", d, command=command,
+                                          law_settings={law: dict(ki=ki, tau_i_max=tmax)}, modes=(law,)))
         for wc in GRID_CUTOFF:
             conds.append(sweeps.Condition(f"{name}|dob|wc{wc}", d, command=command,
                                           law_settings={"dob": dict(cutoff=wc)}, modes=("dob",)))
@@ -413,7 +413,11 @@ COMPENSATOR_DISTURBANCES = {  # name: (disturbance, command, the paper's RL2AC s
     "dumbbell_3kg_right": (D.payload(3.0, (0.0, -0.3, 0.0)), (0.5, 0.0, 0.0), "lateral_torque"),
     "sim_to_real_0.2": (D.sim_to_real(), (0.2, 0.0, 0.0), "slow_motion"),
 }
-COMPENSATOR_MODES = ("baseline", "proposed", "no_composite", "no_forgetting", "ungated", "integral", "dob")
+COMPENSATOR_MODES = ("baseline", "proposed", "no_composite", "no_forgetting", "ungated", "integral", "integral_now",
+                     "dob")
+# The integral law referenced to the CENet's q_r (20 ms ahead) and to its reference for now
+# (rl2ac_jax/reference.py), each over the same Ki x tau_i,max grid.
+INTEGRAL_LAWS = ("integral", "integral_now")
 GRID_KI = (25.0, 50.0, 100.0, 200.0, 400.0)  # Nm / (rad s)
 GRID_TAU_I = (5.0, 15.0)  # Nm
 GRID_CUTOFF = (5.0, 10.0, 20.0, 40.0, 80.0)  # rad/s
@@ -451,7 +455,7 @@ def _report_compensators(groups, rows, out):
     lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
               f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
               f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
-              f"{GRID_KI} × {GRID_TAU_I}; DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
+              f"{GRID_KI} × {GRID_TAU_I}, referenced to q_r and to the reference for now (integral_now); DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
     return lines
 
 
@@ -468,7 +472,7 @@ def _undisturbed_price(rows) -> list[str]:
              "| best under | law | setting | undisturbed v_x (m/s) [95% CI] | fall rate | tracking error (m/s) |",
              "|---|---|---|---|---:|---:|"]
     for name in COMPENSATOR_DISTURBANCES:
-        for law, grid_law in (("proposed", "rl2ac"), ("integral", "integral"), ("dob", "dob")):
+        for law, grid_law in (("proposed", "rl2ac"),) + tuple((m, m) for m in INTEGRAL_LAWS) + (("dob", "dob"),):
             grid = _grid_rows(rows, name, grid_law)
             if not grid:
                 continue
@@ -483,7 +487,7 @@ def _undisturbed_price(rows) -> list[str]:
 
 
 def _grid_rows(rows, name: str, grid_law: str) -> list[dict]:
-    """The rows of one disturbance's grid for one law ("rl2ac", "integral", "dob"), without the
+    """The rows of one disturbance's grid for one law ("rl2ac", "integral", "integral_now", "dob"), without the
     leaky robust row, which the report shows on its own."""
     return [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
             and not r["condition"].endswith("|robust")]

@@ -172,19 +172,21 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     conds = experiments.compensators()
     names = [c.name for c in conds]
     assert len(names) == len(set(names))
-    per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + len(experiments.GRID_KI) * len(
-        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1 + 1  # + the default, + robust
+    per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + 2 * len(experiments.GRID_KI) * len(
+        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1 + 1  # integral, integral_now; + default, robust
     assert len(conds) == per * (1 + len(experiments.COMPENSATOR_DISTURBANCES))  # nominal runs the grids too
     rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
     text = "\n".join(lines)
     for name in experiments.COMPENSATOR_DISTURBANCES:
         assert (tmp_path / f"{name}.png").exists()
-        grid = [r for r in rows if r["condition"].startswith(f"{name}|integral|")]
-        best = min(grid, key=lambda r: r["tracking_error"])
-        want = f"| {name} | integral (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
-        assert want in text, want
-        assert f"| {name} | integral (default) | env defaults |" in text
+        for law in experiments.INTEGRAL_LAWS:  # each its own grid: integral_now's rows are not integral's
+            grid = [r for r in rows if r["condition"].startswith(f"{name}|{law}|")]
+            assert len(grid) == len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
+            best = min(grid, key=lambda r: r["tracking_error"])
+            want = f"| {name} | {law} (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
+            assert want in text, want
+            assert f"| {name} | {law} (default) | env defaults |" in text
         rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|") and not r["condition"].endswith("|robust")]
         rob = next(r for r in rows if r["condition"] == f"{name}|rl2ac|robust")
         assert rob["settings"] == ROBUST and f"| {name} | proposed (robust, leaky) | " + ", ".join(
@@ -202,7 +204,8 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     assert "What each disturbance's best setting costs undisturbed" in text
     by = {(r["condition"], r["mode"]): r for r in rows}
     for name in experiments.COMPENSATOR_DISTURBANCES:
-        for grid_law, mode in (("rl2ac", "proposed"), ("integral", "integral"), ("dob", "dob")):
+        for grid_law, mode in (("rl2ac", "proposed"), ("integral", "integral"), ("integral_now", "integral_now"),
+                               ("dob", "dob")):
             grid = [r for r in rows if r["condition"].startswith(f"{name}|{grid_law}|")
                     and not r["condition"].endswith("|robust")]
             best = min(grid, key=lambda r: r["tracking_error"])
