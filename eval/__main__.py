@@ -41,6 +41,9 @@ class Args:
     original, baseline, proposed, no_composite, no_forgetting, ungated, full, integral, dob,
     integral_now, dob_now);
     default: each experiment's own."""
+    keep_modes: Optional[str] = None
+    """Comma-separated modes to keep, with their grid points; the others are not run, e.g.
+    --experiment compensators --keep-modes baseline,integral_now (after --modes)."""
     only: Optional[str] = None
     """Comma-separated condition names to keep (the part before the first '|', e.g.
     payload_10kg,sim_to_real_0.2 for compensators); default: all of the experiment's."""
@@ -95,6 +98,21 @@ def main(argv=None) -> int:
         bad = [m for m in modes if m not in MODES]
         if bad or not modes:
             return _error(f"unknown mode {bad[0] if bad else args.modes!r}; choose from: {', '.join(MODES)}")
+    if args.keep_modes is not None:
+        from eval.sweeps import MODES
+
+        keep = [m.strip() for m in args.keep_modes.split(",") if m.strip()]
+        bad = [m for m in keep if m not in MODES]
+        if bad:
+            return _error(f"--keep-modes: unknown mode {bad[0]!r}; choose from: {', '.join(MODES)}")
+        for name in todo:
+            exp = experiments.REGISTRY[name]
+            if exp.run is not None:
+                return _error(f"--keep-modes selects modes of a sweep; {name!r} has none (drop --keep-modes)")
+            have = experiments.condition_modes(exp) if args.modes is None else \
+                list(dict.fromkeys(experiments.condition_modes(exp) + modes))
+            if not keep or not set(keep) & set(have):
+                return _error(f"--keep-modes {args.keep_modes!r}: {name} runs none of them; choose from: {', '.join(have)}")
     if args.tune_method not in ("ad", "es") or not args.tune_sigma > 0 or args.tune_pairs < 1:
         return _error(f"--tune-method must be 'ad' or 'es', --tune-sigma > 0, --tune-pairs >= 1 (got "
                       f"{args.tune_method!r}, {args.tune_sigma}, {args.tune_pairs})")

@@ -523,6 +523,18 @@ def table(rows) -> list[str]:
     return lines
 
 
+def keep_modes(conditions, modes) -> list:
+    """The conditions with only `modes` left in each, those left with none dropped: one law's
+    grid of a gridded experiment (e.g. compensators' integral_now) without rerunning the others."""
+    out = [dataclasses.replace(c, modes=tuple(m for m in c.modes if m in modes)) for c in conditions]
+    return [c for c in out if c.modes]
+
+
+def condition_modes(exp: Experiment) -> list[str]:
+    """Every mode an experiment's conditions run, in order (what --keep-modes selects from)."""
+    return list(dict.fromkeys(m for c in exp.conditions() for m in c.modes))
+
+
 def condition_names(exp: Experiment) -> list[str]:
     """The names --only selects from: each condition's name before its first '|', in order."""
     return list(dict.fromkeys(c.name.split("|")[0] for c in exp.conditions()))
@@ -575,12 +587,15 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     if getattr(args, "only", None):  # --only: keep the named conditions (and their grid points)
         wanted = {n.strip() for n in args.only.split(",") if n.strip()}
         conditions = [c for c in conditions if c.name.split("|")[0] in wanted]
+    if getattr(args, "keep_modes", None):  # --keep-modes: only these modes (and their grid points)
+        conditions = keep_modes(conditions, [m.strip() for m in args.keep_modes.split(",") if m.strip()])
     groups = sweeps.run(conditions, policy, num_robots=args.num_robots, seconds=seconds,
                         seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
-                "only": getattr(args, "only", None), "rl2ac_settings": getattr(args, "rl2ac_settings", None),
+                "only": getattr(args, "only", None), "keep_modes": getattr(args, "keep_modes", None),
+                "rl2ac_settings": getattr(args, "rl2ac_settings", None),
                 "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)  # before the report: a report's error loses no rollout

@@ -235,3 +235,25 @@ def test_terrains_summary_compares_only_the_terrains_that_ran_both_modes(tmp_pat
     some = [r for r in rows if r["condition"] in ("lawn", "sand")]
     assert "mean over lawn, sand: 50.0%" in E._report_terrains([], some, tmp_path)[1]
     assert (tmp_path / "terrains.png").exists() and (tmp_path / "terrains.csv").exists()
+
+
+def test_keep_modes_runs_one_laws_grid_and_bad_choices_are_one_line_errors(capsys):
+    """--keep-modes integral_now on compensators: its default and its own Ki x tau grid per
+    condition, nothing of the other laws; an unknown mode or one the experiment never runs is a
+    one-line error."""
+    from eval import __main__ as cli
+    from eval import experiments
+
+    kept = experiments.keep_modes(experiments.compensators(), ["integral_now"])
+    assert {m for c in kept for m in c.modes} == {"integral_now"}
+    grid = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
+    assert len(kept) == (grid + 1) * (1 + len(experiments.COMPENSATOR_DISTURBANCES))
+    assert all(c.law_settings.get("integral_now") for c in kept if "|" in c.name)
+    both = experiments.keep_modes(experiments.compensators(), ["baseline", "integral_now"])
+    assert [c.modes for c in both if "|" not in c.name][0] == ("baseline", "integral_now")
+    for argv, want in ((["--keep-modes", "pid"], "error: --keep-modes: unknown mode 'pid'"),
+                       (["--keep-modes", "dob_now"], "error: --keep-modes 'dob_now': heavy_load runs none of them")):
+        capsys.readouterr()
+        assert cli.main(["--experiment", "heavy_load", "--checkpoint", "untrained"] + argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(want) and "\n" not in err, err
