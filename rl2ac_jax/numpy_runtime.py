@@ -19,7 +19,9 @@ The .npz file (float32 arrays, names below; the layer count comes from meta):
     meta_json  a 0-d string array: JSON of sizes and settings (`read_meta`; keys in `_check`)
 
 The controller's equations are those of rl2ac_jax/controller.py (paper Section V-B, Eq. 9-15),
-repeated in `controller_step`; tests/test_numpy_runtime.py checks both against JAX.
+repeated in `controller_step`; `Integral` is the integral law of rl2ac_jax/integral.py (with
+error "q_ref_now", the law integral_now), the same call. tests/test_numpy_runtime.py checks both
+against JAX.
 """
 
 from __future__ import annotations
@@ -438,6 +440,103 @@ class RL2AC:
         return tau
 
 
+# ---- integral action referenced to now (rl2ac_jax/integral.py, rl2ac_jax/reference.py) ---------
+
+INTEGRAL_ERRORS = ("q_ref", "action", "q_ref_now")
+
+
+@dataclasses.dataclass(frozen=True)
+class IntegralParams:
+    """rl2ac_jax.integral.Params in numpy. error "q_ref_now" (law integral_now) is the one that
+    leaves an undisturbed gait alone and wins under a leg torque (RESULTS.md, compensators)."""
+
+    kp: object = 30.0
+    kd: object = 0.75
+    ki: float = 100.0
+    tau_i_max: float = 10.0
+    dt: float = 0.001
+    policy_dt: float = 0.02
+    tau_limit: Optional[float] = None
+    error: str = "q_ref"
+
+    def __post_init__(self):
+        if self.error not in INTEGRAL_ERRORS:
+            raise ValueError(f"IntegralParams.error={self.error!r}: must be one of {INTEGRAL_ERRORS}")
+        for name in ("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"):
+            if not np.all(np.asarray(getattr(self, name)) > 0):
+                raise ValueError(f"IntegralParams.{name}={getattr(self, name)!r}: must be > 0")
+        if self.tau_limit is not None and not np.all(np.asarray(self.tau_limit) > 0):
+            raise ValueError(f"IntegralParams.tau_limit={self.tau_limit!r}: must be > 0 or None")
+
+
+@dataclasses.dataclass
+class IntegralState:
+    """xi: the stance-gated integral of the error [n]; tau_prev, tau_comp: last command and its
+    integral term [n]; q_ref_last, q_ref_start, t, primed: the reference for now (its last q_ref,
+    the prediction for this policy step's start, seconds into the step, whether a q_ref was seen)."""
+
+    xi: np.ndarray
+    tau_prev: np.ndarray
+    tau_comp: np.ndarray
+    q_ref_last: np.ndarray
+    q_ref_start: np.ndarray
+    t: float = 0.0
+    primed: bool = False
+
+
+def integral_init(params: IntegralParams, num_joints: int = 12) -> IntegralState:
+    z = np.zeros(num_joints)
+    return IntegralState(xi=z.copy(), tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(), q_ref_start=z.copy())
+
+
+def reference_now(state: IntegralState, q_ref, q, dt, policy_dt) -> tuple[np.ndarray, np.ndarray, float]:
+    """(r, start, t): the line from the last policy step's prediction to this one's, at t s into
+    the step (a new step is a changed q_ref; before the first, the start is the measured q)."""
+    if not state.primed or np.any(q_ref != state.q_ref_last):
+        start, t = (state.q_ref_last if state.primed else q), 0.0
+    else:
+        start, t = state.q_ref_start, state.t + dt
+    return start + np.clip(t / policy_dt, 0.0, 1.0) * (q_ref - start), start, t
+
+
+def integral_step(params: IntegralParams, state: IntegralState, action, q_ref, q, qd, tau_measured,
+                  stance) -> tuple[IntegralState, np.ndarray]:
+    """One 1 kHz substep (all [n]; tau_measured unused):
+
+        e    = r - q (error "q_ref_now", r the reference for now), q_ref - q, or a - q
+        xi  <- clip(xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)
+        tau  = Kp (a - q) - Kd qd + stance Ki xi
+    """
+    del tau_measured
+    action, q_ref, q, qd, stance = (np.asarray(x, np.float64) for x in (action, q_ref, q, qd, stance))
+    r, start, t = reference_now(state, q_ref, q, params.dt, params.policy_dt)
+    target = {"q_ref_now": r, "q_ref": q_ref, "action": action}[params.error]
+    bound = params.tau_i_max / params.ki
+    xi = np.clip(state.xi + params.dt * stance * (target - q), -bound, bound)
+    tau_comp = stance * params.ki * xi
+    tau = tau_comp + pd_torque(params.kp, params.kd, action, q, qd)
+    if params.tau_limit is not None:
+        tau = np.clip(tau, -params.tau_limit, params.tau_limit)
+    return IntegralState(xi=xi, tau_prev=tau, tau_comp=tau_comp, q_ref_last=q_ref.copy(), q_ref_start=start,
+                         t=t, primed=True), tau
+
+
+class Integral:
+    """Integral action as a robot loop holds it: `tau = law.step(a, q_ref, q, qd, tau_measured, stance)`,
+    the same call as RL2AC's."""
+
+    def __init__(self, params: IntegralParams, num_joints: int = 12):
+        self.params, self.num_joints = params, num_joints
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = integral_init(self.params, self.num_joints)
+
+    def step(self, action, q_ref, q, qd, tau_measured, stance) -> np.ndarray:
+        self.state, tau = integral_step(self.params, self.state, action, q_ref, q, qd, tau_measured, stance)
+        return tau
+
+
 def controller_params(meta: dict, **settings) -> ControllerParams:
     """ControllerParams with the exported env's Kp, Kd, dt and torque limit; settings override them
     (kappa, lambda0, k0, variant, ...; the paper's per experiment are in controller.PAPER_SETTINGS)."""
@@ -451,5 +550,6 @@ __all__ = [
     "FORMAT", "VERSION", "META_KEY", "PolicyFileError", "load", "validate", "read_meta", "expected_shapes",
     "Policy", "PolicyOutput", "elu", "mlp", "observation", "History", "quat_rotate_inv", "projected_gravity",
     "ControllerParams", "ControllerState", "controller_init", "controller_step", "forgetting_rate",
-    "update_gamma", "pd_torque", "RL2AC", "controller_params",
+    "update_gamma", "pd_torque", "RL2AC", "controller_params", "IntegralParams", "IntegralState", "integral_init",
+    "integral_step", "reference_now", "Integral",
 ]

@@ -404,3 +404,43 @@ def test_sim2sim_payload_is_the_envs(mjx_env):
     for f in a1_model.PAYLOAD_FIELDS:
         np.testing.assert_allclose(getattr(sim.model, f), getattr(model, f), rtol=1e-5, atol=1e-6)
     assert sim.model.body_mass.sum() == pytest.approx(c.MASS_TOTAL + 5.0, abs=1e-5)
+
+
+@pytest.mark.parametrize("error", ["q_ref_now", "q_ref"])
+def test_numpy_integral_matches_jax_over_2000_substeps(error):
+    """numpy_runtime.Integral against rl2ac_jax.integral.step (jitted scan, float64), q_ref held
+    for 20 substeps as the env holds it: the same torque, integral and compensation (<= 1e-6
+    relative), the anti-windup bound reached, and nothing in swing."""
+    from rl2ac_jax import integral
+
+    settings = dict(kp=c.KP, kd=c.KD, ki=200.0, tau_i_max=5.0, dt=0.001, policy_dt=0.02, tau_limit=c.TORQUE_LIMIT,
+                    error=error)
+    inputs = _trajectory(seed=3)
+    held = (np.arange(2000) // 20) * 20
+    inputs["q_ref"] = inputs["q_ref"][held]  # one prediction per policy step
+    p = integral.Params(**settings)
+
+    def body(state, x):
+        state, tau = integral.step(p, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"], x["stance"])
+        return state, (tau, state.xi, state.tau_comp)
+
+    with jax.enable_x64(True):
+        xs = {k: jnp.asarray(v, jnp.float64) for k, v in inputs.items()}
+        s0 = jax.tree.map(lambda x: x.astype(jnp.float64), integral.init(p, 12))
+        _, ref = jax.jit(lambda s: jax.lax.scan(body, s, xs))(s0)
+        ref = [np.asarray(x) for x in ref]
+    law = rt.Integral(rt.IntegralParams(**settings))
+    out = {"tau": [], "xi": [], "tau_comp": []}
+    for i in range(2000):
+        out["tau"].append(law.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance"))))
+        out["xi"].append(law.state.xi)
+        out["tau_comp"].append(law.state.tau_comp)
+    for name, r in zip(("tau", "xi", "tau_comp"), ref):
+        got = np.stack(out[name])
+        assert got.shape == r.shape and _rel(got, r) <= 1e-6, (name, _rel(got, r))
+    comp = np.stack(out["tau_comp"])
+    assert np.isclose(np.abs(comp).max(), 5.0) and np.all(comp[inputs["stance"] == 0] == 0.0)
+    with pytest.raises(ValueError, match=r"^IntegralParams.error='now': must be one of"):
+        rt.IntegralParams(error="now")
+    with pytest.raises(ValueError, match=r"^IntegralParams.ki=0.0: must be > 0$"):
+        rt.IntegralParams(ki=0.0)
