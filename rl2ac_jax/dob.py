@@ -26,8 +26,9 @@ pose (`envs.a1.model.nominal_inertia`).
 `reference="now"` (law "dob_now"): the torque the policy expects is the PD's along the motion it
 expects, Kp (a - r) - Kd r_dot, with r, r_dot the CENet's reference for now and its slope
 (rl2ac_jax/reference.py), instead of Kp (a - q_ref). Two things differ: q_ref is 20 ms ahead, and
-Kp (a - q_ref) leaves out the damping -Kd qd that a sweeping stance leg receives by design, so
-the plain estimate reads both as a disturbance and its compensation brakes the sweep.
+Kp (a - q_ref) leaves out the damping -Kd qd that a sweeping stance leg receives by design, which
+the plain estimate reads as a disturbance. Measured undisturbed (RESULTS.md, compensators), this
+makes the DOB less slow, not harmless.
 
     tau_o  = tau_measured - (Kp (a - r) - Kd r_dot)                    (reference "now")
 """
