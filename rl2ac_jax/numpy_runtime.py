@@ -425,19 +425,26 @@ def controller_step(params: ControllerParams, state: ControllerState, action, q_
     return ControllerState(k_hat=k_hat, gamma=gamma, tau_prev=tau, tau_comp=tau_comp), tau
 
 
-class RL2AC:
-    """The compensator as a robot loop holds it: `tau = rl2ac.step(a, q_ref, q, qd, tau_measured, stance)`."""
+class _Loop:
+    """A 1 kHz law as a robot loop holds it: `tau = law.step(a, q_ref, q, qd, tau_measured, stance)`;
+    subclasses name the law's init and step functions (`_init`, `_step`)."""
 
-    def __init__(self, params: ControllerParams, num_joints: int = 12):
+    def __init__(self, params, num_joints: int = 12):
         self.params, self.num_joints = params, num_joints
         self.reset()
 
     def reset(self) -> None:
-        self.state = controller_init(self.params, self.num_joints)
+        self.state = self._init(self.params, self.num_joints)
 
     def step(self, action, q_ref, q, qd, tau_measured, stance) -> np.ndarray:
-        self.state, tau = controller_step(self.params, self.state, action, q_ref, q, qd, tau_measured, stance)
+        self.state, tau = self._step(self.params, self.state, action, q_ref, q, qd, tau_measured, stance)
         return tau
+
+
+class RL2AC(_Loop):
+    """The compensator as a robot loop holds it: `tau = rl2ac.step(a, q_ref, q, qd, tau_measured, stance)`."""
+
+    _init, _step = staticmethod(controller_init), staticmethod(controller_step)
 
 
 # ---- integral action referenced to now (rl2ac_jax/integral.py, rl2ac_jax/reference.py) ---------
@@ -521,20 +528,11 @@ def integral_step(params: IntegralParams, state: IntegralState, action, q_ref, q
                          t=t, primed=True), tau
 
 
-class Integral:
+class Integral(_Loop):
     """Integral action as a robot loop holds it: `tau = law.step(a, q_ref, q, qd, tau_measured, stance)`,
     the same call as RL2AC's."""
 
-    def __init__(self, params: IntegralParams, num_joints: int = 12):
-        self.params, self.num_joints = params, num_joints
-        self.reset()
-
-    def reset(self) -> None:
-        self.state = integral_init(self.params, self.num_joints)
-
-    def step(self, action, q_ref, q, qd, tau_measured, stance) -> np.ndarray:
-        self.state, tau = integral_step(self.params, self.state, action, q_ref, q, qd, tau_measured, stance)
-        return tau
+    _init, _step = staticmethod(integral_init), staticmethod(integral_step)
 
 
 def controller_params(meta: dict, **settings) -> ControllerParams:
