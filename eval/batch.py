@@ -37,7 +37,7 @@ from rl2ac_jax import pytree_params
 # sigma the leakage of K_hat (0: the paper's Eq. 12).
 LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
               "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
-              "integral": ("ki", "tau_i_max"), "integral_now": ("ki", "tau_i_max"),
+              "integral": ("ki", "tau_i_max", "swing_leak"), "integral_now": ("ki", "tau_i_max", "swing_leak"),
               "dob": ("cutoff", "d_max"), "dob_now": ("cutoff", "d_max"), "pd": ()}
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from envs.a1 import disturbance as D
 from eval import batch, io, plots, sweeps
+from rl2ac_jax import laws
 from rl2ac_jax.controller import PAPER_SETTINGS, ROBUST_SETTINGS
 
 DT = 0.02  # policy step
@@ -395,9 +396,12 @@ def compensators():
             conds.append(sweeps.Condition(f"{name}|rl2ac|k{kappa}|l{lam}|fast", d, command=command,
                                           settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
                                           modes=("proposed",)))
-        for law, (ki, tmax) in itertools.product(INTEGRAL_LAWS, itertools.product(GRID_KI, GRID_TAU_I)):
-            conds.append(sweeps.Condition(f"{name}|{law}|ki{ki}|t{tmax}", d, command=command,
-                                          law_settings={law: dict(ki=ki, tau_i_max=tmax)}, modes=(law,)))
+        for law in INTEGRAL_LAWS:
+            for ki, tmax, mu in itertools.product(GRID_KI, GRID_TAU_I, GRID_SWING_LEAK[law]):
+                leak = {"swing_leak": mu} if len(GRID_SWING_LEAK[law]) > 1 else {}
+                conds.append(sweeps.Condition(f"{name}|{law}|ki{ki}|t{tmax}" + (f"|leak{mu:g}" if leak else ""), d,
+                                              command=command, law_settings={law: dict(ki=ki, tau_i_max=tmax, **leak)},
+                                              modes=(law,)))
         for wc in GRID_CUTOFF:
             conds.append(sweeps.Condition(f"{name}|dob|wc{wc}", d, command=command,
                                           law_settings={"dob": dict(cutoff=wc)}, modes=("dob",)))
@@ -420,6 +424,8 @@ COMPENSATOR_MODES = ("baseline", "proposed", "no_composite", "no_forgetting", "u
 INTEGRAL_LAWS = ("integral", "integral_now")
 GRID_KI = (25.0, 50.0, 100.0, 200.0, 400.0)  # Nm / (rad s)
 GRID_TAU_I = (5.0, 15.0)  # Nm
+# 1/s: the integral held in swing (0) and integral_now's default decay (rl2ac_jax/laws.py)
+GRID_SWING_LEAK = {"integral": (0.0,), "integral_now": (0.0, laws.INTEGRAL_NOW_SWING_LEAK)}
 GRID_CUTOFF = (5.0, 10.0, 20.0, 40.0, 80.0)  # rad/s
 
 
@@ -455,7 +461,8 @@ def _report_compensators(groups, rows, out):
     lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
               f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
               f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
-              f"{GRID_KI} × {GRID_TAU_I}, referenced to q_r and to the reference for now (integral_now); DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
+              f"{GRID_KI} × {GRID_TAU_I}, referenced to q_r and to the reference for now (integral_now, also × swing leak "
+              f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
     return lines
 
 

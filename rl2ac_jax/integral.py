@@ -5,11 +5,14 @@ One call of :func:`step` is one 1 kHz substep for one robot, with the controller
 
     e      = q_ref - q          (error = "q_ref", default)   or   a - q   (error = "action")
              or r - q, r the CENet's reference for now (error = "q_ref_now", rl2ac_jax/reference.py)
-    xi    <- clip(xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)    (stance-gated, anti-windup)
+    rho    = 1 - (1 - exp(-dt mu)) (1 - stance)   (1 in stance; exp(-dt mu) in swing; mu = swing_leak)
+    xi    <- clip(rho xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)    (stance-gated, anti-windup)
     tau    = Kp (a - q) - Kd qd + stance Ki xi
 
-The integral runs and acts only in stance; in swing it is held (a swinging leg has no load to
-learn and its tracking error is the swing itself). The clamp is the anti-windup: the integral
+The integral runs and acts only in stance (a swinging leg has no load to learn and its tracking
+error is the swing itself). In swing it is held (`swing_leak` mu = 0) or decays at the rate mu
+(time constant 1 / mu): a held integral is the last stance's error, applied unchanged at the next
+touchdown, where the leg is somewhere else in its cycle. The clamp is the anti-windup: the integral
 term never exceeds tau_i_max in magnitude, so a saturated or unreachable target cannot wind it up.
 
 Why `error="q_ref"` is the default, not the a - q of the plain PI law: a trained policy holds its
@@ -23,7 +26,9 @@ the joint to a (tests/test_compensators.py).
 
 `error="q_ref_now"` (law "integral_now"): q_r is the prediction for the *next* policy step, 20 ms
 ahead, so on a stance leg q_r - q is biased in the direction of travel even undisturbed; this
-compares q with the straight line between the last two predictions instead (reference.py).
+compares q with the straight line between the last two predictions instead (reference.py). Its
+default swing_leak is 20 /s, a 50 ms time constant (rl2ac_jax/laws.py): held, the integral carried from one stance to the
+next still added 5% to the undisturbed speed (RESULTS.md, compensators).
 """
 
 from __future__ import annotations
@@ -50,7 +55,8 @@ class Params:
     of |Ki xi|, Nm. dt: substep, s. tau_limit: optional torque limit of the command.
     error: "q_ref" (q_ref - q, default), "action" (a - q) or "q_ref_now" (r - q, r the reference
     for now between the last two q_ref, reference.py), static. policy_dt: the policy step, s
-    (the ramp of "q_ref_now"; the env checks it against its own).
+    (the ramp of "q_ref_now"; the env checks it against its own). swing_leak: the integral's
+    decay rate in swing, 1/s (0: held).
     """
 
     kp: Any = 20.0
@@ -60,15 +66,16 @@ class Params:
     dt: Any = 0.001
     tau_limit: Any = None
     policy_dt: Any = 0.02
+    swing_leak: Any = 0.0
     error: str = "q_ref"  # static
 
     def __post_init__(self):
         if self.error not in ERRORS:
             raise ValueError(f"Params.error={self.error!r}: must be one of {ERRORS}")
-        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"), optional_positive=("tau_limit",))
+        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"), nonnegative=("swing_leak",), optional_positive=("tau_limit",))
 
 
-pytree_params.register(Params, ("kp", "kd", "ki", "tau_i_max", "dt", "tau_limit", "policy_dt"), ("error",))
+pytree_params.register(Params, ("kp", "kd", "ki", "tau_i_max", "dt", "tau_limit", "policy_dt", "swing_leak"), ("error",))
 
 
 @struct.dataclass
@@ -98,7 +105,8 @@ def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stanc
         target = q_ref if params.error == "q_ref" else action
     e = target - q
     bound = params.tau_i_max / params.ki
-    xi = jnp.clip(state.xi + params.dt * stance * e, -bound, bound)
+    rho = 1.0 - (1.0 - jnp.exp(-params.dt * params.swing_leak)) * (1.0 - stance)  # [n]
+    xi = jnp.clip(rho * state.xi + params.dt * stance * e, -bound, bound)
     tau_comp = stance * params.ki * xi
     tau = tau_comp + C.pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:

@@ -10,7 +10,8 @@ every joint). Adding a compensator means adding its module and one line to `LAWS
     "rl2ac"         Eq. (9)-(15), rl2ac_jax/controller.py
     "rl2ac_ungated" the same law adapting and compensating on every joint, stance or swing
     "integral"      rl2ac_jax/integral.py
-    "integral_now"  the same, its error referenced to the CENet's reference for now (reference.py)
+    "integral_now"  the same, its error referenced to the CENet's reference for now (reference.py),
+                    its integral decaying in swing (swing_leak 20 /s)
     "dob"           rl2ac_jax/dob.py
     "dob_now"       the same, the policy's load referenced to the reference for now
 
@@ -72,21 +73,27 @@ class Law:
     gated: bool = True  # stance = foot contact x adapt; False: adapt on every joint
     needs_stance: bool = True  # False (PD): the env skips the contact test
     static: tuple = ()  # ((field, value), ...): static settings this law fixes on its Params
+    defaults: tuple = ()  # ((field, value), ...): numeric defaults of this law (settings override them)
 
     def make_params(self, kp, kd, tau_limit=None, variant: str = "diagonal", **settings):
         """This law's Params with the env's gains; `variant` only for the RL2AC laws."""
         if self.params is controller.Params:
             settings = {"variant": variant, **settings}
-        settings = {**dict(self.static), **settings}
+        settings = {**dict(self.defaults), **dict(self.static), **settings}
         return self.params(kp=kp, kd=kd, tau_limit=tau_limit, **settings)
 
+
+# 1/s: integral_now's integral decays in swing with a 50 ms time constant; held, the last stance's
+# integral met the next touchdown and added 5% to the undisturbed speed (RESULTS.md, compensators)
+INTEGRAL_NOW_SWING_LEAK = 20.0
 
 LAWS = {
     "pd": Law("pd", PDParams, pd_init, pd_step, uses_q_ref=False, needs_stance=False),
     "rl2ac": Law("rl2ac", controller.Params, controller.init, controller.step),
     "rl2ac_ungated": Law("rl2ac_ungated", controller.Params, controller.init, controller.step, gated=False),
     "integral": Law("integral", integral.Params, integral.init, integral.step),
-    "integral_now": Law("integral_now", integral.Params, integral.init, integral.step, static=(("error", "q_ref_now"),)),
+    "integral_now": Law("integral_now", integral.Params, integral.init, integral.step, static=(("error", "q_ref_now"),),
+                        defaults=(("swing_leak", INTEGRAL_NOW_SWING_LEAK),)),
     "dob": Law("dob", dob.Params, dob.init, dob.step),
     "dob_now": Law("dob_now", dob.Params, dob.init, dob.step, static=(("reference", "now"),)),
 }

@@ -465,6 +465,7 @@ class IntegralParams:
     policy_dt: float = 0.02
     tau_limit: Optional[float] = None
     error: str = "q_ref"
+    swing_leak: float = 0.0  # 1/s: the integral's decay rate in swing (0: held)
 
     def __post_init__(self):
         if self.error not in INTEGRAL_ERRORS:
@@ -474,6 +475,8 @@ class IntegralParams:
                 raise ValueError(f"IntegralParams.{name}={getattr(self, name)!r}: must be > 0")
         if self.tau_limit is not None and not np.all(np.asarray(self.tau_limit) > 0):
             raise ValueError(f"IntegralParams.tau_limit={self.tau_limit!r}: must be > 0 or None")
+        if not np.all(np.asarray(self.swing_leak) >= 0):
+            raise ValueError(f"IntegralParams.swing_leak={self.swing_leak!r}: must be >= 0 (1/s; 0: held)")
 
 
 @dataclasses.dataclass
@@ -511,7 +514,8 @@ def integral_step(params: IntegralParams, state: IntegralState, action, q_ref, q
     """One 1 kHz substep (all [n]; tau_measured unused):
 
         e    = r - q (error "q_ref_now", r the reference for now), q_ref - q, or a - q
-        xi  <- clip(xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)
+        rho  = 1 - (1 - exp(-dt swing_leak)) (1 - stance)       (1 in stance and when swing_leak = 0)
+        xi  <- clip(rho xi + dt stance e, -tau_i_max / Ki, tau_i_max / Ki)
         tau  = Kp (a - q) - Kd qd + stance Ki xi
     """
     del tau_measured
@@ -519,7 +523,8 @@ def integral_step(params: IntegralParams, state: IntegralState, action, q_ref, q
     r, start, t = reference_now(state, q_ref, q, params.dt, params.policy_dt)
     target = {"q_ref_now": r, "q_ref": q_ref, "action": action}[params.error]
     bound = params.tau_i_max / params.ki
-    xi = np.clip(state.xi + params.dt * stance * (target - q), -bound, bound)
+    rho = 1.0 - (1.0 - np.exp(-params.dt * params.swing_leak)) * (1.0 - stance)
+    xi = np.clip(rho * state.xi + params.dt * stance * (target - q), -bound, bound)
     tau_comp = stance * params.ki * xi
     tau = tau_comp + pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:

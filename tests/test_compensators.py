@@ -50,6 +50,25 @@ def test_integral_winds_up_only_to_its_bound_and_holds_in_swing():
     np.testing.assert_allclose(np.asarray(s.xi), [0.03, 0.0], rtol=1e-5)
 
 
+def test_the_swing_leak_decays_the_integral_in_swing_only():
+    """swing_leak = mu: in swing xi decays by exp(-dt mu) per substep; in stance the step is the
+    held law's (mu = 0)."""
+    held = integral.Params(ki=100.0, tau_i_max=3.0)
+    leaky = held.replace(swing_leak=20.0)
+    xi0 = jnp.array([0.02, 0.02, -0.01], jnp.float32)
+    stance = jnp.array([1.0, 0.0, 0.0])
+    z, e = jnp.zeros(3), jnp.array([0.5, 0.5, 0.5])
+    s_held, s_leak = (integral.init(p, 3).replace(xi=xi0) for p in (held, leaky))
+    for _ in range(50):
+        s_held, _ = integral.step(held, s_held, z, e, z, z, z, stance)
+        s_leak, tau = integral.step(leaky, s_leak, z, e, z, z, z, stance)
+    np.testing.assert_allclose(np.asarray(s_leak.xi), [0.03, 0.02 * np.exp(-1.0), -0.01 * np.exp(-1.0)], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(s_held.xi), [0.03, 0.02, -0.01], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(tau), [3.0, 0.0, 0.0], rtol=1e-5)  # swing joints: no compensation
+    with pytest.raises(ValueError, match=r"^Params.swing_leak=-1.0: must be >= 0$"):
+        integral.Params(swing_leak=-1.0)
+
+
 def test_dob_step_by_hand():
     p = dob.Params(kp=30.0, kd=0.75, inertia=0.08, cutoff=40.0, d_max=15.0)
     a, q_ref, q, qd, tau_m, stance = _inputs(1)

@@ -172,8 +172,11 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     conds = experiments.compensators()
     names = [c.name for c in conds]
     assert len(names) == len(set(names))
-    per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + 2 * len(experiments.GRID_KI) * len(
-        experiments.GRID_TAU_I) + len(experiments.GRID_CUTOFF) + 1 + 1  # integral, integral_now; + default, robust
+    ki_tau = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
+    leaks = {law: len(experiments.GRID_SWING_LEAK[law]) for law in experiments.INTEGRAL_LAWS}
+    assert leaks == {"integral": 1, "integral_now": 2}  # integral_now held and leaking in swing
+    per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + ki_tau * sum(leaks.values()) + len(
+        experiments.GRID_CUTOFF) + 1 + 1  # + default, robust
     assert len(conds) == per * (1 + len(experiments.COMPENSATOR_DISTURBANCES))  # nominal runs the grids too
     rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
@@ -182,9 +185,11 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
         assert (tmp_path / f"{name}.png").exists()
         for law in experiments.INTEGRAL_LAWS:  # each its own grid: integral_now's rows are not integral's
             grid = [r for r in rows if r["condition"].startswith(f"{name}|{law}|")]
-            assert len(grid) == len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
+            assert len(grid) == ki_tau * leaks[law]
             best = min(grid, key=lambda r: r["tracking_error"])
-            want = f"| {name} | {law} (best of grid) | ki={best['settings']['ki']:g}, tau_i_max={best['settings']['tau_i_max']:g} |"
+            leak = f"swing_leak={best['settings']['swing_leak']:g}, " if leaks[law] > 1 else ""
+            want = (f"| {name} | {law} (best of grid) | ki={best['settings']['ki']:g}, {leak}"
+                    f"tau_i_max={best['settings']['tau_i_max']:g} |")
             assert want in text, want
             assert f"| {name} | {law} (default) | env defaults |" in text
         rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|") and not r["condition"].endswith("|robust")]

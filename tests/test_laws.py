@@ -94,7 +94,10 @@ def test_integral_and_dob_compensate_a_standing_robot():
 def test_the_now_laws_fix_their_reference_and_take_the_envs_policy_step():
     i_now, d_now = A1Env(controller="integral_now", **QUIET), A1Env(controller="dob_now", **QUIET)
     assert (i_now.ctrl_params.error, d_now.ctrl_params.reference) == ("q_ref_now", "now")
-    assert A1Env(controller="integral", **QUIET).ctrl_params.error == "q_ref"
+    plain = A1Env(controller="integral", **QUIET).ctrl_params
+    assert plain.error == "q_ref" and plain.swing_leak == 0.0  # the q_r integral is held in swing
+    assert i_now.ctrl_params.swing_leak == laws.INTEGRAL_NOW_SWING_LEAK > 0  # integral_now's decays
+    assert laws.get("integral_now").make_params(30.0, 0.75, swing_leak=5.0).swing_leak == 5.0  # a setting wins
     assert i_now.ctrl_params.policy_dt == d_now.ctrl_params.policy_dt == pytest.approx(i_now.dt)
     coarse = A1Env(controller="integral_now", sim_dt=0.005, n_substeps=4, **QUIET)
     assert (coarse.ctrl_params.dt, coarse.ctrl_params.policy_dt) == (0.005, pytest.approx(0.02))

@@ -406,15 +406,15 @@ def test_sim2sim_payload_is_the_envs(mjx_env):
     assert sim.model.body_mass.sum() == pytest.approx(c.MASS_TOTAL + 5.0, abs=1e-5)
 
 
-@pytest.mark.parametrize("error", ["q_ref_now", "q_ref"])
-def test_numpy_integral_matches_jax_over_2000_substeps(error):
+@pytest.mark.parametrize("error, swing_leak", [("q_ref_now", 0.0), ("q_ref", 0.0), ("q_ref_now", 20.0)])
+def test_numpy_integral_matches_jax_over_2000_substeps(error, swing_leak):
     """numpy_runtime.Integral against rl2ac_jax.integral.step (jitted scan, float64), q_ref held
     for 20 substeps as the env holds it: the same torque, integral and compensation (<= 1e-6
     relative), the anti-windup bound reached, and nothing in swing."""
     from rl2ac_jax import integral
 
     settings = dict(kp=c.KP, kd=c.KD, ki=200.0, tau_i_max=5.0, dt=0.001, policy_dt=0.02, tau_limit=c.TORQUE_LIMIT,
-                    error=error)
+                    error=error, swing_leak=swing_leak)
     inputs = _trajectory(seed=3)
     held = (np.arange(2000) // 20) * 20
     inputs["q_ref"] = inputs["q_ref"][held]  # one prediction per policy step
@@ -439,7 +439,9 @@ def test_numpy_integral_matches_jax_over_2000_substeps(error):
         got = np.stack(out[name])
         assert got.shape == r.shape and _rel(got, r) <= 1e-6, (name, _rel(got, r))
     comp = np.stack(out["tau_comp"])
-    assert np.isclose(np.abs(comp).max(), 5.0) and np.all(comp[inputs["stance"] == 0] == 0.0)
+    assert np.all(comp[inputs["stance"] == 0] == 0.0)
+    # held, the integral winds up to its bound over the stances; leaking in swing, it does not
+    assert np.isclose(np.abs(comp).max(), 5.0) if swing_leak == 0 else np.abs(comp).max() < 4.9
     with pytest.raises(ValueError, match=r"^IntegralParams.error='now': must be one of"):
         rt.IntegralParams(error="now")
     with pytest.raises(ValueError, match=r"^IntegralParams.ki=0.0: must be > 0$"):

@@ -246,7 +246,7 @@ def test_keep_modes_runs_one_laws_grid_and_bad_choices_are_one_line_errors(capsy
 
     kept = experiments.keep_modes(experiments.compensators(), ["integral_now"])
     assert {m for c in kept for m in c.modes} == {"integral_now"}
-    grid = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
+    grid = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I) * len(experiments.GRID_SWING_LEAK["integral_now"])
     assert len(kept) == (grid + 1) * (1 + len(experiments.COMPENSATOR_DISTURBANCES))
     assert all(c.law_settings.get("integral_now") for c in kept if "|" in c.name)
     both = experiments.keep_modes(experiments.compensators(), ["baseline", "integral_now"])
