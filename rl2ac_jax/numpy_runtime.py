@@ -20,7 +20,7 @@ The .npz file (float32 arrays, names below; the layer count comes from meta):
 
 The controller's equations are those of rl2ac_jax/controller.py (paper Section V-B, Eq. 9-15),
 repeated in `controller_step`; `Integral` is the integral law of rl2ac_jax/integral.py (with
-error "q_ref_now", the law integral_now), the same call. tests/test_numpy_runtime.py checks both
+error "q_ref_now" and swing_leak 20, the law integral_now), the same call. tests/test_numpy_runtime.py checks both
 against JAX.
 """
 
@@ -454,8 +454,9 @@ INTEGRAL_ERRORS = ("q_ref", "action", "q_ref_now")
 
 @dataclasses.dataclass(frozen=True)
 class IntegralParams:
-    """rl2ac_jax.integral.Params in numpy. error "q_ref_now" (law integral_now) is the one that
-    leaves an undisturbed gait alone and wins under a leg torque (RESULTS.md, compensators)."""
+    """rl2ac_jax.integral.Params in numpy. error "q_ref_now" with swing_leak 20 (law integral_now)
+    is the one that leaves an undisturbed gait alone and wins under a leg torque (RESULTS.md,
+    compensators); the defaults here are the Params' (swing_leak 0: held in swing)."""
 
     kp: object = 30.0
     kd: object = 0.75
