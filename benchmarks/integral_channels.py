@@ -10,13 +10,16 @@ robots as PD, in variants that each change one thing:
     baseline    PD (Eq. 2)
     held        the integral held in swing (swing_leak 0, the law before 2026-12-21)
     no_hip      held, with the hip (abduction) joints left out of the integral (stance 0 there)
+    no_thigh    held, the thighs left out
+    no_calf     held, the calves (knees) left out
     leak_20ms   decaying in swing with a 20 ms time constant (swing_leak 50 /s)
     leak_50ms   ... 50 ms (swing_leak 20 /s, integral_now's default)
     leak_150ms  ... 150 ms
+    A+B         both, e.g. no_thigh+leak_50ms
 
 Per row: v_x [95% CI], fall rate, tracking error, mean stepping frequency (Hz) and hip amplitude
-(rad). `no_hip` is a law made here for the test (a wrapper of integral.step); the others are
-integral_now's own settings.
+(rad). The no_* variants are laws made here for the test (wrappers of integral.step); the others
+are integral_now's own settings.
 """
 
 from __future__ import annotations
@@ -33,25 +36,37 @@ from eval import batch, experiments, policies, sweeps
 from rl2ac_jax import integral, laws
 from rl2ac_jax.controller import PAPER_SETTINGS
 
-HIP = jnp.asarray([1.0, 0.0, 0.0] * 4, jnp.float32)  # [12]: FR, FL, RR, RL x (hip, thigh, calf)
+JOINT = {"hip": 0, "thigh": 1, "calf": 2}  # within each leg: FR, FL, RR, RL x (hip, thigh, calf)
 LEAKS = {"held": 0.0, "leak_20ms": 50.0, "leak_50ms": 20.0, "leak_150ms": 1.0 / 0.15}  # 1/s
-VARIANTS = ("baseline", "no_hip") + tuple(LEAKS)
+VARIANTS = ("baseline",) + tuple(f"no_{j}" for j in JOINT) + tuple(LEAKS)
 
 
-def _no_hip_step(params, state, action, q_ref, q, qd, tau_measured, stance):
-    """integral_now with stance 0 on the hips: no integral there (PD only)."""
-    return integral.step(params, state, action, q_ref, q, qd, tau_measured, stance * (1.0 - HIP))
+def _without(joint: str):
+    """integral_now.step with stance 0 on one joint of every leg: no integral there (PD only)."""
+    keep = jnp.asarray([0.0 if i == JOINT[joint] else 1.0 for i in range(3)] * 4, jnp.float32)  # [12]
+
+    def step(params, state, action, q_ref, q, qd, tau_measured, stance):
+        return integral.step(params, state, action, q_ref, q, qd, tau_measured, stance * keep)
+
+    return step
 
 
-def _register_no_hip() -> None:
-    if "integral_now_no_hip" in laws.LAWS:
-        return
-    laws.LAWS["integral_now_no_hip"] = dataclasses.replace(laws.LAWS["integral_now"], name="integral_now_no_hip",
-                                                           step=_no_hip_step)
+def _valid(variant: str) -> bool:
+    parts = variant.split("+")
+    return variant == "baseline" or (set(parts) <= set(VARIANTS) - {"baseline"} and len(parts) == len(set(parts))
+                                     and sum(p.startswith("no_") for p in parts) <= 1 and sum(p in LEAKS for p in parts) <= 1)
+
+
+def _register_masks() -> None:
+    for joint in JOINT:
+        name = f"integral_now_no_{joint}"
+        if name in laws.LAWS:
+            continue
+        laws.LAWS[name] = dataclasses.replace(laws.LAWS["integral_now"], name=name, step=_without(joint))
+        sweeps.MODE_SPECS[name] = sweeps.ModeSpec(law=name)
+        batch.LAW_FIELDS[name] = batch.LAW_FIELDS["integral_now"]
     laws.NAMES = tuple(laws.LAWS)
-    sweeps.MODE_SPECS["integral_now_no_hip"] = sweeps.ModeSpec(law="integral_now_no_hip")
     sweeps.MODES = tuple(sweeps.MODE_SPECS)
-    batch.LAW_FIELDS["integral_now_no_hip"] = batch.LAW_FIELDS["integral_now"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,21 +85,23 @@ def main(args: Args) -> dict:
     table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
     keep = tuple(s.strip() for s in args.only.split(","))
     variants = tuple(s.strip() for s in args.variants.split(","))
-    bad = sorted(set(keep) - set(table)) + sorted(set(variants) - set(VARIANTS))
+    bad = sorted(set(keep) - set(table)) + sorted(v for v in variants if not _valid(v))
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
         raise SystemExit(f"error: need --only within {tuple(table)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1 and --seconds > --warmup >= 0")
-    _register_no_hip()
+    _register_masks()
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
         d, command, paper = table[name]
         base = dict(disturbance=d, command=command, settings=dict(PAPER_SETTINGS[paper]))
         for v in variants:
-            mode = {"baseline": "baseline", "no_hip": "integral_now_no_hip"}.get(v, "integral_now")
-            mu = LEAKS.get(v, 0.0)
-            conds.append(sweeps.Condition(f"{name}|{v}", modes=(mode,), law_settings={
-                "integral_now": {"swing_leak": mu}, "integral_now_no_hip": {"swing_leak": 0.0}}, **base))
+            parts = v.split("+")
+            mask = [p for p in parts if p.startswith("no_")]
+            mode = "baseline" if v == "baseline" else f"integral_now_{mask[0]}" if mask else "integral_now"
+            mu = sum(LEAKS.get(p, 0.0) for p in parts)  # held unless a leak_* part
+            law_settings = {mode: {"swing_leak": mu}} if mode != "baseline" else {}
+            conds.append(sweeps.Condition(f"{name}|{v}", modes=(mode,), law_settings=law_settings, **base))
     groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
                         warmup=args.warmup, progress=False)
     rows = []
