@@ -1,5 +1,5 @@
-"""Benchmark: which part of integral_now slows the robot under a payload? (MJX, CPU, about 8 minutes
-for three conditions at the defaults)
+"""Benchmark: which part of integral_now slows the robot under a payload? (MJX; on a 2-core CPU about
+7 minutes for three conditions x three variants at 16 robots x 10 s)
 
     python -m benchmarks.integral_channels --only nominal,payload_10kg,rf_torque_hip_mirrored \
         --variants baseline,held,no_hip,leak_50ms --out benchmarks/out/integral_channels.json

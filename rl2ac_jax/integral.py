@@ -27,8 +27,9 @@ the joint to a (tests/test_compensators.py).
 `error="q_ref_now"` (law "integral_now"): q_r is the prediction for the *next* policy step, 20 ms
 ahead, so on a stance leg q_r - q is biased in the direction of travel even undisturbed; this
 compares q with the straight line between the last two predictions instead (reference.py). Its
-default swing_leak is 20 /s, a 50 ms time constant (rl2ac_jax/laws.py): held, the integral carried from one stance to the
-next still added 5% to the undisturbed speed (RESULTS.md, compensators).
+default swing_leak is 20 /s, a 50 ms time constant (rl2ac_jax/laws.py): held, the integral
+carried from one stance to the next still added 5% to the undisturbed speed (RESULTS.md,
+compensators).
 """
 
 from __future__ import annotations
@@ -72,7 +73,8 @@ class Params:
     def __post_init__(self):
         if self.error not in ERRORS:
             raise ValueError(f"Params.error={self.error!r}: must be one of {ERRORS}")
-        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"), nonnegative=("swing_leak",), optional_positive=("tau_limit",))
+        pytree_params.check(self, positive=("kp", "kd", "ki", "tau_i_max", "dt", "policy_dt"),
+                            nonnegative=("swing_leak",), optional_positive=("tau_limit",))
 
 
 pytree_params.register(Params, ("kp", "kd", "ki", "tau_i_max", "dt", "tau_limit", "policy_dt", "swing_leak"), ("error",))

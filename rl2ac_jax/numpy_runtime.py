@@ -20,8 +20,8 @@ The .npz file (float32 arrays, names below; the layer count comes from meta):
 
 The controller's equations are those of rl2ac_jax/controller.py (paper Section V-B, Eq. 9-15),
 repeated in `controller_step`; `Integral` is the integral law of rl2ac_jax/integral.py (with
-error "q_ref_now" and swing_leak 20, the law integral_now), the same call. tests/test_numpy_runtime.py checks both
-against JAX.
+error "q_ref_now" and swing_leak 20, the law integral_now), the same call.
+tests/test_numpy_runtime.py checks both against JAX.
 """
 
 from __future__ import annotations
