@@ -23,12 +23,25 @@ The observer runs every substep; its estimate acts only on stance joints (a swin
 "disturbance" is its own swing). J_n: the diagonal of the joint-space mass matrix at the default
 pose (`envs.a1.model.nominal_inertia`).
 
+What it does in stance. The env's measured torque is the one delivered the substep before: the
+command, scaled by Table II's motor strength, less joint friction and damping. Where that is the command itself, the
+loop closes through the observer and, unclipped, with E the torque the policy expects and
+h = w_c dt, the compensation is exactly
+
+    -d_hat_k = c + h sum_i (PD_{i-1} - E_i) - (1 - h) w_c J_n qd_k
+
+integral action on the PD's torque beyond the expected one (gain w_c: for reference "q_ref",
+Ki = w_c Kp on q_ref - q and a spring w_c Kd on the travel since touchdown), plus a damping
+(1 - h) w_c J_n on every stance joint: 0.5-1.0 Nm s/rad on the A1 at w_c 30, against the PD's
+Kd 0.75 (tests/test_compensators.py checks the identity; RESULTS.md, "What slows the DOB").
+
 `reference="now"` (law "dob_now"): the torque the policy expects is the PD's along the motion it
 expects, Kp (a - r) - Kd r_dot, with r, r_dot the CENet's reference for now and its slope
 (rl2ac_jax/reference.py), instead of Kp (a - q_ref). Two things differ: q_ref is 20 ms ahead, and
 Kp (a - q_ref) leaves out the damping -Kd qd that a sweeping stance leg receives by design, which
 the plain estimate reads as a disturbance. Measured undisturbed (RESULTS.md, compensators), this
-makes the DOB less slow, not harmless.
+makes the DOB less slow, not harmless; most of the rest is the damping above (with J_n x 0,
+dob_now steps as often as PD and walks 0.507 m/s against PD's 0.533, with twice its tracking error).
 
     tau_o  = tau_measured - (Kp (a - r) - Kd r_dot)                    (reference "now")
 """

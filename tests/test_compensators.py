@@ -85,6 +85,28 @@ def test_dob_step_by_hand():
     np.testing.assert_allclose(np.asarray(s1n.p), ppn, rtol=1e-5, atol=1e-5)
 
 
+def test_dob_in_stance_is_integral_action_plus_damping():
+    """With the measured torque the last command (delivered as commanded), the DOB's stance
+    compensation is exactly c + h sum_i (PD_{i-1} - E_i) - (1 - h) w J_n qd_k, h = w dt:
+    integral action on the PD's torque error, plus a damping (1 - h) w J_n from the nominal inertia
+    (dob.py's docstring; RESULTS.md, "What slows the DOB")."""
+    w, dt, kp, kd = 30.0, 0.001, 30.0, 0.75
+    jn = np.linspace(0.017, 0.035, N).astype(np.float32)
+    p = dob.Params(kp=kp, kd=kd, inertia=jn, cutoff=w, d_max=1e3)
+    r = np.random.default_rng(3)
+    a, q_ref = (r.normal(size=N).astype(np.float32) for _ in range(2))
+    qs, qds = (r.normal(size=(40, N)).astype(np.float32) * s for s in (0.2, 2.0))
+    state, tau_meas, comps = dob.init(p, N), jnp.zeros(N), []
+    for q, qd in zip(qs, qds):
+        state, tau = dob.step(p, state, a, q_ref, q, qd, tau_meas, jnp.ones(N))
+        tau_meas = tau
+        comps.append(np.asarray(state.tau_comp, np.float64))
+    h, err = w * dt, kp * (q_ref - qs) - kd * qds  # PD_i - E_i: the PD beyond the policy's load [40, N]
+    want = comps[0] + (1 - h) * w * jn * qds[0] + h * np.cumsum(err[:-1], 0) - (1 - h) * w * jn * qds[1:]
+    np.testing.assert_allclose(np.stack(comps[1:]), want, rtol=1e-4, atol=2e-4)
+    assert np.abs((1 - h) * w * jn * qds[1:]).max() > 0.1  # the damping term is not negligible here
+
+
 LAWS = {
     "rl2ac": (C, C.Params(kp=20.0, kd=2.0, kappa=1.0, lambda0=3.0, k0=50.0, gamma0=5.0)),
     "integral": (integral, integral.Params(kp=20.0, kd=2.0, ki=20.0, tau_i_max=20.0)),  # stable: ki < kp kd (unit inertia)
