@@ -2,7 +2,11 @@
 # Issue 13/14's experiments at >= 256 robots and the paper's durations, in one device call, each
 # experiment cut at its own limit so a slow one leaves the others' results:
 #
-#   bash benchmarks/gpu_sweeps.sh [EXPERIMENT[:LIMIT_S] ...]    # on the GPU machine, after the install line
+#   bash benchmarks/gpu_sweeps.sh [EXPERIMENT[@ONLY][:LIMIT_S] ...]    # on the GPU machine, after the install line
+#
+# EXPERIMENT@a,b,c runs only those conditions (`--only a,b,c`), into OUT_DIR/only_a_b_c/ so that
+# two parts of one experiment (e.g. compensators@nominal,payload_19kg,payload_10kg and
+# compensators@rf_torque,rf_torque_hip_mirrored,dumbbell_3kg_right,sim_to_real_0.2) keep both.
 #
 # Default list: heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
 # compensators gain_sweep (the flat-ground ones), 90 s each unless NAME:LIMIT says otherwise.
@@ -22,15 +26,18 @@ extra=(--num-robots "${NUM_ROBOTS:-256}")
 dir=${OUT_DIR:-results_gpu}
 mkdir -p "$dir"
 for item in "${list[@]}"; do
-  name=${item%%:*}; limit=90; [ "$item" != "$name" ] && limit=${item#*:}
+  head=${item%%:*}; limit=90; [ "$item" != "$head" ] && limit=${item#*:}
+  name=${head%%@*}; only=(); to=$dir
+  if [ "$head" != "$name" ]; then only=(--only "${head#*@}"); to="$dir/only_$(echo "${head#*@}" | tr , _)"; fi
   own=()
   case $name in compensators|gain_sweep|leakage_sweep) ;;
     *) [ -n "${RL2AC_SETTINGS:-}" ] && own=(--rl2ac-settings "$RL2AC_SETTINGS") ;; esac
   start=$(date +%s)
-  timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" ${own[@]+"${own[@]}"} --out "$dir" 2>&1 \
+  timeout "$limit" python -m eval --experiment "$name" "${extra[@]}" ${own[@]+"${own[@]}"} ${only[@]+"${only[@]}"} \
+    --out "$to" 2>&1 \
     | grep -v -i warp > /tmp/log_one
   rc=${PIPESTATUS[0]}
-  { echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; cat /tmp/log_one; } >> "$out/log"
-  echo "== $name (rc $rc, $(( $(date +%s) - start )) s)"; tail -n 14 /tmp/log_one
+  { echo "== $head (rc $rc, $(( $(date +%s) - start )) s)"; cat /tmp/log_one; } >> "$out/log"
+  echo "== $head (rc $rc, $(( $(date +%s) - start )) s)"; tail -n 14 /tmp/log_one
   tar czf "$out/results.tgz" "$dir"
 done
