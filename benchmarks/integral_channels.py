@@ -12,14 +12,15 @@ robots as PD, in variants that each change one thing:
     no_hip      held, with the hip (abduction) joints left out of the integral (stance 0 there)
     no_thigh    held, the thighs left out
     no_calf     held, the calves (knees) left out
+    no_thigh_FR held, one leg's thigh left out (_FR, _FL, _RR, _RL; _front, _hind: two legs)
     leak_20ms   decaying in swing with a 20 ms time constant (swing_leak 50 /s)
     leak_50ms   ... 50 ms (swing_leak 20 /s, integral_now's default)
     leak_150ms  ... 150 ms
     A+B         both, e.g. no_thigh+leak_50ms
 
 Per row: v_x [95% CI], fall rate, tracking error, mean stepping frequency (Hz) and hip amplitude
-(rad). The no_* variants are laws made here for the test (wrappers of integral.step); the others
-are integral_now's own settings.
+(rad), and robot 0's mean stance compensation per joint (Nm). The no_* variants are laws made
+here for the test (wrappers of integral.step); the others are integral_now's own settings.
 """
 
 from __future__ import annotations
@@ -31,19 +32,24 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
+from benchmarks.reference_now import stance_torque
 from envs.a1 import disturbance as D
 from eval import batch, experiments, policies, sweeps
 from rl2ac_jax import integral, laws
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 JOINT = {"hip": 0, "thigh": 1, "calf": 2}  # within each leg: FR, FL, RR, RL x (hip, thigh, calf)
+LEGS = {"": (0, 1, 2, 3), "_FR": (0,), "_FL": (1,), "_RR": (2,), "_RL": (3,), "_front": (0, 1), "_hind": (2, 3)}
 LEAKS = {"held": 0.0, "leak_20ms": 50.0, "leak_50ms": 20.0, "leak_150ms": 1.0 / 0.15}  # 1/s
-VARIANTS = ("baseline",) + tuple(f"no_{j}" for j in JOINT) + tuple(LEAKS)
+MASKS = tuple(f"no_{j}{g}" for j in JOINT for g in LEGS)
+VARIANTS = ("baseline",) + MASKS + tuple(LEAKS)
 
 
-def _without(joint: str):
-    """integral_now.step with stance 0 on one joint of every leg: no integral there (PD only)."""
-    keep = jnp.asarray([0.0 if i == JOINT[joint] else 1.0 for i in range(3)] * 4, jnp.float32)  # [12]
+def _without(mask: str):
+    """integral_now.step with stance 0 on one joint of the named legs: no integral there (PD only)."""
+    joint, _, legs = mask[3:].partition("_")
+    off = {3 * leg + JOINT[joint] for leg in LEGS["_" + legs if legs else ""]}
+    keep = jnp.asarray([0.0 if i in off else 1.0 for i in range(12)], jnp.float32)  # [12]
 
     def step(params, state, action, q_ref, q, qd, tau_measured, stance):
         return integral.step(params, state, action, q_ref, q, qd, tau_measured, stance * keep)
@@ -58,11 +64,11 @@ def _valid(variant: str) -> bool:
 
 
 def _register_masks() -> None:
-    for joint in JOINT:
-        name = f"integral_now_no_{joint}"
+    for mask in MASKS:
+        name = f"integral_now_{mask}"
         if name in laws.LAWS:
             continue
-        laws.LAWS[name] = dataclasses.replace(laws.LAWS["integral_now"], name=name, step=_without(joint))
+        laws.LAWS[name] = dataclasses.replace(laws.LAWS["integral_now"], name=name, step=_without(mask))
         sweeps.MODE_SPECS[name] = sweeps.ModeSpec(law=name)
         batch.LAW_FIELDS[name] = batch.LAW_FIELDS["integral_now"]
     laws.NAMES = tuple(laws.LAWS)
@@ -77,7 +83,7 @@ class Args:
     warmup: float = 1.0
     seed: int = 0
     only: str = "nominal,payload_10kg,rf_torque_hip_mirrored"  # nominal + experiments.COMPENSATOR_DISTURBANCES
-    variants: str = ",".join(VARIANTS)
+    variants: str = "baseline,no_hip,no_thigh,no_calf,held,leak_20ms,leak_50ms,leak_150ms"
     out: str = "benchmarks/out/integral_channels.json"
 
 
@@ -109,10 +115,14 @@ def main(args: Args) -> dict:
         r = sweeps.summary_row(g)
         r["gait_frequency_mean"] = float(np.mean(r["gait_frequency"]))
         r["hip_amplitude_mean"] = float(np.mean(r["joint_amplitude"][0::3]))
+        t0 = int(round(args.warmup / (args.seconds / g.sample["q"].shape[0])))
+        r["robot0_stance_tau_comp"] = stance_torque(g, t0)
         rows.append(r)
+        legs = np.asarray(r["robot0_stance_tau_comp"]).reshape(4, 3)  # FR, FL, RR, RL x (hip, thigh, calf)
         print(f"{r['condition']:34s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, {r['vx_ci95'][1]:.3f}]  "
               f"falls {r['fall_rate']:.2f}  track {r['tracking_error']:.3f}  step {r['gait_frequency_mean']:.2f} Hz  "
-              f"hip amplitude {r['hip_amplitude_mean']:.2f}", flush=True)
+              f"hip amplitude {r['hip_amplitude_mean']:.2f}  stance tau_comp "
+              + " ".join(",".join(f"{t:+.1f}" for t in leg) for leg in legs), flush=True)
     payload = {"rows": rows, "device": device_info(), "settings": dict(dataclasses.asdict(args), policy=label)}
     write_json(args.out, payload)
     return payload
