@@ -8,7 +8,7 @@ The DOB (rl2ac_jax/dob.py) estimates d_hat = Q(s) (J_n s qd - tau_o), with J_n t
 the joint-space mass matrix at the home pose. On a stance leg the foot is held by the ground, so
 the joint's motion is set by the contact, not by J_n; if J_n's model were what makes the
 undisturbed DOB walk slower than PD, scaling it would change the speed. Variants, on the same
-robots as PD, each the law at its default (w_c 30 rad/s) with J_n scaled:
+robots as PD, each the law at its default (w_c 30 rad/s) with J_n scaled (dob.Params.inertia_scale):
 
     baseline      PD (Eq. 2)
     dob           J_n as shipped
@@ -31,36 +31,12 @@ import tyro
 from benchmarks._common import device_info, write_json
 from benchmarks.reference_now import stance_torque
 from envs.a1 import disturbance as D
-from eval import batch, experiments, policies, sweeps
-from rl2ac_jax import dob, laws, pytree_params
+from eval import experiments, policies, sweeps
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 SCALES = {"": 1.0, "_j0": 0.0, "_jq": 0.25, "_j4": 4.0}  # J_n multiplier by variant suffix
 BASES = ("dob", "dob_now")
 VARIANTS = ("baseline",) + tuple(b + s for b in BASES for s in SCALES)
-
-
-def _scaled(scale: float):
-    """dob.step with J_n x scale (0 allowed: the torque residual alone)."""
-
-    def step(params, state, action, q_ref, q, qd, tau_measured, stance):
-        p = pytree_params.replace_unchecked(params, inertia=params.inertia * scale)
-        return dob.step(p, state, action, q_ref, q, qd, tau_measured, stance)
-
-    return step
-
-
-def _register(variants: tuple[str, ...]) -> None:
-    """Laws `dob_j0` etc. for this run: wrappers of dob.step, registered where the sweeps look."""
-    for v in variants:
-        if v in laws.LAWS or v == "baseline":
-            continue
-        base = "dob_now" if v.startswith("dob_now") else "dob"
-        laws.LAWS[v] = dataclasses.replace(laws.LAWS[base], name=v, step=_scaled(SCALES[v[len(base):]]))
-        sweeps.MODE_SPECS[v] = sweeps.ModeSpec(law=v)
-        batch.LAW_FIELDS[v] = batch.LAW_FIELDS[base]
-    laws.NAMES = tuple(laws.LAWS)
-    sweeps.MODES = tuple(sweeps.MODE_SPECS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,13 +59,15 @@ def main(args: Args) -> dict:
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
         raise SystemExit(f"error: need --only within {tuple(table)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1 and --seconds > --warmup >= 0")
-    _register(variants)
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
         d, command, paper = table[name]
-        conds += [sweeps.Condition(f"{name}|{v}", d, command=command, settings=dict(PAPER_SETTINGS[paper]),
-                                   modes=(v,)) for v in variants]
+        for v in variants:
+            law = "baseline" if v == "baseline" else "dob_now" if v.startswith("dob_now") else "dob"
+            scale = {} if law == "baseline" else {law: {"inertia_scale": SCALES[v[len(law):]]}}
+            conds.append(sweeps.Condition(f"{name}|{v}", d, command=command, settings=dict(PAPER_SETTINGS[paper]),
+                                          law_settings=scale, modes=(law,)))
     groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
                         warmup=args.warmup, progress=False)
     rows = []

@@ -38,7 +38,7 @@ from rl2ac_jax import pytree_params
 LAW_FIELDS = {"rl2ac": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
               "rl2ac_ungated": ("kappa", "lambda0", "k0", "gamma0", "k_hat_max", "sigma"),
               "integral": ("ki", "tau_i_max", "swing_leak"), "integral_now": ("ki", "tau_i_max", "swing_leak"),
-              "dob": ("cutoff", "d_max"), "dob_now": ("cutoff", "d_max"), "pd": ()}
+              "dob": ("cutoff", "d_max", "inertia_scale"), "dob_now": ("cutoff", "d_max", "inertia_scale"), "pd": ()}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -402,9 +402,10 @@ def compensators():
                 conds.append(sweeps.Condition(f"{name}|{law}|ki{ki}|t{tmax}" + (f"|leak{mu:g}" if leak else ""), d,
                                               command=command, law_settings={law: dict(ki=ki, tau_i_max=tmax, **leak)},
                                               modes=(law,)))
-        for wc in GRID_CUTOFF:
-            conds.append(sweeps.Condition(f"{name}|dob|wc{wc}", d, command=command,
-                                          law_settings={"dob": dict(cutoff=wc)}, modes=("dob",)))
+        for wc, js in itertools.product(GRID_CUTOFF, GRID_INERTIA_SCALE):
+            scale = {"inertia_scale": js} if js != 1.0 else {}  # J_n x 1: the classical observer
+            conds.append(sweeps.Condition(f"{name}|dob|wc{wc}" + (f"|j{js:g}" if scale else ""), d, command=command,
+                                          law_settings={"dob": dict(cutoff=wc, **scale)}, modes=("dob",)))
     return conds
 
 
@@ -427,6 +428,9 @@ GRID_TAU_I = (5.0, 15.0)  # Nm
 # 1/s: the integral held in swing (0) and integral_now's default decay (rl2ac_jax/laws.py)
 GRID_SWING_LEAK = {"integral": (0.0,), "integral_now": (0.0, laws.INTEGRAL_NOW_SWING_LEAK)}
 GRID_CUTOFF = (5.0, 10.0, 20.0, 40.0, 80.0)  # rad/s
+# DOB's J_n x: 1 (the mass-matrix diagonal) and 0 (no acceleration term: no stance damping w_c J_n,
+# rl2ac_jax/dob.py; RESULTS.md "What slows the DOB")
+GRID_INERTIA_SCALE = (1.0, 0.0)
 
 
 def _report_compensators(groups, rows, out):
@@ -462,7 +466,7 @@ def _report_compensators(groups, rows, out):
               f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
               f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
               f"{GRID_KI} × {GRID_TAU_I}, referenced to q_r and to the reference for now (integral_now, also × swing leak "
-              f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c = {GRID_CUTOFF} (J_n from the mass matrix)."]
+              f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c × J_n scale = {GRID_CUTOFF} × {GRID_INERTIA_SCALE} (J_n from the mass matrix)."]
     return lines
 
 

@@ -66,7 +66,9 @@ REFERENCES = ("q_ref", "now")
 class Params:
     """Settings; numeric fields are pytree leaves (vmap a gain grid over them).
 
-    kp, kd: PD gains of Eq. (2). inertia: J_n, kg m^2, scalar or [n]. cutoff: w_c, rad/s.
+    kp, kd: PD gains of Eq. (2). inertia: J_n, kg m^2, scalar or [n]. inertia_scale: a factor on
+    J_n (>= 0; 0 leaves out the acceleration term, and with it the stance damping w_c J_n; a grid
+    field, since J_n itself comes from the model). cutoff: w_c, rad/s.
     d_max: bound of |d_hat|, Nm. dt: substep, s. tau_limit: optional torque limit.
     nominal_load: subtract the policy's load Kp (a - q_ref) from the measured torque, static.
     reference: "q_ref" (default) or "now" (the PD along the reference for now, reference.py), static.
@@ -76,6 +78,7 @@ class Params:
     kp: Any = 20.0
     kd: Any = 0.5
     inertia: Any = 0.05
+    inertia_scale: Any = 1.0
     cutoff: Any = 30.0
     d_max: Any = 20.0
     dt: Any = 0.001
@@ -88,13 +91,14 @@ class Params:
         if self.reference not in REFERENCES:
             raise ValueError(f"Params.reference={self.reference!r}: must be one of {REFERENCES}")
         pytree_params.check(self, positive=("kp", "kd", "inertia", "cutoff", "d_max", "dt", "policy_dt"),
-                            optional_positive=("tau_limit",))
+                            nonnegative=("inertia_scale",), optional_positive=("tau_limit",))
         c, dt = pytree_params.concrete(self.cutoff), pytree_params.concrete(self.dt)
         if c is not None and dt is not None and not (c * dt <= 1.0).all():
             raise ValueError(f"Params.cutoff={self.cutoff!r}: cutoff * dt must be <= 1 (forward Euler)")
 
 
-pytree_params.register(Params, ("kp", "kd", "inertia", "cutoff", "d_max", "dt", "tau_limit", "policy_dt"),
+pytree_params.register(Params, ("kp", "kd", "inertia", "inertia_scale", "cutoff", "d_max", "dt", "tau_limit",
+                                "policy_dt"),
                        ("nominal_load", "reference"))
 
 
@@ -119,7 +123,7 @@ def init(params: Params, num_joints: int) -> State:
 def step(params: Params, state: State, action, q_ref, q, qd, tau_measured, stance):
     """One substep (all [n]): update the observer with the last substep's measured torque, then
     command PD minus the stance-gated estimate."""
-    w, jn = params.cutoff, params.inertia
+    w, jn = params.cutoff, params.inertia_scale * params.inertia
     ref = state.ref
     if params.reference == "now":
         ref, r, r_dot = reference_lib.now(ref, q_ref, q, params.dt, params.policy_dt)

@@ -83,6 +83,14 @@ def test_dob_step_by_hand():
     s1n, _ = dob.step(p.replace(nominal_load=False), s0, a, q_ref, q, qd, tau_m, stance)
     ppn = np.asarray(s0.p) + 0.001 * 40.0 * (40.0 * 0.08 * qd + tau_m - np.asarray(s0.p))
     np.testing.assert_allclose(np.asarray(s1n.p), ppn, rtol=1e-5, atol=1e-5)
+    # inertia_scale multiplies J_n; 0 leaves the acceleration term out (d_hat = -p)
+    for js in (0.0, 2.5):
+        s1j, _ = dob.step(p.replace(inertia_scale=js), s0, a, q_ref, q, qd, tau_m, stance)
+        ppj = np.asarray(s0.p) + 0.001 * 40.0 * (40.0 * js * 0.08 * qd + tau_o - np.asarray(s0.p))
+        np.testing.assert_allclose(np.asarray(s1j.d_hat), np.clip(40.0 * js * 0.08 * qd - ppj, -15.0, 15.0),
+                                   rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match=r"^Params.inertia_scale=-1.0: must be >= 0$"):
+        dob.Params(inertia_scale=-1.0)
 
 
 def test_dob_in_stance_is_integral_action_plus_damping():

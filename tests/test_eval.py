@@ -175,8 +175,9 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     ki_tau = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
     leaks = {law: len(experiments.GRID_SWING_LEAK[law]) for law in experiments.INTEGRAL_LAWS}
     assert leaks == {"integral": 1, "integral_now": 2}  # integral_now held and leaking in swing
+    assert experiments.GRID_INERTIA_SCALE == (1.0, 0.0)  # the DOB with and without its stance damping
     per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + ki_tau * sum(leaks.values()) + len(
-        experiments.GRID_CUTOFF) + 1 + 1  # + default, robust
+        experiments.GRID_CUTOFF) * len(experiments.GRID_INERTIA_SCALE) + 1 + 1  # + default, robust
     assert len(conds) == per * (1 + len(experiments.COMPENSATOR_DISTURBANCES))  # nominal runs the grids too
     rows = _made_up_rows(conds, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
@@ -192,6 +193,8 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
                     f"tau_i_max={best['settings']['tau_i_max']:g} |")
             assert want in text, want
             assert f"| {name} | {law} (default) | env defaults |" in text
+        dobs = [r for r in rows if r["condition"].startswith(f"{name}|dob|")]
+        assert sorted({r["settings"].get("inertia_scale", 1.0) for r in dobs}) == [0.0, 1.0]
         rl = [r for r in rows if r["condition"].startswith(f"{name}|rl2ac|") and not r["condition"].endswith("|robust")]
         rob = next(r for r in rows if r["condition"] == f"{name}|rl2ac|robust")
         assert rob["settings"] == ROBUST and f"| {name} | proposed (robust, leaky) | " + ", ".join(
