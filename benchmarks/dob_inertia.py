@@ -29,9 +29,8 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reference_now import stance_torque
-from envs.a1 import disturbance as D
-from eval import experiments, policies, sweeps
+from benchmarks.reference_now import TABLE, stance_torque
+from eval import policies, sweeps
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 SCALES = {"": 1.0, "_j0": 0.0, "_jq": 0.25, "_j4": 4.0}  # J_n multiplier by variant suffix
@@ -52,17 +51,16 @@ class Args:
 
 
 def main(args: Args) -> dict:
-    table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
     keep = tuple(s.strip() for s in args.only.split(","))
     variants = tuple(s.strip() for s in args.variants.split(","))
-    bad = sorted(set(keep) - set(table)) + sorted(set(variants) - set(VARIANTS))
+    bad = sorted(set(keep) - set(TABLE)) + sorted(set(variants) - set(VARIANTS))
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
-        raise SystemExit(f"error: need --only within {tuple(table)} and --variants within {VARIANTS} (got {bad}), "
+        raise SystemExit(f"error: need --only within {tuple(TABLE)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1 and --seconds > --warmup >= 0")
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
-        d, command, paper = table[name]
+        d, command, paper = TABLE[name]
         for v in variants:
             law = "baseline" if v == "baseline" else "dob_now" if v.startswith("dob_now") else "dob"
             scale = {} if law == "baseline" else {law: {"inertia_scale": SCALES[v[len(law):]]}}
@@ -74,8 +72,7 @@ def main(args: Args) -> dict:
     for g in groups:
         r = sweeps.summary_row(g)
         r["gait_frequency_mean"] = float(np.mean(r["gait_frequency"]))
-        t0 = int(round(args.warmup / (args.seconds / g.sample["q"].shape[0])))
-        r["robot0_stance_tau_comp"] = stance_torque(g, t0)
+        r["robot0_stance_tau_comp"] = stance_torque(g, args.seconds, args.warmup)
         rows.append(r)
         legs = np.asarray(r["robot0_stance_tau_comp"]).reshape(4, 3)[:, 1:]  # thigh, calf per leg
         print(f"{r['condition']:24s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, {r['vx_ci95'][1]:.3f}]  "

@@ -32,9 +32,8 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reference_now import stance_torque
-from envs.a1 import disturbance as D
-from eval import batch, experiments, policies, sweeps
+from benchmarks.reference_now import TABLE, stance_torque
+from eval import batch, policies, sweeps
 from rl2ac_jax import integral, laws
 from rl2ac_jax.controller import PAPER_SETTINGS
 
@@ -88,18 +87,17 @@ class Args:
 
 
 def main(args: Args) -> dict:
-    table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
     keep = tuple(s.strip() for s in args.only.split(","))
     variants = tuple(s.strip() for s in args.variants.split(","))
-    bad = sorted(set(keep) - set(table)) + sorted(v for v in variants if not _valid(v))
+    bad = sorted(set(keep) - set(TABLE)) + sorted(v for v in variants if not _valid(v))
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
-        raise SystemExit(f"error: need --only within {tuple(table)} and --variants within {VARIANTS} (got {bad}), "
+        raise SystemExit(f"error: need --only within {tuple(TABLE)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1 and --seconds > --warmup >= 0")
     _register_masks()
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
-        d, command, paper = table[name]
+        d, command, paper = TABLE[name]
         base = dict(disturbance=d, command=command, settings=dict(PAPER_SETTINGS[paper]))
         for v in variants:
             parts = v.split("+")
@@ -115,8 +113,7 @@ def main(args: Args) -> dict:
         r = sweeps.summary_row(g)
         r["gait_frequency_mean"] = float(np.mean(r["gait_frequency"]))
         r["hip_amplitude_mean"] = float(np.mean(r["joint_amplitude"][0::3]))
-        t0 = int(round(args.warmup / (args.seconds / g.sample["q"].shape[0])))
-        r["robot0_stance_tau_comp"] = stance_torque(g, t0)
+        r["robot0_stance_tau_comp"] = stance_torque(g, args.seconds, args.warmup)
         rows.append(r)
         legs = np.asarray(r["robot0_stance_tau_comp"]).reshape(4, 3)  # FR, FL, RR, RL x (hip, thigh, calf)
         print(f"{r['condition']:34s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, {r['vx_ci95'][1]:.3f}]  "

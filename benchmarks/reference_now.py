@@ -41,8 +41,13 @@ class Args:
     out: str = "benchmarks/out/reference_now.json"
 
 
-def stance_torque(g: sweeps.Group, warmup_steps: int) -> list[float]:
-    """Mean tau_comp [12] of robot 0 over its stance samples after the warm-up (rad-free, Nm)."""
+# nominal + the compensators experiment's disturbances: name -> (disturbance, command, PAPER_SETTINGS key)
+TABLE = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
+
+
+def stance_torque(g: sweeps.Group, seconds: float, warmup: float) -> list[float]:
+    """Mean tau_comp [12] of robot 0 over its stance samples after the warm-up (s), Nm."""
+    warmup_steps = int(round(warmup / (seconds / g.sample["q"].shape[0])))
     tau = np.asarray(g.sample["tau_comp"][warmup_steps:])  # [T, 12]
     stance = np.repeat(np.asarray(g.sample["contact"][warmup_steps:]) > 0.5, 3, axis=1)  # [T, 12]
     n = np.maximum(stance.sum(0), 1)
@@ -59,16 +64,14 @@ def main(args: Args) -> dict:
                          f"--num-robots >= 1 and --seconds > --warmup >= 0 "
                          f"(got {args.num_robots}, {args.seconds}, {args.warmup})")
     policy, label = policies.resolve(args.checkpoint)
-    table = {"nominal": (D.none(), (0.5, 0.0, 0.0), "heavy_load"), **experiments.COMPENSATOR_DISTURBANCES}
-    conds = [sweeps.Condition(n, table[n][0], command=table[n][1], settings=dict(PAPER_SETTINGS[table[n][2]]),
+    conds = [sweeps.Condition(n, TABLE[n][0], command=TABLE[n][1], settings=dict(PAPER_SETTINGS[TABLE[n][2]]),
                               modes=modes) for n in keep]
     groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
                         warmup=args.warmup, progress=False)
     rows = []
     for g in groups:
         r = sweeps.summary_row(g)
-        t0 = int(round(args.warmup / (args.seconds / g.sample["q"].shape[0])))
-        r["robot0_stance_tau_comp"] = stance_torque(g, t0)
+        r["robot0_stance_tau_comp"] = stance_torque(g, args.seconds, args.warmup)
         rows.append(r)
         legs = np.asarray(r["robot0_stance_tau_comp"]).reshape(4, 3)[:, 1:]  # thigh, calf per leg
         print(f"{r['condition']:24s} {r['mode']:13s} v_x {r['mean_vx']:.3f} [{r['vx_ci95'][0]:.3f}, "
