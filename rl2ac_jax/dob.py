@@ -24,9 +24,9 @@ The observer runs every substep; its estimate acts only on stance joints (a swin
 pose (`envs.a1.model.nominal_inertia`).
 
 What it does in stance. The env's measured torque is the one delivered the substep before: the
-command, scaled by Table II's motor strength, less joint friction and damping. Where that is the command itself, the
-loop closes through the observer and, unclipped, with E the torque the policy expects and
-h = w_c dt, the compensation is exactly
+command, scaled by Table II's motor strength, less joint friction and damping. Where that is the
+command itself, the loop closes through the observer and, unclipped, with E the torque the policy
+expects and h = w_c dt, the compensation is exactly
 
     -d_hat_k = c + h sum_i (PD_{i-1} - E_i) - (1 - h) w_c J_n qd_k
 
