@@ -466,7 +466,8 @@ def _report_compensators(groups, rows, out):
               f"k0 = {FAST_START_19KG['k0']:g}, Γ0 = {FAST_START_19KG['gamma0']:g}, and ROBUST_SETTINGS "
               f"({', '.join(f'{k} {v:g}' for k, v in ROBUST_SETTINGS.items())}); integral Ki × τ_i,max = "
               f"{GRID_KI} × {GRID_TAU_I}, referenced to q_r and to the reference for now (integral_now, also × swing leak "
-              f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c × J_n scale = {GRID_CUTOFF} × {GRID_INERTIA_SCALE} (J_n from the mass matrix)."]
+              f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c × J_n scale = {GRID_CUTOFF} × "
+              f"{GRID_INERTIA_SCALE} (J_n from the mass matrix)."]
     return lines
 
 
