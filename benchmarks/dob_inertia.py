@@ -8,7 +8,8 @@ The DOB (rl2ac_jax/dob.py) estimates d_hat = Q(s) (J_n s qd - tau_o), with J_n t
 the joint-space mass matrix at the home pose. On a stance leg the foot is held by the ground, so
 the joint's motion is set by the contact, not by J_n; if J_n's model were what makes the
 undisturbed DOB walk slower than PD, scaling it would change the speed. Variants, on the same
-robots as PD, each the law at its default (w_c 30 rad/s) with J_n scaled (dob.Params.inertia_scale):
+robots as PD, each the law at its default (w_c 30 rad/s; `--cutoff` sets another) with J_n scaled
+(dob.Params.inertia_scale):
 
     baseline      PD (Eq. 2)
     dob           J_n as shipped
@@ -47,6 +48,7 @@ class Args:
     seed: int = 0
     only: str = "nominal,payload_10kg"  # nominal + experiments.COMPENSATOR_DISTURBANCES
     variants: str = "baseline,dob,dob_j0,dob_j4"
+    cutoff: float | None = None  # w_c, rad/s, of every DOB variant (default: the env's, 30)
     out: str = "benchmarks/out/dob_inertia.json"
 
 
@@ -54,16 +56,17 @@ def main(args: Args) -> dict:
     keep = tuple(s.strip() for s in args.only.split(","))
     variants = tuple(s.strip() for s in args.variants.split(","))
     bad = sorted(set(keep) - set(TABLE)) + sorted(set(variants) - set(VARIANTS))
-    if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
+    if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0 or (args.cutoff is not None and not args.cutoff > 0):
         raise SystemExit(f"error: need --only within {tuple(TABLE)} and --variants within {VARIANTS} (got {bad}), "
-                         f"--num-robots >= 1 and --seconds > --warmup >= 0")
+                         f"--num-robots >= 1, --seconds > --warmup >= 0 and --cutoff > 0")
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
         d, command, paper = TABLE[name]
         for v in variants:
             law = "baseline" if v == "baseline" else "dob_now" if v.startswith("dob_now") else "dob"
-            scale = {} if law == "baseline" else {law: {"inertia_scale": SCALES[v[len(law):]]}}
+            wc = {} if args.cutoff is None else {"cutoff": args.cutoff}
+            scale = {} if law == "baseline" else {law: {"inertia_scale": SCALES[v[len(law):]], **wc}}
             conds.append(sweeps.Condition(f"{name}|{v}", d, command=command, settings=dict(PAPER_SETTINGS[paper]),
                                           law_settings=scale, modes=(law,)))
     groups = sweeps.run(conds, policy, num_robots=args.num_robots, seconds=args.seconds, seed=args.seed,
