@@ -56,7 +56,8 @@ def main(args: Args) -> dict:
     keep = tuple(s.strip() for s in args.only.split(","))
     variants = tuple(s.strip() for s in args.variants.split(","))
     bad = sorted(set(keep) - set(TABLE)) + sorted(set(variants) - set(VARIANTS))
-    if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0 or (args.cutoff is not None and not args.cutoff > 0):
+    bad_cutoff = args.cutoff is not None and not args.cutoff > 0
+    if bad or bad_cutoff or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
         raise SystemExit(f"error: need --only within {tuple(TABLE)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1, --seconds > --warmup >= 0 and --cutoff > 0")
     policy, label = policies.resolve(args.checkpoint)
