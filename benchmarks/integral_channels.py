@@ -13,6 +13,8 @@ robots as PD, in variants that each change one thing:
     no_thigh    held, the thighs left out
     no_calf     held, the calves (knees) left out
     no_thigh_FR held, one leg's thigh left out (_FR, _FL, _RR, _RL; _front, _hind: two legs)
+    thigh_x0.25 held, the thighs' Ki scaled by 0.25 (any joint, any scale >= 0, any legs suffix;
+                the clamp |Ki xi| <= tau_i,max stays per joint; _x0 is the no_ variant)
     leak_20ms   decaying in swing with a 20 ms time constant (swing_leak 50 /s)
     leak_50ms   ... 50 ms (swing_leak 20 /s, integral_now's default)
     leak_150ms  ... 150 ms
@@ -26,6 +28,7 @@ here for the test (wrappers of integral.step); the others are integral_now's own
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import jax.numpy as jnp
 import numpy as np
@@ -34,14 +37,15 @@ import tyro
 from benchmarks._common import device_info, write_json
 from benchmarks.reference_now import TABLE, stance_torque
 from eval import batch, policies, sweeps
-from rl2ac_jax import integral, laws
+from rl2ac_jax import integral, laws, pytree_params
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 JOINT = {"hip": 0, "thigh": 1, "calf": 2}  # within each leg: FR, FL, RR, RL x (hip, thigh, calf)
 LEGS = {"": (0, 1, 2, 3), "_FR": (0,), "_FL": (1,), "_RR": (2,), "_RL": (3,), "_front": (0, 1), "_hind": (2, 3)}
 LEAKS = {"held": 0.0, "leak_20ms": 50.0, "leak_50ms": 20.0, "leak_150ms": 1.0 / 0.15}  # 1/s
 MASKS = tuple(f"no_{j}{g}" for j in JOINT for g in LEGS)
-VARIANTS = ("baseline",) + MASKS + tuple(LEAKS)
+SCALED = re.compile(r"^(hip|thigh|calf)_x(\d+(?:\.\d+)?)(_FR|_FL|_RR|_RL|_front|_hind)?$")  # e.g. thigh_x0.25_front
+VARIANTS = ("baseline",) + MASKS + tuple(LEAKS) + ("{hip,thigh,calf}_x{scale}[legs]",)
 
 
 def _without(mask: str):
@@ -56,18 +60,37 @@ def _without(mask: str):
     return step
 
 
+def _scaled(variant: str):
+    """integral_now.step with Ki scaled on one joint of the named legs (the clamp stays tau_i,max)."""
+    joint, scale, legs = SCALED.match(variant).groups()
+    on = {3 * leg + JOINT[joint] for leg in LEGS[legs or ""]}
+    factor = jnp.asarray([float(scale) if i in on else 1.0 for i in range(12)], jnp.float32)  # [12]
+
+    def step(params, state, action, q_ref, q, qd, tau_measured, stance):
+        return integral.step(pytree_params.replace_unchecked(params, ki=params.ki * factor), state, action, q_ref, q, qd,
+                             tau_measured, stance)
+
+    return step
+
+
+def _structural(part: str) -> bool:
+    return part.startswith("no_") or SCALED.match(part) is not None
+
+
 def _valid(variant: str) -> bool:
     parts = variant.split("+")
-    return variant == "baseline" or (set(parts) <= set(VARIANTS) - {"baseline"} and len(parts) == len(set(parts))
-                                     and sum(p.startswith("no_") for p in parts) <= 1 and sum(p in LEAKS for p in parts) <= 1)
+    known = all(p in MASKS or p in LEAKS or SCALED.match(p) for p in parts)
+    return variant == "baseline" or (known and len(parts) == len(set(parts))
+                                     and sum(map(_structural, parts)) <= 1 and sum(p in LEAKS for p in parts) <= 1)
 
 
-def _register_masks() -> None:
-    for mask in MASKS:
-        name = f"integral_now_{mask}"
+def _register(structural: tuple[str, ...]) -> None:
+    for part in structural:
+        name = f"integral_now_{part}"
         if name in laws.LAWS:
             continue
-        laws.LAWS[name] = dataclasses.replace(laws.LAWS["integral_now"], name=name, step=_without(mask))
+        step = _without(part) if part.startswith("no_") else _scaled(part)
+        laws.LAWS[name] = dataclasses.replace(laws.LAWS["integral_now"], name=name, step=step)
         sweeps.MODE_SPECS[name] = sweeps.ModeSpec(law=name)
         batch.LAW_FIELDS[name] = batch.LAW_FIELDS["integral_now"]
     laws.NAMES = tuple(laws.LAWS)
@@ -93,7 +116,7 @@ def main(args: Args) -> dict:
     if bad or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
         raise SystemExit(f"error: need --only within {tuple(TABLE)} and --variants within {VARIANTS} (got {bad}), "
                          f"--num-robots >= 1 and --seconds > --warmup >= 0")
-    _register_masks()
+    _register(tuple(sorted({p for v in variants for p in v.split("+") if _structural(p)})))
     policy, label = policies.resolve(args.checkpoint)
     conds = []
     for name in keep:
@@ -101,7 +124,7 @@ def main(args: Args) -> dict:
         base = dict(disturbance=d, command=command, settings=dict(PAPER_SETTINGS[paper]))
         for v in variants:
             parts = v.split("+")
-            mask = [p for p in parts if p.startswith("no_")]
+            mask = [p for p in parts if _structural(p)]
             mode = "baseline" if v == "baseline" else f"integral_now_{mask[0]}" if mask else "integral_now"
             mu = sum(LEAKS.get(p, 0.0) for p in parts)  # held unless a leak_* part
             law_settings = {mode: {"swing_leak": mu}} if mode != "baseline" else {}
