@@ -27,6 +27,7 @@ import tyro
 
 from envs.a1 import constants as c
 from envs.a1 import env as env_lib
+from envs.a1 import model as a1_model
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax import policy as policy_lib
 
@@ -53,6 +54,7 @@ def env_settings() -> dict:
         "obs_scale_dof_vel": env_lib.OBS_SCALE_DOF_VEL,
         "command_scale": list(env_lib.COMMAND_SCALE),
         "joint_names": list(c.JOINT_NAMES),
+        "nominal_inertia": [float(j) for j in a1_model.nominal_inertia(a1_model.load_mj_model())],  # J_n, the DOB's
     }
 
 

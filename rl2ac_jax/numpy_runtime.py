@@ -20,8 +20,8 @@ The .npz file (float32 arrays, names below; the layer count comes from meta):
 
 The controller's equations are those of rl2ac_jax/controller.py (paper Section V-B, Eq. 9-15),
 repeated in `controller_step`; `Integral` is the integral law of rl2ac_jax/integral.py (with
-error "q_ref_now" and swing_leak 20, the law integral_now), the same call.
-tests/test_numpy_runtime.py checks both against JAX.
+error "q_ref_now" and swing_leak 20, the law integral_now) and `DOB` the disturbance observer of
+rl2ac_jax/dob.py, the same call. tests/test_numpy_runtime.py checks all three against JAX.
 """
 
 from __future__ import annotations
@@ -500,7 +500,7 @@ def integral_init(params: IntegralParams, num_joints: int = 12) -> IntegralState
     return IntegralState(xi=z.copy(), tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(), q_ref_start=z.copy())
 
 
-def reference_now(state: IntegralState, q_ref, q, dt, policy_dt) -> tuple[np.ndarray, np.ndarray, float]:
+def reference_now(state: "IntegralState | DOBState", q_ref, q, dt, policy_dt) -> tuple[np.ndarray, np.ndarray, float]:
     """(r, start, t): the line from the last policy step's prediction to this one's, at t s into
     the step (a new step is a changed q_ref; before the first, the start is the measured q)."""
     if not state.primed or np.any(q_ref != state.q_ref_last):
@@ -541,6 +541,115 @@ class Integral(_Loop):
     _init, _step = staticmethod(integral_init), staticmethod(integral_step)
 
 
+# ---- the disturbance observer (rl2ac_jax/dob.py) -----------------------------------------------
+
+DOB_REFERENCES = ("q_ref", "now")
+
+
+@dataclasses.dataclass(frozen=True)
+class DOBParams:
+    """rl2ac_jax.dob.Params in numpy. inertia: J_n [n] (or scalar), kg m^2; the exported file
+    holds the A1's (`dob_params(meta, ...)`). The defaults are the env's (w_c 30 rad/s, |d_hat| <= 15
+    Nm); the setting that wins under a leg torque is cutoff 5 with inertia_scale 0 (RESULTS.md,
+    "What slows the DOB")."""
+
+    inertia: object
+    kp: object = 30.0
+    kd: object = 0.75
+    inertia_scale: float = 1.0
+    cutoff: float = 30.0
+    d_max: float = 15.0
+    dt: float = 0.001
+    policy_dt: float = 0.02
+    tau_limit: Optional[float] = None
+    nominal_load: bool = True
+    reference: str = "q_ref"
+
+    def __post_init__(self):
+        if self.reference not in DOB_REFERENCES:
+            raise ValueError(f"DOBParams.reference={self.reference!r}: must be one of {DOB_REFERENCES}")
+        for name in ("inertia", "kp", "kd", "cutoff", "d_max", "dt", "policy_dt"):
+            if not np.all(np.asarray(getattr(self, name)) > 0):
+                raise ValueError(f"DOBParams.{name}={getattr(self, name)!r}: must be > 0")
+        if not np.all(np.asarray(self.inertia_scale) >= 0):
+            raise ValueError(f"DOBParams.inertia_scale={self.inertia_scale!r}: must be >= 0 (0: no J_n qd term)")
+        if self.tau_limit is not None and not np.all(np.asarray(self.tau_limit) > 0):
+            raise ValueError(f"DOBParams.tau_limit={self.tau_limit!r}: must be > 0 or None")
+        if not np.all(np.asarray(self.cutoff) * self.dt <= 1.0):
+            raise ValueError(f"DOBParams.cutoff={self.cutoff!r}: cutoff * dt must be <= 1 (forward Euler)")
+
+
+@dataclasses.dataclass
+class DOBState:
+    """p: the observer's filter state [n]; d_hat: the estimate [n]; tau_prev, tau_comp: last
+    command and its compensation -stance d_hat [n]; q_ref_last, q_ref_start, t, primed: the
+    reference for now, as IntegralState's."""
+
+    p: np.ndarray
+    d_hat: np.ndarray
+    tau_prev: np.ndarray
+    tau_comp: np.ndarray
+    q_ref_last: np.ndarray
+    q_ref_start: np.ndarray
+    t: float = 0.0
+    primed: bool = False
+
+
+def dob_init(params: DOBParams, num_joints: int = 12) -> DOBState:
+    z = np.zeros(num_joints)
+    return DOBState(p=z.copy(), d_hat=z.copy(), tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(),
+                    q_ref_start=z.copy())
+
+
+def dob_step(params: DOBParams, state: DOBState, action, q_ref, q, qd, tau_measured,
+             stance) -> tuple[DOBState, np.ndarray]:
+    """One 1 kHz substep (all [n]; tau_measured: the torque the joint received the substep before):
+
+        E      = Kp (a - q_ref)   or, reference "now", Kp (a - r) - Kd r_dot      (what the policy expects)
+        tau_o  = tau_measured - E          (tau_measured alone when nominal_load is False)
+        p     <- p + dt w_c (w_c J qd + tau_o - p),   J = inertia_scale J_n
+        d_hat  = clip(w_c J qd - p, -d_max, d_max)
+        tau    = Kp (a - q) - Kd qd - stance d_hat
+    """
+    action, q_ref, q, qd, tau_measured, stance = (np.asarray(x, np.float64)
+                                                  for x in (action, q_ref, q, qd, tau_measured, stance))
+    r, start, t = reference_now(state, q_ref, q, params.dt, params.policy_dt)
+    if params.reference == "now":
+        expected = pd_torque(params.kp, params.kd, action, r, (q_ref - start) / params.policy_dt)
+    else:
+        expected = params.kp * (action - q_ref)
+    tau_o = tau_measured - expected if params.nominal_load else tau_measured
+    w, jn = params.cutoff, params.inertia_scale * np.asarray(params.inertia, np.float64)
+    p = state.p + params.dt * w * (w * jn * qd + tau_o - state.p)
+    d_hat = np.clip(w * jn * qd - p, -params.d_max, params.d_max)
+    tau_comp = -stance * d_hat
+    tau = tau_comp + pd_torque(params.kp, params.kd, action, q, qd)
+    if params.tau_limit is not None:
+        tau = np.clip(tau, -params.tau_limit, params.tau_limit)
+    return DOBState(p=p, d_hat=d_hat, tau_prev=tau, tau_comp=tau_comp, q_ref_last=q_ref.copy(), q_ref_start=start,
+                    t=t, primed=True), tau
+
+
+class DOB(_Loop):
+    """The disturbance observer as a robot loop holds it: `tau = law.step(a, q_ref, q, qd, tau_measured,
+    stance)`, the same call as RL2AC's."""
+
+    _init, _step = staticmethod(dob_init), staticmethod(dob_step)
+
+
+def dob_params(meta: dict, **settings) -> DOBParams:
+    """DOBParams with the exported env's Kp, Kd, dt, torque limit and J_n; settings override them
+    (cutoff, inertia_scale, d_max, reference, ...)."""
+    env = meta["env"]
+    if "nominal_inertia" not in env and "inertia" not in settings:
+        raise PolicyFileError("policy file: meta has no 'nominal_inertia' (exported before the DOB was in "
+                              "this runtime); re-export it with `python -m eval.export`, or pass inertia=")
+    base = dict(kp=env["kp"], kd=env["kd"], dt=env["sim_dt"], tau_limit=env["torque_limit"],
+                inertia=np.asarray(env.get("nominal_inertia", 0.0), np.float64))
+    base.update(settings)
+    return DOBParams(**base)
+
+
 def controller_params(meta: dict, **settings) -> ControllerParams:
     """ControllerParams with the exported env's Kp, Kd, dt and torque limit; settings override them
     (kappa, lambda0, k0, variant, ...; the paper's per experiment are in controller.PAPER_SETTINGS)."""
@@ -555,5 +664,6 @@ __all__ = [
     "Policy", "PolicyOutput", "elu", "mlp", "observation", "History", "quat_rotate_inv", "projected_gravity",
     "ControllerParams", "ControllerState", "controller_init", "controller_step", "forgetting_rate",
     "update_gamma", "pd_torque", "RL2AC", "controller_params", "IntegralParams", "IntegralState", "integral_init",
-    "integral_step", "reference_now", "Integral",
+    "integral_step", "reference_now", "Integral", "DOBParams", "DOBState", "dob_init", "dob_step", "DOB",
+    "dob_params",
 ]

@@ -446,3 +446,62 @@ def test_numpy_integral_matches_jax_over_2000_substeps(error, swing_leak):
         rt.IntegralParams(error="now")
     with pytest.raises(ValueError, match=r"^IntegralParams.ki=0.0: must be > 0$"):
         rt.IntegralParams(ki=0.0)
+
+
+@pytest.mark.parametrize("reference, inertia_scale", [("q_ref", 1.0), ("now", 1.0), ("now", 0.0)])
+def test_numpy_dob_matches_jax_over_2000_substeps(reference, inertia_scale):
+    """numpy_runtime.DOB against rl2ac_jax.dob.step (jitted scan, float64), q_ref held for 20
+    substeps as the env holds it, with the A1's J_n: the same torque, estimate and compensation
+    (<= 1e-6 relative), the bound |d_hat| <= d_max reached, and nothing in swing."""
+    from rl2ac_jax import dob
+
+    jn = a1_model.nominal_inertia(a1_model.load_mj_model()).astype(np.float64)
+    settings = dict(kp=c.KP, kd=c.KD, inertia=jn, inertia_scale=inertia_scale, cutoff=40.0, d_max=6.0, dt=0.001,
+                    policy_dt=0.02, tau_limit=c.TORQUE_LIMIT, reference=reference)
+    inputs = _trajectory(seed=5)
+    inputs["q_ref"] = inputs["q_ref"][(np.arange(2000) // 20) * 20]  # one prediction per policy step
+    p = dob.Params(**settings)
+
+    def body(state, x):
+        state, tau = dob.step(p, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"], x["stance"])
+        return state, (tau, state.d_hat, state.tau_comp)
+
+    with jax.enable_x64(True):
+        xs = {k: jnp.asarray(v, jnp.float64) for k, v in inputs.items()}
+        s0 = jax.tree.map(lambda x: x.astype(jnp.float64), dob.init(p, 12))
+        _, ref = jax.jit(lambda s: jax.lax.scan(body, s, xs))(s0)
+        ref = [np.asarray(x) for x in ref]
+    law = rt.DOB(rt.DOBParams(**settings))
+    out = {"tau": [], "d_hat": [], "tau_comp": []}
+    for i in range(2000):
+        out["tau"].append(law.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance"))))
+        out["d_hat"].append(law.state.d_hat)
+        out["tau_comp"].append(law.state.tau_comp)
+    for name, r in zip(("tau", "d_hat", "tau_comp"), ref):
+        got = np.stack(out[name])
+        assert got.shape == r.shape and _rel(got, r) <= 1e-6, (name, _rel(got, r))
+    comp = np.stack(out["tau_comp"])
+    assert np.all(comp[inputs["stance"] == 0] == 0.0)
+    assert np.isclose(np.abs(np.stack(out["d_hat"])).max(), 6.0)
+    law.reset()
+    assert np.all(law.state.p == 0) and not law.state.primed
+
+
+def test_numpy_dob_params_from_the_exported_file(npz):
+    """dob_params takes J_n from the file's meta (the A1's mass matrix diagonal at home); a file
+    without it, or a bad setting, is a one-line error."""
+    policy = rt.load(npz)
+    p = rt.dob_params(policy.meta, cutoff=5.0, inertia_scale=0.0)
+    np.testing.assert_allclose(p.inertia, a1_model.nominal_inertia(a1_model.load_mj_model()), rtol=1e-6)
+    assert (p.kp, p.kd, p.dt, p.tau_limit, p.cutoff) == (c.KP, c.KD, c.SIM_DT, c.TORQUE_LIMIT, 5.0)
+    old = json.loads(json.dumps(policy.meta))
+    del old["env"]["nominal_inertia"]
+    with pytest.raises(rt.PolicyFileError, match=r"^policy file: meta has no 'nominal_inertia'.*re-export"):
+        rt.dob_params(old)
+    assert rt.dob_params(old, inertia=0.03).inertia == 0.03
+    with pytest.raises(ValueError, match=r"^DOBParams.cutoff=2000.0: cutoff \* dt must be <= 1"):
+        rt.dob_params(policy.meta, cutoff=2000.0)
+    with pytest.raises(ValueError, match=r"^DOBParams.inertia_scale=-1.0: must be >= 0"):
+        rt.dob_params(policy.meta, inertia_scale=-1.0)
+    with pytest.raises(ValueError, match=r"^DOBParams.reference='next': must be one of"):
+        rt.dob_params(policy.meta, reference="next")
