@@ -33,8 +33,29 @@ from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
+from rl2ac_jax import laws as laws_lib
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax.controller import PAPER_SETTINGS
+
+# The 1 kHz laws the numpy runtime has (rl2ac_jax/laws.py names): RL2AC, integral_now, the DOB.
+LAWS = ("rl2ac", "integral_now", "dob", "dob_now")
+
+
+def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dict, variant: str = "diagonal"):
+    """The numpy runtime's loop object for `law`, with this robot's gains and the env's defaults
+    (envs/a1/env.py `_law_defaults`, rl2ac_jax/laws.py); settings override them."""
+    common = dict(kp=kp, kd=kd, tau_limit=c.TORQUE_LIMIT, dt=cfg.sim_dt)
+    policy_dt = cfg.sim_dt * cfg.n_substeps
+    if law == "rl2ac":
+        return rt.RL2AC(rt.controller_params(meta, variant=variant, **common, **settings), 12)
+    if law == "integral_now":
+        base = dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX, swing_leak=laws_lib.INTEGRAL_NOW_SWING_LEAK)
+        return rt.Integral(rt.IntegralParams(**common, policy_dt=policy_dt, error="q_ref_now", **{**base, **settings}), 12)
+    if law in ("dob", "dob_now"):
+        base = dict(cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX)
+        return rt.DOB(rt.dob_params(meta, **common, policy_dt=policy_dt, reference="now" if law == "dob_now" else "q_ref",
+                                    **{**base, **settings}), 12)
+    raise ValueError(f"unknown law {law!r}; the numpy runtime has {', '.join(LAWS)}")
 
 
 def numpy_disturbance(dist: D.Disturbance) -> dict[str, np.ndarray]:
@@ -173,22 +194,23 @@ class Loop:
     """The robot's computer and the simulator for one robot: `step()` is one 50 Hz policy step.
 
     policy: the numpy runtime's; dist: numpy_disturbance(...); adapt 0: PD (Baseline / Original);
-    settings: kappa, lambda0, k0 (default the heavy-load ones); obs_noise: the env's noise level
+    law: one of LAWS; settings: its settings (RL2AC: kappa, lambda0, k0, default the heavy-load
+    ones; the others: their Params fields, default the env's); obs_noise: the env's noise level
     (default EnvConfig.obs_noise); seed: the observation noise's (an int or a tuple).
     """
 
     def __init__(self, policy: rt.Policy, dist: dict, start: Start, adapt: float = 1.0,
                  settings: Optional[dict] = None, variant: str = "diagonal", obs_noise: Optional[float] = None,
-                 seed=0, cfg: env_lib.EnvConfig = env_lib.EnvConfig()):
+                 seed=0, cfg: env_lib.EnvConfig = env_lib.EnvConfig(), law: str = "rl2ac"):
         self.policy, self.dist, self.cfg, self.adapt = policy, dist, cfg, float(adapt)
         self.sim = NativeA1(dist, cfg)
         self.sim.reset(start)
         env = policy.meta["env"]
-        settings = dict(PAPER_SETTINGS["heavy_load"] if settings is None else settings)
-        # as the env's substeps: the controller's Kp, Kd carry this robot's Table II factors
-        params = rt.controller_params(policy.meta, kp=cfg.kp * start.kp_factor, kd=cfg.kd * start.kd_factor,
-                                      tau_limit=c.TORQUE_LIMIT, variant=variant, dt=cfg.sim_dt, **settings)
-        self.ctrl = rt.RL2AC(params, 12)
+        if settings is None:
+            settings = PAPER_SETTINGS["heavy_load"] if law == "rl2ac" else {}
+        # as the env's substeps: the law's Kp, Kd carry this robot's Table II factors
+        self.ctrl = make_law(law, policy.meta, cfg.kp * start.kp_factor, cfg.kd * start.kd_factor, cfg, dict(settings),
+                             variant)
         self.strength = start.motor_strength * dist["motor_strength"]
         self.external = dist["joint_torque"] if cfg.measured_torque_includes_external else 0.0
         self.noise = (cfg.obs_noise if obs_noise is None else obs_noise) * obs_noise_scale()
@@ -229,7 +251,7 @@ class Loop:
         self.history.push(obs + self.noise * self.rng.uniform(-1.0, 1.0, self.noise.shape))
         self.alive *= 0.0 if any(sim.fall_rules().values()) else 1.0
         self.steps += 1
-        k_hat, qpos = self.ctrl.state.k_hat, d.qpos
+        k_hat, qpos = getattr(self.ctrl.state, "k_hat", np.zeros(12)), d.qpos  # K_hat: RL2AC only
         return {
             "v_body": sim.v_body(),
             "w_z": d.qvel[5],

@@ -20,7 +20,8 @@ MJX skips: MuJoCo issue 1607, measured negligible in tests/test_a1_model.py), th
 torque in qfrc_applied, the push in xfrc_applied on the trunk, friction / damping / motor
 strength in the actuator model. Modes are the sweeps': "original" (no disturbance, PD),
 "baseline" (disturbance, PD: RL2AC with adapt = 0 is exactly PD), "proposed" (disturbance,
-RL2AC). Each robot starts as the env starts one (home pose, joint noise 0.1 rad, random heading,
+RL2AC), and the numpy runtime's other laws "integral_now", "dob", "dob_now" (disturbance, the
+law at the env's default settings). Each robot starts as the env starts one (home pose, joint noise 0.1 rad, random heading,
 Table II Kp / Kd / motor-strength factors; numpy's RNG, so not the MJX robots' draws; `--start
 mjx` takes the start from the MJX env's reset instead). Metrics are the sweeps' (eval.sweeps
 summary rows: mean_vx, fall_rate, tracking_error, gait_frequency, ...), plus "vx" and "fall".
@@ -45,7 +46,7 @@ import tyro
 from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
-from eval.native_a1 import NativeA1, Start, numpy_disturbance, sample_start, simulate, start_from_env
+from eval.native_a1 import LAWS, NativeA1, Start, numpy_disturbance, sample_start, simulate, start_from_env
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax.controller import PAPER_SETTINGS
 
@@ -57,7 +58,8 @@ DISTURBANCES = {
     "lateral_torque": (lambda: D.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),  # Fig. 15-18
     "sim_to_real": (D.sim_to_real, "slow_motion"),  # Fig. 19-21
 }
-MODES = ("original", "baseline", "proposed")
+# the sweeps' modes; the laws beside RL2AC run at the env's default settings (eval/native_a1.py LAWS)
+MODES = ("original", "baseline", "proposed") + tuple(law for law in LAWS if law != "rl2ac")
 
 
 def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[str]] = None, seconds: float = 10.0,
@@ -88,8 +90,10 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         d = numpy_disturbance(D.none() if mode == "original" else dist)
         recs = []
         for r, st in enumerate(starts):
-            rec, timing = simulate(policy, d, st, seconds, viewer, adapt=1.0 if mode == "proposed" else 0.0,
-                                   settings=settings, variant=variant, obs_noise=obs_noise, seed=(seed, r, 1), cfg=cfg)
+            law = mode if mode in LAWS else "rl2ac"
+            rec, timing = simulate(policy, d, st, seconds, viewer, adapt=0.0 if mode in ("original", "baseline") else 1.0,
+                                   settings=settings if law == "rl2ac" else {}, variant=variant, obs_noise=obs_noise,
+                                   seed=(seed, r, 1), cfg=cfg, law=law)
             recs.append(rec)
             timings.append(timing)
         T = min(len(x["alive"]) for x in recs)
@@ -140,7 +144,8 @@ class Args:
     disturbance: str = "none"
     """none, heavy_load (19 kg), leg_torque (RF leg), lateral_torque (3 kg, 0.3 m right), sim_to_real."""
     modes: Optional[str] = None
-    """Comma-separated of original, baseline, proposed; default original (none) or baseline,proposed."""
+    """Comma-separated of original, baseline, proposed, integral_now, dob, dob_now (the other laws at
+    the env's defaults); default original (none) or baseline,proposed."""
     seconds: float = 10.0
     num_robots: int = 1
     """Robots per mode, run one after the other (starts drawn per robot from --seed)."""

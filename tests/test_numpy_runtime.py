@@ -269,9 +269,10 @@ def numpy_policy(npz):
 
 
 def _loop(policy, env, start):
-    p = env.ctrl_params  # the env's own RL2AC settings
+    p = env.ctrl_params  # the env's own settings of its law
+    settings = dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0) if env.config.controller == "rl2ac" else {}
     return native_a1.Loop(policy, native_a1.numpy_disturbance(DIST), start, adapt=1.0, obs_noise=0.0, cfg=env.config,
-                        settings=dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0))
+                          settings=settings, law=env.config.controller)
 
 
 def test_native_obs_matches_env_reset(mjx_env, numpy_policy):
@@ -296,15 +297,9 @@ def _standing(mj_model, seconds=0.5):
     return d.qpos.copy(), qvel
 
 
-def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
-    """Standing on four feet (RL2AC adapting in stance) under DIST: one 20-substep policy step in
-    the MJX env and in sim2sim's native loop, the same policy action.
-
-    Measured: qpos 4e-5, qvel 4e-3 (rad/s, of 2.4), history 2e-4, delivered torque 3e-3 Nm,
-    K_hat 8e-6 (of 0.31), Gamma 6e-7: float32 MJX vs float64 C over 20 contact substeps (Newton,
-    measured at 1 iteration; the default is now 3); the native loop alone, started 1e-7 away, already moves qvel by 4e-5. The
-    tolerances are 2.5-6x those (K_hat and Gamma: the law sees the same phi, s and eps).
-    """
+def _one_policy_step(mjx_env, numpy_policy):
+    """From _standing under DIST: one policy step in the MJX env and in the native loop, the same
+    policy action; (loop, its record, the env's new state, the state before)."""
     env, model, state, step = mjx_env
     qpos, qvel = _standing(env.mj_model)
     data = jax.jit(mjx.forward)(model, state.pipeline_state.replace(
@@ -322,10 +317,24 @@ def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
     out = numpy_policy.act(loop.history.newest, loop.history.flat)
     new = step(model, state, jnp.asarray(np.concatenate([out.action, out.q_r]), jnp.float32))
     rec = loop.step(raw, a, q_ref)
-
-    d, ctrl = new.pipeline_state, new.info["ctrl"]
+    d = new.pipeline_state
     np.testing.assert_array_equal(rec["contact"], a1_model.foot_contact(model, d))
     assert rec["contact"].sum() == 4
+    assert np.abs(np.asarray(d.qpos) - qpos).max() > 0.01  # the robot moved
+    return loop, rec, new
+
+
+def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
+    """Standing on four feet (RL2AC adapting in stance) under DIST: one 20-substep policy step in
+    the MJX env and in sim2sim's native loop, the same policy action.
+
+    Measured: qpos 4e-5, qvel 4e-3 (rad/s, of 2.4), history 2e-4, delivered torque 3e-3 Nm,
+    K_hat 8e-6 (of 0.31), Gamma 6e-7: float32 MJX vs float64 C over 20 contact substeps (Newton,
+    measured at 1 iteration; the default is now 3); the native loop alone, started 1e-7 away, already moves qvel by 4e-5. The
+    tolerances are 2.5-6x those (K_hat and Gamma: the law sees the same phi, s and eps).
+    """
+    loop, rec, new = _one_policy_step(mjx_env, numpy_policy)
+    d, ctrl = new.pipeline_state, new.info["ctrl"]
     np.testing.assert_allclose(loop.sim.data.qpos, d.qpos, atol=2e-4)
     np.testing.assert_allclose(loop.sim.data.qvel, d.qvel, atol=1e-2)
     np.testing.assert_allclose(loop.history.flat, new.obs["history"], atol=1e-3)
@@ -333,7 +342,32 @@ def test_one_policy_step_matches_mjx_env(mjx_env, numpy_policy):
     np.testing.assert_allclose(loop.ctrl.state.k_hat, ctrl.k_hat, atol=5e-5)
     np.testing.assert_allclose(loop.ctrl.state.gamma, ctrl.gamma, atol=5e-6)
     assert np.abs(np.asarray(ctrl.k_hat)).max() > 0.01  # it did adapt
-    assert np.abs(np.asarray(d.qpos) - qpos).max() > 0.01  # and the robot moved
+
+
+def test_one_policy_step_of_the_dob_matches_mjx_env(numpy_policy):
+    """The same step with the env's dob_now (the observer, its reference for now, J_n from the
+    exported file) against sim2sim's loop with the numpy DOB: the same motion, estimate and
+    compensation. Tolerances as RL2AC's; the estimate's 1e-2 Nm is the delivered torque's.
+
+    The untrained policy's first step makes this observer saturate (|d_hat| = d_max = 15 Nm), and
+    at the env's 3 Newton iterations MJX's and MuJoCo C's unconverged contact solves then part by
+    0.14 rad/s in qvel (the laws themselves agree to 2e-6 Nm on the native loop's inputs; the plain
+    DOB, at 12 Nm, agrees to 1e-4 rad/s). At 30 iterations the two agree to 6e-5 rad/s (measured),
+    so the step is compared there."""
+    env = env_lib.A1Env(controller="dob_now", obs_noise=0.0, auto_reset=False, solver_iterations=30, ls_iterations=30)
+    model = a1_model.add_payload(env.mjx_model, DIST.payload_mass, DIST.payload_offset)
+    reset = jax.jit(lambda m, k: env.reset_with_model(m, k, DIST, command=jnp.asarray(COMMAND, jnp.float32)))
+    loop, rec, new = _one_policy_step((env, model, reset(model, jax.random.PRNGKey(3)), jax.jit(env.step_with_model)),
+                                      numpy_policy)
+    d, ctrl = new.pipeline_state, new.info["ctrl"]
+    assert isinstance(loop.ctrl, rt.DOB) and loop.ctrl.params.reference == "now"
+    np.testing.assert_allclose(loop.sim.data.qpos, d.qpos, atol=2e-4)
+    np.testing.assert_allclose(loop.sim.data.qvel, d.qvel, atol=1e-2)
+    np.testing.assert_allclose(loop.tau_meas, new.info["tau_meas"], atol=1e-2)
+    np.testing.assert_allclose(loop.ctrl.state.d_hat, ctrl.d_hat, atol=1e-2)
+    np.testing.assert_allclose(rec["tau_comp"], ctrl.tau_comp, atol=1e-2)
+    assert np.abs(np.asarray(ctrl.tau_comp)).max() > 0.1  # it did compensate
+    assert np.all(rec["k_hat"] == 0.0)
 
 
 def test_one_mjx_step_matches_one_mujoco_c_step():
@@ -386,6 +420,12 @@ def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
     assert sim2sim.main(["--checkpoint", "untrained", "--seconds", "0.2", "--out", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["rows"][0]["mode"] == "original" and np.isfinite(res["rows"][0]["vx"])
+    # the numpy runtime's other laws as modes; an unknown one is a one-line error naming them
+    laws = sim2sim.run(numpy_policy, "leg_torque", modes=["integral_now", "dob_now"], seconds=0.2, label="test")
+    assert [r["mode"] for r in laws["rows"]] == ["integral_now", "dob_now"]
+    assert all(np.isfinite(r["mean_vx"]) and np.isfinite(r["tracking_error"]) for r in laws["rows"])
+    with pytest.raises(ValueError, match=r"^unknown mode 'pi'; choose from original, baseline, proposed, integral_now, dob, dob_now$"):
+        sim2sim.run(numpy_policy, "leg_torque", modes=["pi"], seconds=0.2)
 
 
 def test_viewer_without_display_is_one_line(monkeypatch, capsys):
