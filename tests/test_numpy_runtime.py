@@ -446,6 +446,33 @@ def test_sim2sim_payload_is_the_envs(mjx_env):
     assert sim.model.body_mass.sum() == pytest.approx(c.MASS_TOTAL + 5.0, abs=1e-5)
 
 
+def _compare_law(module, params, law, inputs, fields, rtol=1e-6) -> dict:
+    """A numpy-runtime law (`law`, a _Loop) against `module.step` (jitted scan, float64) on the same
+    substep inputs [T, 12]: the torque and the state `fields` agree within rtol (relative to the
+    largest); returns the numpy side's {"tau", *fields: [T, 12]}."""
+
+    def body(state, x):
+        state, tau = module.step(params, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"],
+                                 x["stance"])
+        return state, (tau,) + tuple(getattr(state, f) for f in fields)
+
+    with jax.enable_x64(True):
+        xs = {k: jnp.asarray(v, jnp.float64) for k, v in inputs.items()}
+        s0 = jax.tree.map(lambda x: x.astype(jnp.float64), module.init(params, 12))
+        _, ref = jax.jit(lambda s: jax.lax.scan(body, s, xs))(s0)
+    names = ("tau",) + tuple(fields)
+    out = {n: [] for n in names}
+    for i in range(len(inputs["q"])):
+        out["tau"].append(law.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance"))))
+        for f in fields:
+            out[f].append(getattr(law.state, f))
+    out = {n: np.stack(v) for n, v in out.items()}
+    for name, r in zip(names, ref):
+        r = np.asarray(r)
+        assert out[name].shape == r.shape and _rel(out[name], r) <= rtol, (name, _rel(out[name], r))
+    return out
+
+
 @pytest.mark.parametrize("error, swing_leak", [("q_ref_now", 0.0), ("q_ref", 0.0), ("q_ref_now", 20.0)])
 def test_numpy_integral_matches_jax_over_2000_substeps(error, swing_leak):
     """numpy_runtime.Integral against rl2ac_jax.integral.step (jitted scan, float64), q_ref held
@@ -458,27 +485,9 @@ def test_numpy_integral_matches_jax_over_2000_substeps(error, swing_leak):
     inputs = _trajectory(seed=3)
     held = (np.arange(2000) // 20) * 20
     inputs["q_ref"] = inputs["q_ref"][held]  # one prediction per policy step
-    p = integral.Params(**settings)
-
-    def body(state, x):
-        state, tau = integral.step(p, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"], x["stance"])
-        return state, (tau, state.xi, state.tau_comp)
-
-    with jax.enable_x64(True):
-        xs = {k: jnp.asarray(v, jnp.float64) for k, v in inputs.items()}
-        s0 = jax.tree.map(lambda x: x.astype(jnp.float64), integral.init(p, 12))
-        _, ref = jax.jit(lambda s: jax.lax.scan(body, s, xs))(s0)
-        ref = [np.asarray(x) for x in ref]
     law = rt.Integral(rt.IntegralParams(**settings))
-    out = {"tau": [], "xi": [], "tau_comp": []}
-    for i in range(2000):
-        out["tau"].append(law.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance"))))
-        out["xi"].append(law.state.xi)
-        out["tau_comp"].append(law.state.tau_comp)
-    for name, r in zip(("tau", "xi", "tau_comp"), ref):
-        got = np.stack(out[name])
-        assert got.shape == r.shape and _rel(got, r) <= 1e-6, (name, _rel(got, r))
-    comp = np.stack(out["tau_comp"])
+    out = _compare_law(integral, integral.Params(**settings), law, inputs, ("xi", "tau_comp"))
+    comp = out["tau_comp"]
     assert np.all(comp[inputs["stance"] == 0] == 0.0)
     # held, the integral winds up to its bound over the stances; leaking in swing, it does not
     assert np.isclose(np.abs(comp).max(), 5.0) if swing_leak == 0 else np.abs(comp).max() < 4.9
@@ -500,29 +509,11 @@ def test_numpy_dob_matches_jax_over_2000_substeps(reference, inertia_scale):
                     policy_dt=0.02, tau_limit=c.TORQUE_LIMIT, reference=reference)
     inputs = _trajectory(seed=5)
     inputs["q_ref"] = inputs["q_ref"][(np.arange(2000) // 20) * 20]  # one prediction per policy step
-    p = dob.Params(**settings)
-
-    def body(state, x):
-        state, tau = dob.step(p, state, x["action"], x["q_ref"], x["q"], x["qd"], x["tau_measured"], x["stance"])
-        return state, (tau, state.d_hat, state.tau_comp)
-
-    with jax.enable_x64(True):
-        xs = {k: jnp.asarray(v, jnp.float64) for k, v in inputs.items()}
-        s0 = jax.tree.map(lambda x: x.astype(jnp.float64), dob.init(p, 12))
-        _, ref = jax.jit(lambda s: jax.lax.scan(body, s, xs))(s0)
-        ref = [np.asarray(x) for x in ref]
     law = rt.DOB(rt.DOBParams(**settings))
-    out = {"tau": [], "d_hat": [], "tau_comp": []}
-    for i in range(2000):
-        out["tau"].append(law.step(*(inputs[k][i] for k in ("action", "q_ref", "q", "qd", "tau_measured", "stance"))))
-        out["d_hat"].append(law.state.d_hat)
-        out["tau_comp"].append(law.state.tau_comp)
-    for name, r in zip(("tau", "d_hat", "tau_comp"), ref):
-        got = np.stack(out[name])
-        assert got.shape == r.shape and _rel(got, r) <= 1e-6, (name, _rel(got, r))
-    comp = np.stack(out["tau_comp"])
+    out = _compare_law(dob, dob.Params(**settings), law, inputs, ("d_hat", "tau_comp"))
+    comp = out["tau_comp"]
     assert np.all(comp[inputs["stance"] == 0] == 0.0)
-    assert np.isclose(np.abs(np.stack(out["d_hat"])).max(), 6.0)
+    assert np.isclose(np.abs(out["d_hat"]).max(), 6.0)
     law.reset()
     assert np.all(law.state.p == 0) and not law.state.primed
 
