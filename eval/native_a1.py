@@ -41,11 +41,22 @@ from rl2ac_jax.controller import PAPER_SETTINGS
 LAWS = ("rl2ac", "integral_now", "dob", "dob_now")
 
 
+def law_fields(law: str) -> tuple[str, ...]:
+    """The settings `make_law` takes for `law`: its numpy Params fields, less the gains, dt, torque
+    limit and policy step (the robot's and the env's) and what the law's name fixes."""
+    cls = {"rl2ac": rt.ControllerParams, "integral_now": rt.IntegralParams}.get(law, rt.DOBParams)
+    fixed = {"kp", "kd", "tau_limit", "dt", "policy_dt", "error", "reference"}
+    return tuple(sorted(f.name for f in dataclasses.fields(cls) if f.name not in fixed))
+
+
 def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dict, variant: str = "diagonal"):
     """The numpy runtime's loop object for `law`, with this robot's gains and the env's defaults
     (envs/a1/env.py `_law_defaults`, rl2ac_jax/laws.py); settings override them."""
     common = dict(kp=kp, kd=kd, tau_limit=c.TORQUE_LIMIT, dt=cfg.sim_dt)
     policy_dt = cfg.sim_dt * cfg.n_substeps
+    unknown = sorted(set(settings) - set(law_fields(law))) if law in LAWS else []
+    if unknown:
+        raise ValueError(f"unknown setting {unknown[0]!r} for law {law!r}; choose from {', '.join(law_fields(law))}")
     if law == "rl2ac":
         return rt.RL2AC(rt.controller_params(meta, variant=variant, **common, **settings), 12)
     if law == "integral_now":

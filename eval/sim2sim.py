@@ -46,7 +46,7 @@ import tyro
 from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
-from eval.native_a1 import LAWS, NativeA1, Start, numpy_disturbance, sample_start, simulate, start_from_env
+from eval.native_a1 import LAWS, NativeA1, law_fields, Start, numpy_disturbance, sample_start, simulate, start_from_env
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax.controller import PAPER_SETTINGS
 
@@ -58,15 +58,16 @@ DISTURBANCES = {
     "lateral_torque": (lambda: D.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),  # Fig. 15-18
     "sim_to_real": (D.sim_to_real, "slow_motion"),  # Fig. 19-21
 }
-# the sweeps' modes; the laws beside RL2AC run at the env's default settings (eval/native_a1.py LAWS)
+# the sweeps' modes; the laws beside RL2AC run at the env's defaults or --law-settings (eval/native_a1.py LAWS)
 MODES = ("original", "baseline", "proposed") + tuple(law for law in LAWS if law != "rl2ac")
 
 
 def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[str]] = None, seconds: float = 10.0,
         num_robots: int = 1, seed: int = 0, command=(0.5, 0.0, 0.0), settings: Optional[dict] = None,
         variant: str = "diagonal", obs_noise: Optional[float] = None, push_force=None, start: str = "native",
-        viewer=None, label: str = "") -> dict:
-    """Every mode x robot for one disturbance; returns {"rows": sweep summary rows, "settings": ...}."""
+        viewer=None, label: str = "", law_settings: Optional[dict] = None) -> dict:
+    """Every mode x robot for one disturbance; returns {"rows": sweep summary rows, "settings": ...}.
+    settings: RL2AC's (proposed); law_settings: the other laws' (their Params fields)."""
     from eval import sweeps
     from eval.rollout import Record
 
@@ -81,6 +82,13 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
     bad = [mo for mo in modes if mo not in MODES]
     if bad:
         raise ValueError(f"unknown mode {bad[0]!r}; choose from {', '.join(MODES)}")
+    law_settings = dict(law_settings or {})
+    others = [mo for mo in modes if mo in LAWS]
+    for key in law_settings:
+        if not any(key in law_fields(mo) for mo in others):
+            fields = sorted({f for mo in others for f in law_fields(mo)})
+            raise ValueError(f"--law-settings {key!r} is a setting of none of the modes {others or '(none)'}; "
+                             f"choose from {', '.join(fields) or 'integral_now, dob or dob_now modes first'}")
     cfg = env_lib.EnvConfig(controller="rl2ac", variant=variant, auto_reset=False)
     starts = _starts(start, num_robots, seed, command, cfg)
     cond = sweeps.Condition(disturbance, dist, command=tuple(float(x) for x in command), settings=settings, modes=modes)
@@ -92,7 +100,9 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         for r, st in enumerate(starts):
             law = mode if mode in LAWS else "rl2ac"
             rec, timing = simulate(policy, d, st, seconds, viewer, adapt=0.0 if mode in ("original", "baseline") else 1.0,
-                                   settings=settings if law == "rl2ac" else {}, variant=variant, obs_noise=obs_noise,
+                                   settings=settings if law == "rl2ac" else
+                                   {k: v for k, v in law_settings.items() if k in law_fields(law)},
+                                   variant=variant, obs_noise=obs_noise,
                                    seed=(seed, r, 1), cfg=cfg, law=law)
             recs.append(rec)
             timings.append(timing)
@@ -108,6 +118,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {cfg.sim_dt * 1e3:g} ms, flat ground",
         "policy": label, "disturbance": disturbance, "push_force": None if push_force is None else list(push_force),
         "seconds": seconds, "num_robots": num_robots, "seed": seed, "variant": variant, "start": start,
+        "law_settings": law_settings,
         "obs_noise": cfg.obs_noise if obs_noise is None else obs_noise, "randomize_actuator": cfg.randomize_actuator,
         "wall_s": round(sum(t["wall_s"] for t in timings), 3), "real_time_factor": mean("real_time_factor"),
         "policy_step_us": mean("policy_us"), "controller_step_us": mean("controller_us")}}
@@ -156,6 +167,9 @@ class Args:
     lambda0: Optional[float] = None
     k0: Optional[float] = None
     """RL2AC settings; default the paper's for the disturbance (controller.PAPER_SETTINGS)."""
+    law_settings: tuple[str, ...] = ()
+    """KEY=VALUE settings of the other laws' modes (numpy_runtime's IntegralParams / DOBParams
+    fields), e.g. `--law-settings cutoff=5 inertia_scale=0`; default the env's."""
     obs_noise: Optional[float] = None
     """Observation noise level; default the env's (1.0, legged_gym)."""
     push_force: Optional[tuple[float, float, float]] = None
@@ -218,10 +232,18 @@ def main(argv=None) -> int:
     settings = dict(PAPER_SETTINGS[key])
     settings.update({k: v for k, v in (("kappa", args.kappa), ("lambda0", args.lambda0), ("k0", args.k0)) if v is not None})
     modes = None if args.modes is None else [x.strip() for x in args.modes.split(",")]
+    law_settings = {}
+    for item in args.law_settings:
+        key, sep, value = item.partition("=")
+        try:
+            law_settings[key.strip()] = float(value)
+        except ValueError:
+            return _error(f"--law-settings {item!r}: must be KEY=NUMBER, e.g. cutoff=5")
     viewer = PassiveViewer() if args.viewer else None
     try:
         payload = run(policy, args.disturbance, modes, args.seconds, args.num_robots, args.seed, args.command,
-                      settings, args.variant, args.obs_noise, args.push_force, args.start, viewer, label)
+                      settings, args.variant, args.obs_noise, args.push_force, args.start, viewer, label,
+                      law_settings=law_settings)
     except ValueError as e:
         return _error(str(e).splitlines()[0])
     from eval import experiments, io

@@ -426,6 +426,18 @@ def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
     assert all(np.isfinite(r["mean_vx"]) and np.isfinite(r["tracking_error"]) for r in laws["rows"])
     with pytest.raises(ValueError, match=r"^unknown mode 'pi'; choose from original, baseline, proposed, integral_now, dob, dob_now$"):
         sim2sim.run(numpy_policy, "leg_torque", modes=["pi"], seconds=0.2)
+    # --law-settings reach the law of each mode that has them (here the DOB's, not integral_now's)
+    tuned = sim2sim.run(numpy_policy, "leg_torque", modes=["integral_now", "dob_now"], seconds=0.2, label="test",
+                        law_settings={"cutoff": 5.0, "inertia_scale": 0.0})
+    assert tuned["rows"][0]["mean_vx"] == laws["rows"][0]["mean_vx"]
+    assert tuned["rows"][1]["tracking_error"] != laws["rows"][1]["tracking_error"]
+    assert tuned["settings"]["law_settings"] == {"cutoff": 5.0, "inertia_scale": 0.0}
+    capsys.readouterr()
+    assert sim2sim.main(["--checkpoint", "untrained", "--seconds", "0.2", "--modes", "dob", "--law-settings", "ki=5"]) == 2
+    assert capsys.readouterr().err == ("error: --law-settings 'ki' is a setting of none of the modes ['dob']; "
+                                       "choose from cutoff, d_max, inertia, inertia_scale, nominal_load\n")
+    assert sim2sim.main(["--checkpoint", "untrained", "--seconds", "0.2", "--law-settings", "cutoff"]) == 2
+    assert capsys.readouterr().err == "error: --law-settings 'cutoff': must be KEY=NUMBER, e.g. cutoff=5\n"
 
 
 def test_viewer_without_display_is_one_line(monkeypatch, capsys):
