@@ -46,7 +46,8 @@ import tyro
 from envs.a1 import disturbance as D
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
-from eval.native_a1 import LAWS, NativeA1, law_fields, Start, numpy_disturbance, sample_start, simulate, start_from_env
+from eval.experiments import RF_TORQUE_HIP_MIRRORED
+from eval.native_a1 import LAWS, NativeA1, Start, law_fields, numpy_disturbance, sample_start, simulate, start_from_env
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax.controller import PAPER_SETTINGS
 
@@ -55,6 +56,7 @@ DISTURBANCES = {
     "none": (D.none, "heavy_load"),
     "heavy_load": (lambda: D.payload(19.0), "heavy_load"),  # Fig. 6-8
     "leg_torque": (lambda: D.leg_torque("FR"), "leg_torque"),  # Fig. 11-14
+    "leg_torque_hip_mirrored": (lambda: D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), "leg_torque"),  # its hip part +10.3 Nm
     "lateral_torque": (lambda: D.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),  # Fig. 15-18
     "sim_to_real": (D.sim_to_real, "slow_motion"),  # Fig. 19-21
 }
@@ -153,7 +155,8 @@ class Args:
     checkpoint: Optional[str] = None
     """An exported .npz, a checkpoint folder, or 'untrained' (random weights); default the shipped one."""
     disturbance: str = "none"
-    """none, heavy_load (19 kg), leg_torque (RF leg), lateral_torque (3 kg, 0.3 m right), sim_to_real."""
+    """none, heavy_load (19 kg), leg_torque (RF leg), leg_torque_hip_mirrored (its hip part mirrored, as the
+    sweeps' rf_torque_hip_mirrored), lateral_torque (3 kg, 0.3 m right), sim_to_real."""
     modes: Optional[str] = None
     """Comma-separated of original, baseline, proposed, integral_now, dob, dob_now (the other laws at
     the env's defaults); default original (none) or baseline,proposed."""

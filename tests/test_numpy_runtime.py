@@ -548,3 +548,14 @@ def test_numpy_dob_params_from_the_exported_file(npz):
         rt.dob_params(policy.meta, inertia_scale=-1.0)
     with pytest.raises(ValueError, match=r"^DOBParams.reference='next': must be one of"):
         rt.dob_params(policy.meta, reference="next")
+
+
+def test_sim2sim_hip_mirrored_leg_torque_is_the_sweeps():
+    """sim2sim's leg_torque_hip_mirrored is the sweeps' rf_torque_hip_mirrored: the RF leg's torque
+    with the hip part's sign flipped, nothing else."""
+    from eval import experiments
+
+    paper, mirrored = (np.asarray(sim2sim.DISTURBANCES[k][0]().joint_torque) for k in ("leg_torque", "leg_torque_hip_mirrored"))
+    sweep = next(cd for cd in experiments.leg_torque() if cd.name == "rf_torque_hip_mirrored")
+    np.testing.assert_array_equal(mirrored, np.asarray(sweep.disturbance.joint_torque))
+    assert mirrored[0] == -paper[0] != 0 and np.array_equal(mirrored[1:], paper[1:])
