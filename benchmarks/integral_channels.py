@@ -67,8 +67,8 @@ def _scaled(variant: str):
     factor = jnp.asarray([float(scale) if i in on else 1.0 for i in range(12)], jnp.float32)  # [12]
 
     def step(params, state, action, q_ref, q, qd, tau_measured, stance):
-        return integral.step(pytree_params.replace_unchecked(params, ki=params.ki * factor), state, action, q_ref, q, qd,
-                             tau_measured, stance)
+        scaled = pytree_params.replace_unchecked(params, ki=params.ki * factor)
+        return integral.step(scaled, state, action, q_ref, q, qd, tau_measured, stance)
 
     return step
 

@@ -61,11 +61,13 @@ def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dic
         return rt.RL2AC(rt.controller_params(meta, variant=variant, **common, **settings), 12)
     if law == "integral_now":
         base = dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX, swing_leak=laws_lib.INTEGRAL_NOW_SWING_LEAK)
-        return rt.Integral(rt.IntegralParams(**common, policy_dt=policy_dt, error="q_ref_now", **{**base, **settings}), 12)
+        params = rt.IntegralParams(**common, policy_dt=policy_dt, error="q_ref_now", **{**base, **settings})
+        return rt.Integral(params, 12)
     if law in ("dob", "dob_now"):
         base = dict(cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX)
-        return rt.DOB(rt.dob_params(meta, **common, policy_dt=policy_dt, reference="now" if law == "dob_now" else "q_ref",
-                                    **{**base, **settings}), 12)
+        reference = "now" if law == "dob_now" else "q_ref"
+        params = rt.dob_params(meta, **common, policy_dt=policy_dt, reference=reference, **{**base, **settings})
+        return rt.DOB(params, 12)
     raise ValueError(f"unknown law {law!r}; the numpy runtime has {', '.join(LAWS)}")
 
 

@@ -21,9 +21,10 @@ torque in qfrc_applied, the push in xfrc_applied on the trunk, friction / dampin
 strength in the actuator model. Modes are the sweeps': "original" (no disturbance, PD),
 "baseline" (disturbance, PD: RL2AC with adapt = 0 is exactly PD), "proposed" (disturbance,
 RL2AC), and the numpy runtime's other laws "integral_now", "dob", "dob_now" (disturbance, the
-law at the env's default settings). Each robot starts as the env starts one (home pose, joint noise 0.1 rad, random heading,
-Table II Kp / Kd / motor-strength factors; numpy's RNG, so not the MJX robots' draws; `--start
-mjx` takes the start from the MJX env's reset instead). Metrics are the sweeps' (eval.sweeps
+law at the env's defaults or `--law-settings`). Each robot starts as the env starts one (home
+pose, joint noise 0.1 rad, random heading, Table II Kp / Kd / motor-strength factors; numpy's
+RNG, so not the MJX robots' draws; `--start mjx` takes the start from the MJX env's reset
+instead). Metrics are the sweeps' (eval.sweeps
 summary rows: mean_vx, fall_rate, tracking_error, gait_frequency, ...), plus "vx" and "fall".
 
 Differences from the MJX env, by construction: flat ground only; contacts in MuJoCo C exist
@@ -56,7 +57,8 @@ DISTURBANCES = {
     "none": (D.none, "heavy_load"),
     "heavy_load": (lambda: D.payload(19.0), "heavy_load"),  # Fig. 6-8
     "leg_torque": (lambda: D.leg_torque("FR"), "leg_torque"),  # Fig. 11-14
-    "leg_torque_hip_mirrored": (lambda: D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), "leg_torque"),  # its hip part +10.3 Nm
+    # the same with its hip part mirrored (+10.3 Nm), as the sweeps' rf_torque_hip_mirrored
+    "leg_torque_hip_mirrored": (lambda: D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), "leg_torque"),
     "lateral_torque": (lambda: D.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),  # Fig. 15-18
     "sim_to_real": (D.sim_to_real, "slow_motion"),  # Fig. 19-21
 }

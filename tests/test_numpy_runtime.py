@@ -424,7 +424,8 @@ def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
     laws = sim2sim.run(numpy_policy, "leg_torque", modes=["integral_now", "dob_now"], seconds=0.2, label="test")
     assert [r["mode"] for r in laws["rows"]] == ["integral_now", "dob_now"]
     assert all(np.isfinite(r["mean_vx"]) and np.isfinite(r["tracking_error"]) for r in laws["rows"])
-    with pytest.raises(ValueError, match=r"^unknown mode 'pi'; choose from original, baseline, proposed, integral_now, dob, dob_now$"):
+    modes = "original, baseline, proposed, integral_now, dob, dob_now"
+    with pytest.raises(ValueError, match=rf"^unknown mode 'pi'; choose from {modes}$"):
         sim2sim.run(numpy_policy, "leg_torque", modes=["pi"], seconds=0.2)
     # --law-settings reach the law of each mode that has them (here the DOB's, not integral_now's)
     tuned = sim2sim.run(numpy_policy, "leg_torque", modes=["integral_now", "dob_now"], seconds=0.2, label="test",
@@ -555,7 +556,8 @@ def test_sim2sim_hip_mirrored_leg_torque_is_the_sweeps():
     with the hip part's sign flipped, nothing else."""
     from eval import experiments
 
-    paper, mirrored = (np.asarray(sim2sim.DISTURBANCES[k][0]().joint_torque) for k in ("leg_torque", "leg_torque_hip_mirrored"))
+    paper, mirrored = (np.asarray(sim2sim.DISTURBANCES[k][0]().joint_torque)
+                       for k in ("leg_torque", "leg_torque_hip_mirrored"))
     sweep = next(cd for cd in experiments.leg_torque() if cd.name == "rf_torque_hip_mirrored")
     np.testing.assert_array_equal(mirrored, np.asarray(sweep.disturbance.joint_torque))
     assert mirrored[0] == -paper[0] != 0 and np.array_equal(mirrored[1:], paper[1:])
