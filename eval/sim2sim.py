@@ -161,7 +161,7 @@ class Args:
     sweeps' rf_torque_hip_mirrored), lateral_torque (3 kg, 0.3 m right), sim_to_real."""
     modes: Optional[str] = None
     """Comma-separated of original, baseline, proposed, integral_now, dob, dob_now (the other laws at
-    the env's defaults); default original (none) or baseline,proposed."""
+    the env's defaults or --law-settings); default original (none) or baseline,proposed."""
     seconds: float = 10.0
     num_robots: int = 1
     """Robots per mode, run one after the other (starts drawn per robot from --seed)."""
