@@ -87,12 +87,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
     if bad:
         raise ValueError(f"unknown mode {bad[0]!r}; choose from {', '.join(MODES)}")
     law_settings = dict(law_settings or {})
-    others = [mo for mo in modes if mo in LAWS]
-    for key in law_settings:
-        if not any(key in law_fields(mo) for mo in others):
-            fields = sorted({f for mo in others for f in law_fields(mo)})
-            raise ValueError(f"--law-settings {key!r} is a setting of none of the modes {others or '(none)'}; "
-                             f"choose from {', '.join(fields) or 'integral_now, dob or dob_now modes first'}")
+    per_mode = _per_mode_settings(law_settings, [mo for mo in modes if mo in LAWS])
     cfg = env_lib.EnvConfig(controller="rl2ac", variant=variant, auto_reset=False)
     starts = _starts(start, num_robots, seed, command, cfg)
     cond = sweeps.Condition(disturbance, dist, command=tuple(float(x) for x in command), settings=settings, modes=modes)
@@ -104,8 +99,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         for r, st in enumerate(starts):
             law = mode if mode in LAWS else "rl2ac"
             rec, timing = simulate(policy, d, st, seconds, viewer, adapt=0.0 if mode in ("original", "baseline") else 1.0,
-                                   settings=settings if law == "rl2ac" else
-                                   {k: v for k, v in law_settings.items() if k in law_fields(law)},
+                                   settings=settings if law == "rl2ac" else per_mode[mode],
                                    variant=variant, obs_noise=obs_noise,
                                    seed=(seed, r, 1), cfg=cfg, law=law)
             recs.append(rec)
@@ -174,7 +168,8 @@ class Args:
     """RL2AC settings; default the paper's for the disturbance (controller.PAPER_SETTINGS)."""
     law_settings: tuple[str, ...] = ()
     """KEY=VALUE settings of the other laws' modes (numpy_runtime's IntegralParams / DOBParams
-    fields), e.g. `--law-settings cutoff=5 inertia_scale=0`; default the env's."""
+    fields), e.g. `--law-settings cutoff=5 inertia_scale=0`; MODE:KEY=VALUE sets one mode only,
+    e.g. `--modes dob,dob_now --law-settings dob_now:cutoff=5`; default the env's."""
     obs_noise: Optional[float] = None
     """Observation noise level; default the env's (1.0, legged_gym)."""
     push_force: Optional[tuple[float, float, float]] = None
@@ -185,6 +180,28 @@ class Args:
     """Watch in mujoco.viewer (needs a display)."""
     out: Optional[str] = None
     """Write the metrics JSON here."""
+
+
+def _per_mode_settings(law_settings: dict, others: Sequence[str]) -> dict:
+    """{mode: its Params settings} from --law-settings keys KEY (every mode whose law has the field)
+    and MODE:KEY (that mode only, applied after the others)."""
+    out = {mo: {} for mo in others}
+    for scoped in (False, True):
+        for key, value in law_settings.items():
+            mode, _, field = key.rpartition(":")
+            if bool(mode) != scoped:
+                continue
+            targets = [mode] if scoped else [mo for mo in others if field in law_fields(mo)]
+            if scoped and mode not in others:
+                raise ValueError(f"--law-settings {key!r}: {mode!r} is not one of the chosen law modes "
+                                 f"{others or '(none)'}; add it to --modes or drop the prefix")
+            if not targets or field not in law_fields(targets[0]):
+                fields = sorted({f for mo in targets or others for f in law_fields(mo)})
+                raise ValueError(f"--law-settings {key!r} is a setting of none of the modes {targets or others or '(none)'}; "
+                                 f"choose from {', '.join(fields) or 'integral_now, dob or dob_now modes first'}")
+            for mo in targets:
+                out[mo][field] = value
+    return out
 
 
 def _error(msg: str) -> int:

@@ -433,6 +433,18 @@ def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
     assert tuned["rows"][0]["mean_vx"] == laws["rows"][0]["mean_vx"]
     assert tuned["rows"][1]["tracking_error"] != laws["rows"][1]["tracking_error"]
     assert tuned["settings"]["law_settings"] == {"cutoff": 5.0, "inertia_scale": 0.0}
+    # MODE:KEY sets one mode only, after the unscoped keys: dob_now as tuned above, dob at w_c 80
+    scoped = sim2sim.run(numpy_policy, "leg_torque", modes=["dob", "dob_now"], seconds=0.2, label="test",
+                         law_settings={"cutoff": 80.0, "dob_now:cutoff": 5.0, "dob_now:inertia_scale": 0.0})
+    dob80 = sim2sim.run(numpy_policy, "leg_torque", modes=["dob"], seconds=0.2, label="test",
+                        law_settings={"cutoff": 80.0})
+    assert scoped["rows"][0]["tracking_error"] == dob80["rows"][0]["tracking_error"]
+    assert scoped["rows"][1]["tracking_error"] == tuned["rows"][1]["tracking_error"]
+    with pytest.raises(ValueError, match=r"^--law-settings 'dob:cutoff': 'dob' is not one of the chosen law modes "
+                                         r"\['integral_now'\]; add it to --modes or drop the prefix$"):
+        sim2sim.run(numpy_policy, "leg_torque", modes=["integral_now"], seconds=0.2, law_settings={"dob:cutoff": 5.0})
+    with pytest.raises(ValueError, match=r"^--law-settings 'dob:ki' is a setting of none of the modes \['dob'\]"):
+        sim2sim.run(numpy_policy, "leg_torque", modes=["dob"], seconds=0.2, law_settings={"dob:ki": 5.0})
     capsys.readouterr()
     assert sim2sim.main(["--checkpoint", "untrained", "--seconds", "0.2", "--modes", "dob", "--law-settings", "ki=5"]) == 2
     assert capsys.readouterr().err == ("error: --law-settings 'ki' is a setting of none of the modes ['dob']; "
