@@ -8,7 +8,7 @@ The DOB (rl2ac_jax/dob.py) estimates d_hat = Q(s) (J_n s qd - tau_o), with J_n t
 the joint-space mass matrix at the home pose. On a stance leg the foot is held by the ground, so
 the joint's motion is set by the contact, not by J_n; if J_n's model were what makes the
 undisturbed DOB walk slower than PD, scaling it would change the speed. Variants, on the same
-robots as PD, each the law at its default (w_c 30 rad/s; `--cutoff` sets another) with J_n scaled
+robots as PD, each the law at the env's cut-off (w_c 30 rad/s until 2026-12-21, now 5; `--cutoff` sets another) with J_n scaled
 (dob.Params.inertia_scale):
 
     baseline      PD (Eq. 2)
@@ -48,7 +48,7 @@ class Args:
     seed: int = 0
     only: str = "nominal,payload_10kg"  # nominal + experiments.COMPENSATOR_DISTURBANCES
     variants: str = "baseline,dob,dob_j0,dob_j4"
-    cutoff: float | None = None  # w_c, rad/s, of every DOB variant (default: the env's, 30)
+    cutoff: float | None = None  # w_c, rad/s, of every DOB variant (default: the env's)
     out: str = "benchmarks/out/dob_inertia.json"
 
 

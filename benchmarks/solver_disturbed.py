@@ -7,7 +7,7 @@
 The env solves contact with 3 Newton iterations and 5 line-search steps (EnvConfig). That was
 checked on an open-loop trot (benchmarks/solver_convergence.py: 3 iterations within 0.012 m/s of
 10). Under a disturbance a compensator can add up to its bound (15 Nm for the DOB) to the PD, and
-after one such policy step MJX at 3 iterations and MuJoCo C part by 0.14 rad/s
+after one such policy step (at w_c 30) MJX at 3 iterations and MuJoCo C part by 0.14 rad/s
 (tests/test_numpy_runtime.py). This runs the shipped policy with PD and the compensators at their
 defaults on the same robots (same starts and seeds) at each solver setting, and reports per
 (condition, mode) v_x [95% CI], fall rate and tracking error, and against the last (most

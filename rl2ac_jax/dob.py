@@ -32,8 +32,8 @@ expects and h = w_c dt, the compensation is exactly
 
 integral action on the PD's torque beyond the expected one (gain w_c: for reference "q_ref",
 Ki = w_c Kp on q_ref - q and a spring w_c Kd on the travel since touchdown), plus a damping
-(1 - h) w_c J_n on every stance joint: 0.5-1.0 Nm s/rad on the A1 at w_c 30, against the PD's
-Kd 0.75 (tests/test_compensators.py checks the identity; RESULTS.md, "What slows the DOB").
+(1 - h) w_c J_n on every stance joint: 0.5-1.0 Nm s/rad on the A1 at w_c 30, 0.08-0.17 at the
+env's w_c 5, against the PD's Kd 0.75 (tests/test_compensators.py checks the identity; RESULTS.md, "What slows the DOB").
 
 `reference="now"` (law "dob_now"): the torque the policy expects is the PD's along the motion it
 expects, Kp (a - r) - Kd r_dot, with r, r_dot the CENet's reference for now and its slope

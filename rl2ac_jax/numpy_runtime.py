@@ -549,15 +549,15 @@ DOB_REFERENCES = ("q_ref", "now")
 @dataclasses.dataclass(frozen=True)
 class DOBParams:
     """rl2ac_jax.dob.Params in numpy. inertia: J_n [n] (or scalar), kg m^2; the exported file
-    holds the A1's (`dob_params(meta, ...)`). The defaults are the env's (w_c 30 rad/s, |d_hat| <= 15
-    Nm); the setting that wins under a leg torque is cutoff 5 with inertia_scale 0 (RESULTS.md,
-    "What slows the DOB")."""
+    holds the A1's (`dob_params(meta, ...)`). The defaults are the env's (w_c 5 rad/s, |d_hat| <= 15
+    Nm; envs/a1/constants.py); under the hip-mirrored leg torque inertia_scale 0 tracks a little
+    better still (RESULTS.md, "What slows the DOB")."""
 
     inertia: object
     kp: object = 30.0
     kd: object = 0.75
     inertia_scale: float = 1.0
-    cutoff: float = 30.0
+    cutoff: float = 5.0
     d_max: float = 15.0
     dt: float = 0.001
     policy_dt: float = 0.02

@@ -349,12 +349,12 @@ def test_one_policy_step_of_the_dob_matches_mjx_env(numpy_policy):
     exported file) against sim2sim's loop with the numpy DOB: the same motion, estimate and
     compensation. Tolerances as RL2AC's; the estimate's 1e-2 Nm is the delivered torque's.
 
-    The untrained policy's first step makes this observer saturate (|d_hat| = d_max = 15 Nm), and
-    at the env's 3 Newton iterations MJX's and MuJoCo C's unconverged contact solves then part by
-    0.14 rad/s in qvel (the laws themselves agree to 2e-6 Nm on the native loop's inputs; the plain
-    DOB, at 12 Nm, agrees to 1e-4 rad/s). At 30 iterations the two agree to 6e-5 rad/s (measured),
-    so the step is compared there."""
-    env = env_lib.A1Env(controller="dob_now", obs_noise=0.0, auto_reset=False, solver_iterations=30, ls_iterations=30)
+    At the env's w_c 5 the untrained policy's first step drives the estimate to 3.6 Nm and, at the
+    env's 3 Newton iterations, the two agree to 1.1e-4 rad/s in qvel (measured). At w_c 30 (the
+    default until 2026-12-21) the same step saturated the observer (|d_hat| = d_max = 15 Nm), and
+    MJX's and MuJoCo C's unconverged contact solves then parted by 0.14 rad/s (the laws agreed to
+    2e-6 Nm on the native loop's inputs); at 30 iterations they agreed to 6e-5 rad/s."""
+    env = env_lib.A1Env(controller="dob_now", obs_noise=0.0, auto_reset=False)
     model = a1_model.add_payload(env.mjx_model, DIST.payload_mass, DIST.payload_offset)
     reset = jax.jit(lambda m, k: env.reset_with_model(m, k, DIST, command=jnp.asarray(COMMAND, jnp.float32)))
     loop, rec, new = _one_policy_step((env, model, reset(model, jax.random.PRNGKey(3)), jax.jit(env.step_with_model)),
@@ -547,9 +547,12 @@ def test_numpy_dob_params_from_the_exported_file(npz):
     """dob_params takes J_n from the file's meta (the A1's mass matrix diagonal at home); a file
     without it, or a bad setting, is a one-line error."""
     policy = rt.load(npz)
-    p = rt.dob_params(policy.meta, cutoff=5.0, inertia_scale=0.0)
+    p = rt.dob_params(policy.meta, cutoff=10.0, inertia_scale=0.0)
     np.testing.assert_allclose(p.inertia, a1_model.nominal_inertia(a1_model.load_mj_model()), rtol=1e-6)
-    assert (p.kp, p.kd, p.dt, p.tau_limit, p.cutoff) == (c.KP, c.KD, c.SIM_DT, c.TORQUE_LIMIT, 5.0)
+    assert (p.kp, p.kd, p.dt, p.tau_limit, p.cutoff) == (c.KP, c.KD, c.SIM_DT, c.TORQUE_LIMIT, 10.0)
+    # the runtime's own defaults are the env's (two literals: numpy_runtime imports no env code)
+    d = rt.dob_params(policy.meta)
+    assert (d.cutoff, d.d_max, d.inertia_scale) == (c.DOB_CUTOFF, c.DOB_D_MAX, 1.0)
     old = json.loads(json.dumps(policy.meta))
     del old["env"]["nominal_inertia"]
     with pytest.raises(rt.PolicyFileError, match=r"^policy file: meta has no 'nominal_inertia'.*re-export"):
