@@ -88,6 +88,7 @@ INTEGRAL_KI = 100.0  # Nm / (rad s): integral time Kp / Ki = 0.3 s at Kp 30
 INTEGRAL_TAU_MAX = 10.0  # Nm: anti-windup bound of the integral term
 # rad/s: the observer's low-pass (0.8 Hz). 30 until 2026-12-21; over the compensators study's
 # grid (5-80 rad/s) 5 walks fastest undisturbed and under the hip-mirrored leg torque, the
-# dumbbell and the sim-to-real gap, and as 30 under 10 kg (RESULTS.md, "The DOB's default").
+# dumbbell and the sim-to-real gap, about as 30 under 10 kg; under the paper's RF torque the fast
+# cut-offs save more robots (RESULTS.md, "The DOB's default").
 DOB_CUTOFF = 5.0
 DOB_D_MAX = 15.0  # Nm: bound of the estimate
