@@ -13,7 +13,8 @@ defaults on the same robots (same starts and seeds) at each solver setting, and 
 (condition, mode) v_x [95% CI], fall rate and tracking error, and against the last (most
 converged) setting: the mean and largest per-robot |delta v_x| and how many robots fall in one
 and not the other. A difference between settings that is larger than the difference between
-modes would make the sweeps' ranking an artefact of the solver.
+modes would make the sweeps' ranking an artefact of the solver. `--law-settings LAW:KEY=VALUE`
+sets the other laws off their defaults (`dob:inertia_scale=0`: the DOB without its q-dot term).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import tyro
 from benchmarks._common import device_info, write_json
 from benchmarks.reference_now import TABLE
 from eval import policies, sweeps
+from rl2ac_jax import laws as laws_lib
 from rl2ac_jax.controller import PAPER_SETTINGS
 
 MODES = ("baseline", "proposed", "integral_now", "dob")
@@ -43,6 +45,26 @@ def _solver(text: str) -> tuple[int, int]:
     return it, ls
 
 
+def _law_settings(items: tuple[str, ...], modes: tuple[str, ...]) -> dict:
+    """('LAW:KEY=VALUE', ...) -> {law: {key: float}} for the other laws (integral*, dob*) of the
+    chosen modes; RL2AC's settings are the condition's paper ones."""
+    laws = {sweeps.MODE_SPECS[m].law for m in modes} - {l for l in laws_lib.NAMES if l.startswith("rl2ac")}
+    out: dict = {}
+    for item in items:
+        law, _, kv = item.partition(":")
+        key, eq, value = kv.partition("=")
+        fields = {f.name for f in dataclasses.fields(laws_lib.get(law).params)} if law in laws else set()
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not eq or key not in fields or number is None:
+            raise SystemExit(f"error: --law-settings {item!r}: want LAW:KEY=NUMBER with LAW one of the chosen modes' "
+                             f"laws {sorted(laws)} and KEY a field of its Params (e.g. dob:inertia_scale=0)")
+        out.setdefault(law, {})[key] = number
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class Args:
     checkpoint: str | None = None  # default: the shipped policy
@@ -53,6 +75,7 @@ class Args:
     seed: int = 0
     only: str = "nominal,payload_10kg,rf_torque_hip_mirrored"  # within nominal + COMPENSATOR_DISTURBANCES
     modes: str = ",".join(MODES)  # within eval/sweeps.py MODE_SPECS; each at its defaults
+    law_settings: tuple[str, ...] = ()  # LAW:KEY=VALUE for the other laws, e.g. dob:inertia_scale=0
     out: str = "benchmarks/out/solver_disturbed.json"
 
 
@@ -64,9 +87,10 @@ def main(args: Args) -> dict:
     if bad or len(solvers) < 2 or args.num_robots < 1 or not args.seconds > args.warmup >= 0:
         raise SystemExit(f"error: need --only within {tuple(TABLE)} and --modes within {sweeps.MODES} (got {bad}), "
                          f"two or more --solvers, --num-robots >= 1 and --seconds > --warmup >= 0")
+    law_settings = _law_settings(args.law_settings, modes)
     policy, label = policies.resolve(args.checkpoint)
     conds = [sweeps.Condition(n, TABLE[n][0], command=TABLE[n][1], settings=dict(PAPER_SETTINGS[TABLE[n][2]]),
-                              modes=modes) for n in keep]
+                              modes=modes, law_settings=law_settings) for n in keep]
     runs = []  # per solver: (iterations, ls, seconds, groups)
     for it, ls in solvers:
         t0 = time.perf_counter()
