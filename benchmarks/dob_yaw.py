@@ -1,5 +1,5 @@
 """Benchmark: why the DOB turns the robot left under the dumbbell on the right (MJX; on a 2-core CPU
-about 7 minutes at 8 robots x 10 s)
+about 4 minutes at 8 robots x 10 s and two cut-offs, 6.5 at 32 robots and one)
 
     python -m benchmarks.dob_yaw --num-robots 8 --seconds 10 --out benchmarks/out/dob_yaw.json
 
@@ -11,7 +11,8 @@ right and the dumbbell mirrored to the left (0, +0.3, 0). If the DOB's turn is i
 
     yaw(DOB, dumbbell) - yaw(PD, dumbbell)  ~  yaw(DOB, no load) - yaw(PD, no load)
 
-which the script prints as "additive" per load and cut-off.
+so the script prints, per load and law, the yaw minus PD's on the same robot, averaged over
+robots, with the 95% CI of that paired difference ("shifts" in the JSON).
 
 Per row: v_x, yaw drift over the rollout (rad, + = left; mean and 95% CI half-width over robots),
 falls, mean roll (the gravity vector's body-y component, - = rolled right), stepping frequency per
@@ -60,6 +61,21 @@ def _row(g: sweeps.Group, seconds: float, warmup: float, cutoff: float | None) -
                 gait_frequency=pr["gait_frequency"].mean(0).round(3).tolist(), tau_comp_mean=tau.round(3).tolist())
 
 
+def paired_shifts(rows: list[dict]) -> list[dict]:
+    """Per load and non-PD row: the mean over robots of (its yaw drift - PD's, same robot) and the
+    95% CI half-width of that paired difference; mode "dob wc<w_c>" for the DOB rows."""
+    pd = {r["load"]: np.asarray(r["yaw_drift"]) for r in rows if r["mode"] == "baseline"}
+    out = []
+    for r in rows:
+        if r["mode"] == "baseline":
+            continue
+        d = np.asarray(r["yaw_drift"]) - pd[r["load"]]  # [R], rad
+        mode = r["mode"] if r["cutoff"] is None else f"dob wc{r['cutoff']:g}"
+        out.append(dict(load=r["load"], mode=mode, mean=float(d.mean()),
+                        ci95=float(1.96 * d.std(ddof=1) / np.sqrt(len(d)))))
+    return out
+
+
 def main(args: Args) -> dict:
     try:
         cutoffs = tuple(float(s) for s in args.cutoffs.split(","))
@@ -87,17 +103,11 @@ def main(args: Args) -> dict:
               f"falls {r['falls']}  roll g_y {r['roll_gravity_y']:+.3f}  steps "
               + " ".join(f"{leg} {f:.2f}" for leg, f in zip(LEGS, r["gait_frequency"]))
               + "  hips " + " ".join(f"{t[0]:+.2f}" for t in r["tau_comp_mean"]), flush=True)
-    yaw = {(r["load"], r["mode"], r["cutoff"]): r["yaw_mean"] for r in rows}
-    additive = []
-    for load in LOADS:
-        if load == "no_load":
-            continue
-        for wc in cutoffs:
-            lhs = yaw[(load, "dob", wc)] - yaw[(load, "baseline", None)]
-            rhs = yaw[("no_load", "dob", wc)] - yaw[("no_load", "baseline", None)]
-            additive.append(dict(load=load, cutoff=wc, dob_minus_pd_loaded=lhs, dob_minus_pd_no_load=rhs))
-            print(f"additive {load:15s} wc{wc:g}: DOB - PD loaded {lhs:+.3f}, unloaded {rhs:+.3f}", flush=True)
-    payload = {"rows": rows, "additive": additive, "device": device_info(),
+    shifts = paired_shifts(rows)
+    for s in shifts:
+        print(f"{s['load']:15s} {s['mode']:9s} yaw minus PD's on the same robots {s['mean']:+.3f} ±{s['ci95']:.3f}",
+              flush=True)
+    payload = {"rows": rows, "shifts": shifts, "device": device_info(),
                "settings": dict(dataclasses.asdict(args), policy=label)}
     write_json(args.out, payload, echo=False)
     return payload

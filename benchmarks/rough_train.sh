@@ -34,7 +34,7 @@ timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
   --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" \
   stairs_command_x "${STAIRS_X:-0.3,1}" stairs_command_y "${STAIRS_Y:--0.3,0.3}" \
-  solver_iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep -v -i warp \
+  solver_iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep --line-buffered -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough

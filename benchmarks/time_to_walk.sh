@@ -6,9 +6,9 @@
 #   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
 # $OUT/log_s: the trainer's console, each line stamped "[Ns]" with the seconds since the script
-# started (compile included: the issue's figure); the trainer's own "wall ...s" counts iteration
-# time only. $OUT/s.tgz: the run folder, tarred every 60 s
-# and at the end. WALK_S (default 90) cuts the walk eval; $OUT/walk_s.json its figures.
+# started (compile included: the issue's figure; grep is line-buffered so the stamps are the
+# lines' own); the trainer's own "wall ...s" counts iteration time only. $OUT/s.tgz: the run folder, tarred every 60 s
+# and at the end. WALK_S (default 120; four conditions need about 105 s on an H100) cuts the walk eval; $OUT/walk_s.json its figures.
 set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
@@ -17,11 +17,11 @@ rm -rf runs/s
 (while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
 start=$(date +%s)
 timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$limit" \
-  --eval-interval "${EVAL:-10}" --keep-checkpoints 1 "$@" 2>&1 | grep -v -i warp \
+  --eval-interval "${EVAL:-10}" --keep-checkpoints 1 "$@" 2>&1 | grep --line-buffered -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_s"
 kill $t
 tar czf "$out/s.tgz" runs/s
-timeout "${WALK_S:-90}" python -m benchmarks.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
+timeout "${WALK_S:-120}" python -m benchmarks.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
   --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
 grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
 tail -n 5 "$out/log_walk_s"

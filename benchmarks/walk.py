@@ -49,8 +49,10 @@ class Args:
     out: str = "benchmarks/out/walk.json"
 
 
-def evaluate(policy, args: Args) -> dict:
-    """{condition: {vx, vy, yaw_rate, fall_rate, n, command}} for the conditions in args."""
+def evaluate(policy, args: Args, after_each=None) -> dict:
+    """{condition: {vx, vy, yaw_rate, fall_rate, n, command}} for the conditions in args;
+    after_each(results so far) runs after every condition (main writes the JSON there, so a run
+    cut short keeps the conditions it finished)."""
     env = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9, randomize_actuator=False)
     env_rand = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9)
     steps, settle = int(round(args.seconds / env.dt)), int(round(args.settle_s / env.dt))
@@ -78,13 +80,16 @@ def evaluate(policy, args: Args) -> dict:
             yaw_rate=round(mean(rec.w_z), 4), fall_rate=round(float(1.0 - alive[-1].mean()), 4),
             wall_s_with_compile=round(seconds, 1))
         print(name, out[name], flush=True)
+        if after_each is not None:
+            after_each(out)
     return out
 
 
 def main(args: Args) -> dict:
     policy = policy_lib.load_policy(args.checkpoint)
-    payload = {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device_info(),
-               "results": evaluate(policy, args)}
+    payload = {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device_info(), "results": {}}
+    partial = lambda results: write_json(args.out, dict(payload, results=results), echo=False)  # noqa: E731
+    payload["results"] = evaluate(policy, args, after_each=partial)
     write_json(args.out, payload)
     return payload
 

@@ -386,6 +386,17 @@ def test_time_limit_stops_with_a_checkpoint(tmp_path, capsys):
     assert cli.main(cli_args(tmp_path / "bad", 1, "--time-limit-s", "-1"), env=fake_env()) == 2
 
 
+def test_time_limit_counts_wall_time_not_only_iterations(tmp_path, monkeypatch):
+    """The limit is on the run's wall time: compile, evals and checkpoint writes count. A clock
+    that moves 1000 s per reading passes a 500 s limit at the first iteration, whose own
+    seconds are far below it."""
+    ticks = iter(range(0, 10**6, 1000))
+    monkeypatch.setattr(cli, "_clock", lambda: float(next(ticks)))
+    out = tmp_path / "run"
+    assert cli.main(cli_args(out, 5, "--time-limit-s", "500"), env=fake_env()) == 0
+    assert sorted(checkpoint_io.step_folders(out / checkpoint_io.CHECKPOINTS_SUBDIR)) == [1]
+
+
 def test_rollout_metrics_report_why_episodes_ended():
     """termination/<rule> and episode/fall: fractions of the finished episodes, from the
     per-episode sums of the env's 0/1 metrics; unfinished episodes do not count."""

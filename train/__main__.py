@@ -18,6 +18,7 @@ import pathlib
 import re
 import shlex
 import sys
+import time
 from typing import Optional, Sequence
 
 import jax
@@ -94,6 +95,7 @@ def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
 
 
 METRICS_FILE = "metrics.jsonl"  # one JSON line per logged iteration (learning curves, plots)
+_clock = time.monotonic  # the time limit's clock (a test replaces it)
 
 
 def _log(writer: SummaryWriter, metrics: dict[str, float], env_steps: int,
@@ -145,11 +147,10 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
     )
     with SummaryWriter(str(output_dir / TENSORBOARD_SUBDIR)) as writer, \
             checkpoint.Checkpointer(output_dir, config.keep_checkpoints) as checkpointer, bar:
-        run_time = 0.0
+        run_start = _clock()  # the limit counts compile, evals and checkpoints, not only iterations
         for progress in loop.run(trainer, start):
             last, metrics = progress, dict(progress.metrics)
             wall_time += progress.seconds
-            run_time += progress.seconds
             steps_per_s = config.steps_per_iteration / max(progress.seconds, 1e-9)
             metrics["perf/steps_per_s"] = steps_per_s
             if metrics["episode/count"] > 0:
@@ -157,7 +158,7 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
             bar.update(config.steps_per_iteration)
             bar.set_postfix(reward=f"{reward:.3g}", sps=f"{steps_per_s:.3g}", refresh=False)
 
-            out_of_time = 0 < config.time_limit_s <= run_time
+            out_of_time = 0 < config.time_limit_s <= _clock() - run_start
             done = progress.env_steps >= config.num_timesteps or out_of_time
             if config.eval_interval and (progress.iteration % config.eval_interval == 0 or done):
                 if walker is not None:

@@ -115,8 +115,9 @@ class TrainConfig:
     # parameters, normaliser, Adam state and action std; iterations and env steps count from 0
     # (e.g. a rough-terrain run from the flat policy, issue 12). Same networks required.
     init_from: str = ""
-    # Stop after the iteration that passes this many seconds of this run's wall time, writing a
-    # checkpoint (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
+    # Stop after the iteration that passes this many seconds of this run's wall time (from the
+    # start of training: compile, evals and checkpoint writes included), writing a checkpoint
+    # (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
     time_limit_s: float = 0.0
     ppo: PPOConfig = PPOConfig()
     cenet: CENetConfig = CENetConfig()
