@@ -94,7 +94,8 @@ def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
     return loop.fresh_start(trainer), 0.0
 
 
-METRICS_FILE = "metrics.jsonl"  # one JSON line per logged iteration (learning curves, plots)
+METRICS_FILE = "metrics.jsonl"  # one JSON line per logged iteration (learning curves, plots);
+# wall_time_s: iteration seconds of the whole chain; elapsed_s: seconds since this run began training
 _clock = time.monotonic  # the time limit's clock (a test replaces it)
 
 
@@ -169,7 +170,8 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                     metrics.update(evaluate.evaluate(evaluator, progress.state))
             if progress.iteration % config.log_interval == 0 or done:
                 _log(writer, metrics, progress.env_steps, output_dir / METRICS_FILE,
-                     iteration=progress.iteration, wall_time_s=round(wall_time, 2))
+                     iteration=progress.iteration, wall_time_s=round(wall_time, 2),
+                     elapsed_s=round(_clock() - run_start, 2))
             if progress.iteration % config.checkpoint_interval == 0 or done:
                 meta = checkpoint.make_meta(
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
