@@ -1,4 +1,4 @@
-"""Issue 11's time to walk, read from a `python -m train` run folder (no jax; seconds to run).
+"""Issue 11's time to walk, read from a `python -m train` run folder (seconds to run).
 
     python -m benchmarks.time_to_walk_report runs/s --out benchmarks/out/time_to_walk.json
 
@@ -38,9 +38,12 @@ class Args:
 
 
 def passes(walk: dict) -> bool:
-    """Issue 11's three nominal criteria on one in-training check {condition/quantity: value}."""
-    return (walk["vx05/vx"] >= 0.45 and walk["vx05/fall"] <= 0.02 and abs(walk["vx02/vx"] - 0.2) <= 0.05
-            and abs(walk["yaw05/yaw_rate"] - 0.5) <= 0.1)
+    """Issue 11's nominal criteria (train.ship.CRITERIA on the in-training conditions) on one
+    in-training check {condition/quantity: value}; the check logs fall_rate as "fall"."""
+    from train.ship import CRITERIA
+
+    return all(test(walk[f"{cond}/{'fall' if q == 'fall_rate' else q}"])
+               for _, cond, q, test in CRITERIA if cond in CONDITIONS)
 
 
 def _events(path: pathlib.Path) -> dict[int, dict]:
