@@ -3,34 +3,13 @@
 from __future__ import annotations
 
 import json
-import importlib.metadata
 import os
-import platform
 import time
 from pathlib import Path
 
 import jax
 
-
-def _version(dist: str) -> str:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
-        return "?"
-
-
-def device_info() -> dict:
-    d = jax.devices()[0]
-    return {
-        "platform": d.platform,
-        "device_kind": getattr(d, "device_kind", "?"),
-        "device_count": jax.device_count(),
-        "jax": jax.__version__,
-        "mujoco": _version("mujoco"),
-        "mujoco_mjx": _version("mujoco-mjx"),  # pip may resolve 3.x or 4.x: both are supported
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-    }
+from eval.io import device_info  # noqa: F401  (the benchmarks' JSON "device")
 
 
 def timeit(fn, *args, repeats: int = 5):

@@ -34,6 +34,9 @@ class Args:
     checkpoint: Optional[str] = None
     """Policy checkpoint; default the shipped one; 'untrained' for random weights (smoke runs)."""
     seed: int = 0
+    max_batch: int = 8192
+    """Most robots in one compiled rollout; more run as equal chunks one after the other
+    (eval/sweeps.py chunk_size). A GPU with memory to spare may take 16384."""
     variant: str = "diagonal"
     """RL2AC variant: diagonal or full."""
     modes: Optional[str] = None
@@ -89,6 +92,8 @@ def main(argv=None) -> int:
         return _error(f"--seconds must be > 0 (got {args.seconds})")
     if args.num_robots is not None and args.num_robots < 1:
         return _error(f"--num-robots must be >= 1 (got {args.num_robots})")
+    if args.max_batch < 1:
+        return _error(f"--max-batch must be >= 1 (got {args.max_batch})")
     if args.variant not in ("diagonal", "full"):
         return _error(f"--variant must be 'diagonal' or 'full' (got {args.variant!r})")
     if args.modes is not None:

@@ -602,18 +602,19 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     if getattr(args, "keep_modes", None):  # --keep-modes: only these modes (and their grid points)
         conditions = keep_modes(conditions, [m.strip() for m in args.keep_modes.split(",") if m.strip()])
     groups = sweeps.run(conditions, policy, num_robots=args.num_robots, seconds=seconds,
-                        seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4))
+                        seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4),
+                        max_batch=getattr(args, "max_batch", 8192))
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
                 "only": getattr(args, "only", None), "keep_modes": getattr(args, "keep_modes", None),
                 "rl2ac_settings": getattr(args, "rl2ac_settings", None),
-                "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper}
+                "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper, "device": io.device_info()}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)  # before the report: a report's error loses no rollout
     extra = exp.report(groups, rows, out) or []
     md = [f"# {exp.name}: {exp.description}", "", f"Policy: {policy_label}. {args.num_robots} robots per row, "
-          f"{seconds:g} s each, seed {args.seed}." + (f" RL2AC settings {args.rl2ac_settings} (--rl2ac-settings), "
+          f"{seconds:g} s each, seed {args.seed}, on {io.device_label(settings['device'])}." + (f" RL2AC settings {args.rl2ac_settings} (--rl2ac-settings), "
           "not the paper's." if getattr(args, "rl2ac_settings", None) else ""), "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra
     io.write_text(out / "table.md", "\n".join(md) + "\n")
     return payload

@@ -3,10 +3,44 @@
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import io
 import json
 import os
+import platform
 from pathlib import Path
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "?"
+
+
+def device_info() -> dict:
+    """The machine a result was measured on: JAX's first device, the versions that matter."""
+    import jax
+
+    d = jax.devices()[0]
+    return {
+        "platform": d.platform,
+        "device_kind": getattr(d, "device_kind", "?"),
+        "device_count": jax.device_count(),
+        "jax": jax.__version__,
+        "mujoco": _version("mujoco"),
+        "mujoco_mjx": _version("mujoco-mjx"),  # pip may resolve 3.x or 4.x: both are supported
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+    }
+
+
+def device_label(info: dict) -> str:
+    """'NVIDIA H200 (gpu, jax 0.11.2, mujoco-mjx 3.17.0)': the card line of a table.md."""
+    n = info.get("device_count", 1)
+    kind = info.get("device_kind", "?") if info.get("platform") != "cpu" else f"CPU ({info.get('cpu_count')} cores)"
+    return (f"{n} x " if n > 1 else "") + f"{kind} ({info.get('platform')}, jax {info.get('jax')}, " \
+        f"mujoco-mjx {info.get('mujoco_mjx')})"
 
 
 def _atomic_write(path: Path, text: str) -> None:

@@ -248,7 +248,8 @@ def run_mechanism(policy, policy_label: str, out, num_robots: int = 8, seconds: 
     settings = dict(seconds=seconds, warmup_s=warmup, num_robots=num_robots, seed=seed, variant=variant,
                     policy=policy_label, terrain="flat", sample_rate_hz=1.0 / dt, wall_s=None,
                     simulate_s=round(sim_s, 2), commands={n: list(cm) for n, cm in COMMANDS}, phase_bins=PHASE_BINS,
-                    paired=True)  # robot i of every group is the same robot (eval/batch.py)
+                    paired=True,  # robot i of every group is the same robot (eval/batch.py)
+                    device=io.device_info())
     payload = dict(experiment=NAME, paper=PAPER, settings=settings, method=METHOD, joints=JOINTS, **results)
     report.write_csvs(out, payload, rec, robot0, t0, dt)
     settings["wall_s"] = round(time.perf_counter() - t_start, 2)

@@ -156,7 +156,8 @@ def markdown(payload, commands) -> list[str]:
     untrained = "untrained" in s["policy"]
     md = [f"# {payload['experiment']}: what the PD error encodes (Section IV, Fig. 2-3) and Eq. (7)", "",
           f"Policy: **{s['policy']}**. {s['num_robots']} robots per group, {s['seconds']:g} s each "
-          f"(first {s['warmup_s']:g} s left out), seed {s['seed']}, RL2AC variant {s['variant']}, flat ground.", ""]
+          f"(first {s['warmup_s']:g} s left out), seed {s['seed']}, RL2AC variant {s['variant']}, flat ground"
+          + (f", on {io.device_label(s['device'])}." if "device" in s else "."), ""]
     if s.get("paired"):
         md += ["Robots are paired: robot i of every group is the same robot (the same start and noise draws), "
                "so a difference between groups, robot against robot, is a paired difference.", ""]

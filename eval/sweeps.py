@@ -5,7 +5,7 @@ settings (kappa, lambda0, k0) to use for it. Each condition runs some of the mod
 "original" (PD, no disturbance), "baseline" (PD, with the disturbance), "proposed" (RL2AC, with
 the disturbance), each over `num_robots` robots with randomized initial states (joint angles,
 heading) and Table II actuator factors. All robots of all groups go into one batch (split into
-equal chunks if it exceeds max_batch), so one compiled program serves the whole experiment.
+equal chunks if it exceeds max_batch, `chunk_size`), so one compiled program serves the whole experiment.
 
 The robots are paired: robot i of every group (every condition and mode, in whichever program
 and chunk it runs) is the same robot, its reset key fold_in(PRNGKey(seed), i) (eval/batch.py),
@@ -177,12 +177,33 @@ def run(
             for gi, (cond, mode) in enumerate(groups)]
 
 
+CHUNK_QUANTUM = 256  # above this many robots a chunk is a multiple of it, below a power of two
+
+
+def chunk_size(B: int, max_batch: int, devices: int = 1) -> int:
+    """Robots per chunk for B robots: as few chunks as max_batch allows, of equal size, padded little.
+
+    ceil(B / max_batch) chunks share the robots evenly; each is rounded up to a power of two
+    (up to CHUNK_QUANTUM robots) or to a multiple of CHUNK_QUANTUM, so a few batch shapes, and thus
+    compiled programs, serve every experiment. Then it is rounded up to a multiple of `devices`,
+    so the robots split evenly over them. payload_sweep's 10496 robots with max_batch 8192 run as
+    2 x 5376 (2.4% padding); the old "a power of two up to max_batch" ran 2 x 8192 (56%)."""
+    if B < 1 or max_batch < 1:
+        raise ValueError(f"chunk_size(B={B}, max_batch={max_batch}): both must be >= 1")
+    per = -(-B // -(-B // max_batch))  # ceil(B / n_chunks)
+    if per <= CHUNK_QUANTUM:
+        chunk = 1 << (per - 1).bit_length()
+    else:
+        chunk = -(-per // CHUNK_QUANTUM) * CHUNK_QUANTUM
+    chunk = max(per, min(chunk, max_batch))
+    return -(-chunk // devices) * devices
+
+
 def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, max_batch, progress, shard):
     """Records [T, len(rows), ...] of these rows' robots, all in the program of env `config`."""
     env = programs.env(config)
     B = len(rows)
-    chunk = min(1 << (B - 1).bit_length(), max_batch)  # a power of two: few distinct programs
-    chunk = -(-chunk // jax.device_count()) * jax.device_count()  # splits evenly over devices
+    chunk = chunk_size(B, max_batch, jax.device_count())
     n_chunks = -(-B // chunk)
     records = []
     bar = tqdm(total=n_chunks, desc=f"rollouts ({config.controller})", disable=not progress or n_chunks == 1,

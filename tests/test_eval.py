@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from eval import __main__ as cli
-from eval import experiments, metrics, sweeps
+from eval import experiments, io, metrics, sweeps
 
 # compensators: ~190 groups, minutes on 2 CPU cores; its report is tested on synthetic rows below
 SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None and n != "compensators"]
@@ -44,6 +44,10 @@ def test_each_sweep_writes_well_formed_outputs(all_outputs, name):
     d = all_outputs / name
     res = json.loads((d / "results.json").read_text())
     assert res["experiment"] == name and isinstance(res["settings"], dict)
+    # the card is named in the JSON and in table.md (a GPU run's numbers are told apart from a CPU run's)
+    dev = res["settings"]["device"]
+    assert dev["platform"] == "cpu" and dev["jax"] and dev["device_count"] >= 1
+    assert f"on {io.device_label(dev)}." in (d / "table.md").read_text()
     assert res["rows"], "no rows"
     assert len(PER_ROBOT_VX[name]) == len(res["rows"])
     for r, vx in zip(res["rows"], PER_ROBOT_VX[name]):
@@ -88,6 +92,7 @@ def test_list(capsys):
         (["--experiment", "nope"], "unknown experiment 'nope'; choose from: plant, heavy_load"),
         (["--experiment", "heavy_load", "--seconds", "-1"], "--seconds must be > 0"),
         (["--experiment", "heavy_load", "--num-robots", "0"], "--num-robots must be >= 1"),
+        (["--experiment", "heavy_load", "--max-batch", "0"], "--max-batch must be >= 1"),
         (["--experiment", "heavy_load", "--variant", "tri"], "--variant must be"),
         (["--experiment", "heavy_load", "--checkpoint", "/no/such/ckpt"], "error:"),
     ],

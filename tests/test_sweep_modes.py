@@ -174,6 +174,28 @@ def test_robot_i_is_the_same_across_chunks(caught, policy):
     assert np.abs(_start(first, 0) - _start(first, 1)).max() > 1e-3
 
 
+@pytest.mark.parametrize("B, max_batch, devices, want", [
+    (14, 8192, 1, 16),        # small: a power of two, as before
+    (4, 2, 1, 2),             # the chunk test above: two chunks of 2
+    (768, 8192, 1, 768),      # one chunk, a multiple of 256 (the old rule padded it to 1024)
+    (10496, 8192, 1, 5376),   # payload_sweep at 256 robots: 2 x 5376, not 2 x 8192
+    (10496, 8192, 8, 5376),   # already a multiple of 8 devices
+    (300, 8192, 3, 513),      # 512 rounded up so 3 devices split it evenly
+    (9000, 8000, 1, 4608),    # never above max_batch before the device rounding
+])
+def test_chunk_size_covers_every_robot_with_little_padding(B, max_batch, devices, want):
+    chunk = sweeps.chunk_size(B, max_batch, devices)
+    assert chunk == want
+    n = -(-B // chunk)
+    assert n == -(-B // max_batch) and chunk % devices == 0
+    assert n * chunk - B < n * (sweeps.CHUNK_QUANTUM + devices)  # under one quantum of padding per chunk
+
+
+def test_chunk_size_rejects_empty_batches():
+    with pytest.raises(ValueError, match="both must be >= 1"):
+        sweeps.chunk_size(0, 8192)
+
+
 def test_two_modes_with_identical_settings_give_identical_robots(policy):
     """Original and baseline under no disturbance are the same experiment twice (PD, adapt 0):
     robot i of one is robot i of the other, trajectory for trajectory. 4 robots x 2 modes fill
