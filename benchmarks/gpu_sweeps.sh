@@ -10,7 +10,9 @@
 # Measured on one H200 (2026-12-21), 256 robots, compile included: heavy_load 66 s, leg_torque
 # 77 s, lateral_torque 66 s, mechanism 82 s, terrains 129 s, slow_motion 197 s, payload_sweep
 # 200 s (both then ran 2 chunks of 8192; eval/sweeps.py chunk_size now runs 2 x 5376), stairs_payload
-# > 200 s, gain_sweep > 170 s (19 chunks).
+# > 200 s, gain_sweep > 170 s (19 chunks). Those times include disturbance.stack's old
+# row-by-row stack, which took 104 s per chunk of 5376 rows on a 2-core CPU (1.3 s since
+# 2026-12-21, benchmarks/batch_build.py): expect the long ones to be shorter now.
 #
 # EXPERIMENT@a,b,c runs only those conditions (`--only a,b,c`), into OUT_DIR/only_a_b_c/ so that
 # two parts of one experiment (e.g. compensators@nominal,payload_19kg,payload_10kg and

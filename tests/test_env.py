@@ -237,6 +237,23 @@ def test_leg_torque_with_an_onset_acts_from_then_on():
 # ---- reward terms, termination, auto-reset --------------------------------------------------
 
 
+def test_stack_gathers_shared_disturbances_row_for_row():
+    """stack() stacks the distinct objects once and gathers: the batch is row for row what
+    stacking every row's leaves gives, shared objects, equal copies and order included."""
+    heavy, torque = D.payload(19.0, (0.1, 0.0, 0.0)), D.leg_torque("RL", onset=0.5)
+    items = [heavy, torque, heavy, D.payload(19.0, (0.1, 0.0, 0.0)), D.none(), torque, D.sim_to_real()]
+    got = D.stack(items)
+    want = jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *items)
+    for name in ("payload_mass", "payload_offset", "joint_torque", "joint_friction", "joint_damping",
+                 "motor_strength", "push_force", "onset"):
+        g, w = np.asarray(getattr(got, name)), getattr(want, name)
+        assert g.shape == w.shape == (len(items),) + np.shape(getattr(items[0], name)), name
+        np.testing.assert_array_equal(g, w, err_msg=name)
+    assert float(got.onset[5]) == 0.5 and float(got.joint_torque[1, 9]) != 0.0
+    with pytest.raises(ValueError, match="no disturbances"):
+        D.stack([])
+
+
 def test_reward_terms_by_hand():
     # tracking: exp(-|(0.4, 0.1) - (0.5, 0)|^2 / 0.25) = exp(-0.02 / 0.25) = exp(-0.08)
     np.testing.assert_allclose(rewards.tracking_lin_vel(jnp.array([0.4, 0.1]), jnp.array([0.5, 0.0])), np.exp(-0.08), rtol=1e-6)

@@ -103,8 +103,23 @@ def active(dist: Disturbance, t: jax.Array) -> Disturbance:
 
 
 def stack(items: Sequence[Disturbance]) -> Disturbance:
-    """A batch [B] of disturbances."""
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *items)
+    """A batch [B] of disturbances.
+
+    A sweep's rows share a few Disturbance objects (one per condition) among thousands of robots,
+    so the distinct objects are stacked, and each robot gathers its own: one small concatenate
+    and one gather per leaf, where stacking every row's leaves took 105 s for 5376 rows on a
+    2-core CPU (a concatenate of 5376 operands per leaf)."""
+    if not items:
+        raise ValueError("stack: no disturbances")
+    first: dict[int, int] = {}  # id(object) -> its index among the distinct ones
+    distinct, index = [], []
+    for d in items:
+        if id(d) not in first:
+            first[id(d)] = len(distinct)
+            distinct.append(d)
+        index.append(first[id(d)])
+    idx = np.asarray(index, np.int32)
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs)[idx], *distinct)
 
 
 def batch_model(mjx_model, dist: Disturbance):
