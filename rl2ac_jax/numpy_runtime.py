@@ -480,13 +480,13 @@ class IntegralParams:
             raise ValueError(f"IntegralParams.swing_leak={self.swing_leak!r}: must be >= 0 (1/s; 0: held)")
 
 
-@dataclasses.dataclass
-class IntegralState:
-    """xi: the stance-gated integral of the error [n]; tau_prev, tau_comp: last command and its
-    integral term [n]; q_ref_last, q_ref_start, t, primed: the reference for now (its last q_ref,
-    the prediction for this policy step's start, seconds into the step, whether a q_ref was seen)."""
+@dataclasses.dataclass(kw_only=True)
+class NowState:
+    """What the integral and the DOB both carry: tau_prev, tau_comp, the last command and its
+    compensation term [n]; q_ref_last, q_ref_start, t, primed, the reference for now (its last
+    q_ref, the prediction for this policy step's start, seconds into the step, whether a q_ref was
+    seen; `reference_now`)."""
 
-    xi: np.ndarray
     tau_prev: np.ndarray
     tau_comp: np.ndarray
     q_ref_last: np.ndarray
@@ -495,12 +495,29 @@ class IntegralState:
     primed: bool = False
 
 
-def integral_init(params: IntegralParams, num_joints: int = 12) -> IntegralState:
+def _now_start(num_joints: int) -> dict:
+    """NowState's fields before the first substep (all zero, not primed)."""
     z = np.zeros(num_joints)
-    return IntegralState(xi=z.copy(), tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(), q_ref_start=z.copy())
+    return dict(tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(), q_ref_start=z.copy())
 
 
-def reference_now(state: "IntegralState | DOBState", q_ref, q, dt, policy_dt) -> tuple[np.ndarray, np.ndarray, float]:
+def _now_after(tau, tau_comp, q_ref, start, t) -> dict:
+    """NowState's fields after a substep that sent tau (its compensation tau_comp) for q_ref."""
+    return dict(tau_prev=tau, tau_comp=tau_comp, q_ref_last=q_ref.copy(), q_ref_start=start, t=t, primed=True)
+
+
+@dataclasses.dataclass(kw_only=True)
+class IntegralState(NowState):
+    """xi: the stance-gated integral of the error [n]; tau_comp is its term; the rest NowState's."""
+
+    xi: np.ndarray
+
+
+def integral_init(params: IntegralParams, num_joints: int = 12) -> IntegralState:
+    return IntegralState(xi=np.zeros(num_joints), **_now_start(num_joints))
+
+
+def reference_now(state: NowState, q_ref, q, dt, policy_dt) -> tuple[np.ndarray, np.ndarray, float]:
     """(r, start, t): the line from the last policy step's prediction to this one's, at t s into
     the step (a new step is a changed q_ref; before the first, the start is the measured q)."""
     if not state.primed or np.any(q_ref != state.q_ref_last):
@@ -530,8 +547,7 @@ def integral_step(params: IntegralParams, state: IntegralState, action, q_ref, q
     tau = tau_comp + pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:
         tau = np.clip(tau, -params.tau_limit, params.tau_limit)
-    return IntegralState(xi=xi, tau_prev=tau, tau_comp=tau_comp, q_ref_last=q_ref.copy(), q_ref_start=start,
-                         t=t, primed=True), tau
+    return IntegralState(xi=xi, **_now_after(tau, tau_comp, q_ref, start, t)), tau
 
 
 class Integral(_Loop):
@@ -579,26 +595,17 @@ class DOBParams:
             raise ValueError(f"DOBParams.cutoff={self.cutoff!r}: cutoff * dt must be <= 1 (forward Euler)")
 
 
-@dataclasses.dataclass
-class DOBState:
-    """p: the observer's filter state [n]; d_hat: the estimate [n]; tau_prev, tau_comp: last
-    command and its compensation -stance d_hat [n]; q_ref_last, q_ref_start, t, primed: the
-    reference for now, as IntegralState's."""
+@dataclasses.dataclass(kw_only=True)
+class DOBState(NowState):
+    """p: the observer's filter state [n]; d_hat: the estimate [n]; tau_comp is its compensation
+    -stance d_hat; the rest NowState's."""
 
     p: np.ndarray
     d_hat: np.ndarray
-    tau_prev: np.ndarray
-    tau_comp: np.ndarray
-    q_ref_last: np.ndarray
-    q_ref_start: np.ndarray
-    t: float = 0.0
-    primed: bool = False
 
 
 def dob_init(params: DOBParams, num_joints: int = 12) -> DOBState:
-    z = np.zeros(num_joints)
-    return DOBState(p=z.copy(), d_hat=z.copy(), tau_prev=z.copy(), tau_comp=z.copy(), q_ref_last=z.copy(),
-                    q_ref_start=z.copy())
+    return DOBState(p=np.zeros(num_joints), d_hat=np.zeros(num_joints), **_now_start(num_joints))
 
 
 def dob_step(params: DOBParams, state: DOBState, action, q_ref, q, qd, tau_measured,
@@ -626,8 +633,7 @@ def dob_step(params: DOBParams, state: DOBState, action, q_ref, q, qd, tau_measu
     tau = tau_comp + pd_torque(params.kp, params.kd, action, q, qd)
     if params.tau_limit is not None:
         tau = np.clip(tau, -params.tau_limit, params.tau_limit)
-    return DOBState(p=p, d_hat=d_hat, tau_prev=tau, tau_comp=tau_comp, q_ref_last=q_ref.copy(), q_ref_start=start,
-                    t=t, primed=True), tau
+    return DOBState(p=p, d_hat=d_hat, **_now_after(tau, tau_comp, q_ref, start, t)), tau
 
 
 class DOB(_Loop):
@@ -663,7 +669,7 @@ __all__ = [
     "FORMAT", "VERSION", "META_KEY", "PolicyFileError", "load", "validate", "read_meta", "expected_shapes",
     "Policy", "PolicyOutput", "elu", "mlp", "observation", "History", "quat_rotate_inv", "projected_gravity",
     "ControllerParams", "ControllerState", "controller_init", "controller_step", "forgetting_rate",
-    "update_gamma", "pd_torque", "RL2AC", "controller_params", "IntegralParams", "IntegralState", "integral_init",
-    "integral_step", "reference_now", "Integral", "DOBParams", "DOBState", "dob_init", "dob_step", "DOB",
+    "update_gamma", "pd_torque", "RL2AC", "controller_params", "NowState", "IntegralParams", "IntegralState",
+    "integral_init", "integral_step", "reference_now", "Integral", "DOBParams", "DOBState", "dob_init", "dob_step", "DOB",
     "dob_params",
 ]
