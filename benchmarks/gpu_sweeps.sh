@@ -11,8 +11,8 @@
 # 77 s, lateral_torque 66 s, mechanism 82 s, terrains 129 s, slow_motion 197 s, payload_sweep
 # 200 s (both then ran 2 chunks of 8192; eval/sweeps.py chunk_size now runs 2 x 5376), stairs_payload
 # > 200 s, gain_sweep > 170 s (19 chunks). Those times include disturbance.stack's old
-# row-by-row stack, which took 104 s per chunk of 5376 rows on a 2-core CPU (1.3 s since
-# 2026-12-21, benchmarks/batch_build.py): expect the long ones to be shorter now.
+# row-by-row stack, which took 120 s per chunk of 5376 rows on a 2-core CPU (the whole batch
+# builds in 1.7 s since 2026-12-21, benchmarks/sweep_setup.py): expect the long ones to be shorter now.
 #
 # EXPERIMENT@a,b,c runs only those conditions (`--only a,b,c`), into OUT_DIR/only_a_b_c/ so that
 # two parts of one experiment (e.g. compensators@nominal,payload_19kg,payload_10kg and
@@ -29,6 +29,9 @@
 set -u
 out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+# JAX's persistent compilation cache: a rerun of an experiment (RL2AC_SETTINGS=robust, or the next
+# call on the same warm machine, which keeps ignored folders) loads its programs instead of compiling
+export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$PWD/.jax_cache}
 list=("$@")
 [ ${#list[@]} -gt 0 ] || list=(heavy_load leg_torque lateral_torque slow_motion:240 payload_sweep:240 mechanism
                               compensators:300 gain_sweep#64:300)

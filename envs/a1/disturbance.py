@@ -107,8 +107,8 @@ def stack(items: Sequence[Disturbance]) -> Disturbance:
 
     A sweep's rows share a few Disturbance objects (one per condition) among thousands of robots,
     so the distinct objects are stacked, and each robot gathers its own: one small concatenate
-    and one gather per leaf, where stacking every row's leaves took 105 s for 5376 rows on a
-    2-core CPU (a concatenate of 5376 operands per leaf)."""
+    and one gather per leaf, where stacking every row's leaves took 120 s for 5376 rows on a
+    2-core CPU (a concatenate of 5376 operands per leaf; benchmarks/sweep_setup.py)."""
     if not items:
         raise ValueError("stack: no disturbances")
     first: dict[int, int] = {}  # id(object) -> its index among the distinct ones

@@ -260,6 +260,14 @@ def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
     return dataclasses.replace(config, **top)
 
 
+
+@jax.jit
+def _forward_at_qpos0(mjx_model: mjx.Model) -> mjx.Data:
+    """mjx.forward of a fresh Data: the template every reset starts from. Module-level, so every
+    A1Env of the same model layout (PD, RL2AC, integral, DOB on one terrain) reuses one compiled
+    program, where each env jitting its own took 7-10 s on a 2-core CPU (benchmarks/sweep_setup.py)."""
+    return mjx.forward(mjx_model, mjx.make_data(mjx_model))
+
 class A1Env(Env):
     """Unitree A1 on flat ground or a terrain grid, with a pluggable 1 kHz controller (PD or RL2AC)."""
 
@@ -314,7 +322,7 @@ class A1Env(Env):
         jnt = self.mj_model.jnt_range[1:]  # [12, 2], the free joint first
         self._soft_limits = tuple(jnp.asarray(x, jnp.float32) for x in rewards.soft_limits(jnt[:, 0], jnt[:, 1]))
         self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
-        self._data0 = jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(self.mjx_model)
+        self._data0 = _forward_at_qpos0(self.mjx_model)  # compiled once per model layout, not per env
         self._data0 = self._data0.replace(qpos=self._home_qpos)
         self._noise = jnp.concatenate(
             [

@@ -1,9 +1,13 @@
-"""What building a sweep's batch costs before the rollout: eval/batch.py `build` on N rows.
+"""What a sweep costs before its rollout: building the envs and the batch of N rows.
 
-    python -m benchmarks.batch_build --rows 5376 --out benchmarks/out/batch_build.json
+    python -m benchmarks.sweep_setup --rows 5376 --out benchmarks/out/sweep_setup.json
 
-The rows are payload_sweep's at 256 robots (41 groups, 10496 rows), the first N of them, in the
-RL2AC program. Timed in one run: `build` as it is (disturbance.stack gathers the distinct
+Env: A1Env for PD, then for RL2AC, on the flat model (a sweep builds one per law). Each needs the
+forward template of envs/a1/env.py `_forward_at_qpos0`, compiled once per model layout; the
+reference is the same forward jitted afresh, as every A1Env did before 2026-12-21.
+
+Batch: the rows are payload_sweep's at 256 robots (41 groups, 10496 rows), the first N of them,
+in the RL2AC program. Timed in one run: `build` as it is (disturbance.stack gathers the distinct
 Disturbance objects) and, as the reference, the same stack done leaf by leaf over every row
 (`jnp.stack` of N operands per leaf, what stack did before 2026-12-21). Both batches are checked
 equal leaf for leaf.
@@ -18,9 +22,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import tyro
+from mujoco import mjx
 
 from benchmarks._common import device_info, write_json
 from eval import batch as batch_lib
+from envs.a1.env import A1Env
 from eval import experiments, programs, sweeps
 
 
@@ -29,7 +35,7 @@ class Args:
     rows: int = 5376  # one chunk of payload_sweep at 256 robots (eval/sweeps.py chunk_size)
     num_robots: int = 256
     reference: bool = True  # also time the row-by-row stack
-    out: str = "benchmarks/out/batch_build.json"
+    out: str = "benchmarks/out/sweep_setup.json"
 
 
 def _timed(fn):
@@ -43,10 +49,16 @@ def main(args: Args) -> dict:
     if not 1 <= args.rows <= len(rs):
         raise SystemExit(f"--rows {args.rows}: must be in 1..{len(rs)} (payload_sweep at {args.num_robots} robots)")
     rows = rs[: args.rows]
+    _, pd_s = _timed(lambda: A1Env(controller="pd")._data0)
+    env_pd = A1Env(controller="pd")
+    _, rl2ac_s = _timed(lambda: A1Env(controller="rl2ac")._data0)
+    _, fresh_s = _timed(lambda: jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(env_pd.mjx_model))
     env = programs.env(programs.eval_config("rl2ac", "diagonal", "flat"))
     batch_lib.build(env, rows[:8], 0)  # warm the small jitted helpers
     b, build_s = _timed(lambda: batch_lib.build(env, rows, 0))
-    res = {"rows": args.rows, "distinct_disturbances": len({id(r.disturbance) for r in rows}),
+    res = {"env_init_first_s": round(pd_s, 3), "env_init_next_s": round(rl2ac_s, 3),
+           "forward_jitted_afresh_s": round(fresh_s, 3),
+           "rows": args.rows, "distinct_disturbances": len({id(r.disturbance) for r in rows}),
            "build_s": round(build_s, 3)}
     if args.reference:
         items = [r.disturbance for r in rows]
@@ -56,7 +68,7 @@ def main(args: Args) -> dict:
         if not same:
             raise SystemExit("the gathered stack differs from the row-by-row one")
         res.update(row_by_row_stack_s=round(ref_s, 3), speedup_stack_vs_build=round(ref_s / build_s, 1))
-    payload = {"benchmark": "batch_build", "args": dataclasses.asdict(args), "device": device_info(), "results": res}
+    payload = {"benchmark": "sweep_setup", "args": dataclasses.asdict(args), "device": device_info(), "results": res}
     write_json(args.out, payload)
     return payload
 
