@@ -10,8 +10,9 @@ gait cycles, stance shaded), Fig. 3 (normalized tau_e vs tau_m per joint, per co
 joint and phase the tracking gap |a - q| and the agreement of tau_e with tau_m (correlation,
 slope / offset / R^2 of the linear fit tau_m ~ k tau_e + b, and R^2 of tau_m ~ tau_e itself).
 
-Part B (Section V-B, Eq. 7). Under each disturbance of the experiments (DISTURBANCES: the 19 kg
-payload, the RF-leg torque, the 3 kg dumbbell 0.3 m to the right) at [0.5, 0, 0] the policy walks
+Part B (Section V-B, Eq. 7). Under each disturbance of the experiments (`disturbances`: the 19 kg
+payload and 10 kg, the RF-leg torque as written and with its hip part mirrored, the 3 kg dumbbell
+0.3 m to the right) at [0.5, 0, 0] the policy walks
 with PD (baseline) and with RL2AC (proposed). Per joint, over stance samples, a least-squares fit
 through the origin Delta_tau ~ K_u (a - q_r) gives K_u and its quality (uncentered R^2, the
 fraction of sum Delta_tau^2 explained, and the correlation); it is compared with the K_hat that
@@ -53,6 +54,7 @@ from envs.a1 import contact as contact_lib
 from envs.a1 import disturbance as D
 from envs.a1 import model as a1_model
 from eval import batch as batch_lib
+from eval.experiments import RF_TORQUE_HIP_MIRRORED
 from eval import io, programs
 from eval import mechanism_report as report
 from eval import mechanism_stats as stats
@@ -76,11 +78,16 @@ EQ7_COMMAND = (0.5, 0.0, 0.0)  # the paper's disturbance experiments walk at [0.
 
 
 def disturbances():
-    """Part B: the disturbances of the heavy_load, leg_torque and lateral_torque experiments."""
+    """Part B: the disturbances of the heavy_load, leg_torque and lateral_torque experiments, and
+    beside the two that every robot falls under within 0.8 s (19 kg, the RF torque as written:
+    RESULTS.md), the two of the same kind it walks under, so Eq. (7) has stance samples to fit:
+    10 kg (payload_sweep's margin) and the RF torque with its hip part mirrored."""
     s = ctrl_lib.PAPER_SETTINGS
     return (
         ("payload_19kg", D.payload(19.0), s["heavy_load"]),
+        ("payload_10kg", D.payload(10.0), s["heavy_load"]),
         ("rf_torque", D.leg_torque("FR"), s["leg_torque"]),
+        ("rf_torque_hip_mirrored", D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), s["leg_torque"]),
         ("dumbbell_3kg_right", D.payload(3.0, (0.0, -0.3, 0.0)), s["lateral_torque"]),
     )
 

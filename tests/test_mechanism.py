@@ -160,7 +160,7 @@ def test_the_studys_statistics_come_from_its_records_alone():
     assert all(r["n"] == 5 * 2 * 16 for r in res["pooled"] if r["phase"] == "stance")  # Part A robots only
     eq7 = {(r["disturbance"], r["joint"]): r for r in res["eq7"]}
     assert len(eq7) == 12 * len(mech.disturbances())
-    for name in ("payload_19kg", "dumbbell_3kg_right"):
+    for name in ("payload_19kg", "payload_10kg", "dumbbell_3kg_right"):
         for j in stats.JOINTS:
             r = eq7[name, j]
             for mode in ("baseline", "proposed"):
@@ -171,6 +171,8 @@ def test_the_studys_statistics_come_from_its_records_alone():
         assert eq7["rf_torque", j]["dtau_mean_baseline"] == pytest.approx(-tau_d, rel=1e-6)
         assert eq7["rf_torque", j]["k_u_baseline"] == pytest.approx(-tau_d / 0.1, rel=1e-6)
     assert eq7["rf_torque", "RL_calf"]["k_u_baseline"] == 0.0 and eq7["rf_torque", "RL_calf"]["r2_baseline"] is None
+    for j, tau_d in zip(("FR_hip", "FR_thigh", "FR_calf"), experiments.RF_TORQUE_HIP_MIRRORED):  # the hip's sign flipped
+        assert eq7["rf_torque_hip_mirrored", j]["k_u_baseline"] == pytest.approx(-tau_d / 0.1, rel=1e-6)
 
 
 # ---- the experiment ------------------------------------------------------------------------------
