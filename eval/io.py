@@ -36,11 +36,13 @@ def device_info() -> dict:
 
 
 def device_label(info: dict) -> str:
-    """'NVIDIA H200 (gpu, jax 0.11.2, mujoco-mjx 3.17.0)': the card line of a table.md."""
+    """'NVIDIA H200 (gpu, jax 0.11.2, mujoco-mjx 3.17.0)' or 'CPU, 2 cores (jax 0.10.2, mujoco-mjx
+    4.2.0)': the card line of a table.md."""
     n = info.get("device_count", 1)
-    kind = info.get("device_kind", "?") if info.get("platform") != "cpu" else f"CPU ({info.get('cpu_count')} cores)"
-    return (f"{n} x " if n > 1 else "") + f"{kind} ({info.get('platform')}, jax {info.get('jax')}, " \
-        f"mujoco-mjx {info.get('mujoco_mjx')})"
+    versions = f"jax {info.get('jax')}, mujoco-mjx {info.get('mujoco_mjx')}"
+    if info.get("platform") == "cpu":
+        return f"CPU, {info.get('cpu_count')} cores ({versions})"
+    return (f"{n} x " if n > 1 else "") + f"{info.get('device_kind', '?')} ({info.get('platform')}, {versions})"
 
 
 def _atomic_write(path: Path, text: str) -> None:

@@ -199,7 +199,7 @@ def test_experiment_end_to_end(tmp_path):
     res = json.loads((d / "results.json").read_text())
     assert res["experiment"] == "mechanism" and "untrained" in res["settings"]["policy"]
     assert res["settings"]["device"]["platform"] == "cpu"
-    assert "on CPU (" in (d / "table.md").read_text()
+    assert "on CPU, " in (d / "table.md").read_text()
     assert res["joints"] == stats.JOINTS
     n_groups = len(mech.COMMANDS) + 2 * len(mech.disturbances())
     assert len(res["rows"]) == n_groups and all(r["num_robots"] == 2 for r in res["rows"])
