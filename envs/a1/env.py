@@ -260,13 +260,13 @@ def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
     return dataclasses.replace(config, **top)
 
 
-
 @jax.jit
 def _forward_at_qpos0(mjx_model: mjx.Model) -> mjx.Data:
     """mjx.forward of a fresh Data: the template every reset starts from. Module-level, so every
     A1Env of the same model layout (PD, RL2AC, integral, DOB on one terrain) reuses one compiled
     program, where each env jitting its own took 7-10 s on a 2-core CPU (benchmarks/sweep_setup.py)."""
     return mjx.forward(mjx_model, mjx.make_data(mjx_model))
+
 
 class A1Env(Env):
     """Unitree A1 on flat ground or a terrain grid, with a pluggable 1 kHz controller (PD or RL2AC)."""
