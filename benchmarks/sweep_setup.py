@@ -49,8 +49,10 @@ def main(args: Args) -> dict:
     if not 1 <= args.rows <= len(rs):
         raise SystemExit(f"--rows {args.rows}: must be in 1..{len(rs)} (payload_sweep at {args.num_robots} robots)")
     rows = rs[: args.rows]
-    _, pd_s = _timed(lambda: A1Env(controller="pd")._data0)
+    t0 = time.perf_counter()
     env_pd = A1Env(controller="pd")
+    jax.block_until_ready(env_pd._data0)
+    pd_s = time.perf_counter() - t0
     _, rl2ac_s = _timed(lambda: A1Env(controller="rl2ac")._data0)
     _, fresh_s = _timed(lambda: jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(env_pd.mjx_model))
     env = programs.env(programs.eval_config("rl2ac", "diagonal", "flat"))
