@@ -460,6 +460,7 @@ def _report_compensators(groups, rows, out):
                     best_rows.append(dict(r, condition=name, mode="proposed (robust)"))
         plots.law_bars([b for b in best_rows if b["condition"] == name], out / f"{name}.png",
                        f"{name}: tracking error per law (best setting)")
+    lines += _law_winners(rows)
     lines += _undisturbed_price(rows)
     _csv_rows(rows, out / "compensators.csv")
     lines += ["", "Grids: RL2AC κ × λ0 = " + f"{GRID_KAPPA} × {GRID_LAMBDA0}, each with k0 = 20, Γ0 = 1 and with "
@@ -469,6 +470,46 @@ def _report_compensators(groups, rows, out):
               f"{GRID_SWING_LEAK['integral_now']} /s); DOB ω_c × J_n scale = {GRID_CUTOFF} × "
               f"{GRID_INERTIA_SCALE} (J_n from the mass matrix)."]
     return lines
+
+
+# The compared laws: each at the best of its default, its grid (and, for RL2AC, the leaky robust row).
+# The ablations are parts of RL2AC, not alternatives to it: the table above has them.
+LAW_FAMILIES = {"PD": "baseline", "RL2AC": "proposed", "integral": "integral", "integral_now": "integral_now",
+                "DOB": "dob"}
+
+
+def _law_winners(rows) -> list[str]:
+    """Per disturbance: which law tracks best and by how much. Each law at its least-tracking-error
+    setting (default, grid, robust); the winner against the runner-up with both 95% CIs on the
+    tracking error, and whether they are apart. The pick is made on the robots it is reported on,
+    so a margin inside the CIs is no win."""
+    lines = []
+    for name in COMPENSATOR_DISTURBANCES:
+        best = {}
+        for family, mode in LAW_FAMILIES.items():
+            grid_law = {"proposed": "rl2ac", "baseline": "pd"}.get(mode, mode)
+            cand = [r for r in rows if r["mode"] == mode and (r["condition"] == name
+                                                              or r["condition"].startswith(f"{name}|{grid_law}|"))]
+            if cand:
+                best[family] = min(cand, key=lambda r: r["tracking_error"])
+        if len(best) < 2:
+            continue
+        (w, rw), (u, ru) = sorted(best.items(), key=lambda kv: kv[1]["tracking_error"])[:2]
+        wci, uci = rw.get("tracking_error_ci95"), ru.get("tracking_error_ci95")
+        apart = "—" if wci is None or uci is None else ("yes" if wci[1] < uci[0] else "no")
+
+        def te(r):
+            ci = r.get("tracking_error_ci95")
+            return f"{r['tracking_error']:.3f}" + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
+
+        lines.append(f"| {name} | {w} | {te(rw)} | {rw['mean_vx']:.3f}, {rw['fall_rate']:.2f} | {u} | {te(ru)} | "
+                     f"{ru['mean_vx']:.3f}, {ru['fall_rate']:.2f} | {ru['tracking_error'] - rw['tracking_error']:.3f} | "
+                     f"{apart} |")
+    if not lines:
+        return []
+    return ["", "Which law wins (least tracking error, each law at its best setting; ablations left out):", "",
+            "| disturbance | winner | its tracking error [95% CI] | its v_x, falls | runner-up | its tracking error "
+            "[95% CI] | its v_x, falls | margin (m/s) | CIs apart |", "|---|---|---|---|---|---|---|---:|---|"] + lines
 
 
 def _undisturbed_price(rows) -> list[str]:

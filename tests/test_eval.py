@@ -306,3 +306,27 @@ def test_rl2ac_settings_word_robust_is_the_leaky_default_and_later_entries_overr
     assert got == {**ctrl.ROBUST_SETTINGS, "sigma": 0.5, "k_hat_max": 30.0}
     with pytest.raises(ValueError, match="or the word robust"):
         experiments.parse_rl2ac_settings("robustly")
+
+
+def test_compensators_report_names_each_disturbances_winner_and_margin():
+    """The winners table takes each law at its best setting (default, grid or robust), ranks them by
+    tracking error, and says whether the winner's CI is apart from the runner-up's (made-up rows)."""
+    def row(cond, mode, err, half=0.01, **kw):
+        return dict(condition=cond, mode=mode, mean_vx=0.5 - err, vx_ci95=[0.4, 0.6], fall_rate=0.0,
+                    tracking_error=err, tracking_error_ci95=[err - half, err + half], settings=None, **kw)
+
+    rows = [row("payload_10kg", "baseline", 0.20), row("payload_10kg", "proposed", 0.15),
+            row("payload_10kg|rl2ac|k1.2|l0.3", "proposed", 0.09),  # RL2AC's best: its grid
+            row("payload_10kg|integral|ki25|t5", "integral", 0.12),
+            row("payload_10kg", "no_composite", 0.01),  # an ablation: not a law of its own here
+            row("payload_10kg", "dob", 0.30),
+            row("dumbbell_3kg_right", "baseline", 0.085, half=0.004),
+            row("dumbbell_3kg_right|rl2ac|robust", "proposed", 0.080, half=0.004),  # inside PD's CI
+            row("dumbbell_3kg_right|integral_now|ki25|t5", "integral_now", 0.095)]
+    lines = experiments._law_winners(rows)
+    text = "\n".join(lines)
+    assert "| payload_10kg | RL2AC | 0.090 [0.080, 0.100] | 0.410, 0.00 | integral | 0.120 [0.110, 0.130] |" in text
+    assert "| 0.030 | yes |" in text.split("payload_10kg")[1].splitlines()[0]
+    dumb = next(ln for ln in lines if ln.startswith("| dumbbell_3kg_right |"))
+    assert dumb.startswith("| dumbbell_3kg_right | RL2AC | 0.080") and "| PD | 0.085" in dumb and dumb.endswith("| 0.005 | no |")
+    assert experiments._law_winners([row("payload_10kg", "baseline", 0.2)]) == []  # one law: nothing to rank
