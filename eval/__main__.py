@@ -66,6 +66,10 @@ class Args:
     tune_method: str = "ad"
     """--experiment tune: 'ad' (pathwise gradient, reverse mode) or 'es' (smoothed-loss gradient
     from antithetic forward rollouts)."""
+    tune_from: str = "grid"
+    """--experiment tune: where the gradient steps start: 'grid' (the grid's best point) or 'paper'
+    (the paper's settings). --only NAME picks the experiment's condition to tune on (default its
+    first that runs RL2AC; slow_motion: 0.2 m/s)."""
     tune_sigma: float = 0.1
     """--experiment tune, es: perturbation scale in log-settings."""
     tune_pairs: int = 8
@@ -121,6 +125,8 @@ def main(argv=None) -> int:
     if args.tune_method not in ("ad", "es") or not args.tune_sigma > 0 or args.tune_pairs < 1:
         return _error(f"--tune-method must be 'ad' or 'es', --tune-sigma > 0, --tune-pairs >= 1 (got "
                       f"{args.tune_method!r}, {args.tune_sigma}, {args.tune_pairs})")
+    if args.tune_from not in ("grid", "paper"):
+        return _error(f"--tune-from must be 'grid' or 'paper' (got {args.tune_from!r})")
     if args.tune_steps < 1 or not args.tune_lr > 0 or args.tune_window < 0:
         return _error(f"--tune-steps must be >= 1, --tune-lr > 0, --tune-window >= 0 (got {args.tune_steps}, "
                       f"{args.tune_lr}, {args.tune_window})")
@@ -138,6 +144,8 @@ def main(argv=None) -> int:
         wanted = {n.strip() for n in args.only.split(",") if n.strip()}
         for name in todo:
             exp = experiments.REGISTRY[name]
+            if name == "tune":  # its --disturbance's condition to tune on: checked by eval/tune.py
+                continue
             if exp.run is not None:
                 return _error(f"--only selects conditions of a sweep; {name!r} has none (drop --only)")
             have = experiments.condition_names(exp)
@@ -164,7 +172,10 @@ def main(argv=None) -> int:
     for name in tqdm(todo, desc="experiments", disable=len(todo) == 1):
         exp = experiments.REGISTRY[name]
         if exp.run is not None:
-            exp.run(args)
+            try:
+                exp.run(args)
+            except ValueError as e:  # a bad setting or a corrupt progress file: one line, nothing lost
+                return _error(str(e).splitlines()[0] if str(e) else type(e).__name__)
             continue
         policy, label = loaded[exp.terrain]
         payload = experiments.run_experiment(exp, policy, label, args)

@@ -4,21 +4,25 @@ Issue 18. The paper hand-tunes kappa, lambda0 and k0 per experiment (Sections VI
 and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed rollout
 (eval/tune_loss.py), and compared on held-out robots with two other ways of choosing them:
 
-1. **gradient**: `steps` Adam steps on theta = log(kappa, lambda0, k0, gamma0), from the paper's
-   settings; every step draws a fresh batch of training robots (initial states, Table II
+1. **gradient**: `steps` Adam steps on theta = log(kappa, lambda0, k0, gamma0), from the grid's
+   best point (`start="grid"`, the default) or from the paper's settings (`"paper"`: under 19 kg
+   every robot falls there within 0.3 s, and the gradient is about 1e-5, a plateau); every step draws a fresh batch of training robots (initial states, Table II
    actuator factors), so the gradient is averaged over robots and over steps. The gradient is
    the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
    smoothed over theta (`es`: antithetic perturbations, forward rollouts only), which contact's
    jumps in the loss do not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
 2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
-   by the same loss, forward only, on the first step's training robots; the lowest wins.
+   by the same loss, forward only, on the first step's training robots; the lowest wins. The
+   points run as one program, vmapped in batches of about GRID_ROBOTS robots (`lax.map`).
 3. **paper**: the paper's settings for that disturbance.
 
 The held-out comparison runs the three settings (and PD, "baseline") as one sweep
 (eval/sweeps.py) with another seed: mean v_x with its 95% CI, fall rate, tracking error. The
 cost of each way is the wall time of its rollouts on this machine.
 
-Writes OUT/tune_<disturbance>/results.json, learning_curve.png and table.md.
+Writes OUT/tune_<disturbance>/results.json, learning_curve.png and table.md. progress.json there
+holds the grid's scores and the optimiser's state after every gradient step (written atomically):
+the same command, rerun after an interruption (a device call's time limit), resumes from it.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ from eval import tune_loss as T
 TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
 ES_STREAM = 0x7E5  # fold_in tag of the smoothed gradient's perturbations
 HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
+GRID_ROBOTS = 4096  # robots per vmapped batch of grid points (16 points of 256 robots)
+START_FROM = ("grid", "paper")  # where the gradient steps start
 
 
 def _batch(env, cond: sweeps.Condition, num_robots: int, seed: int):
@@ -60,23 +66,38 @@ def _timed(fn, *args):
 
 
 def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, clip=1.0, method="ad",
-                    sigma=0.1, pairs=8):
-    """Adam on theta from cond.settings; returns (theta [4], curve rows, cost seconds, bad steps).
+                    sigma=0.1, pairs=8, start=None, resume=None, save=None):
+    """Adam on theta from `start` (settings; default cond.settings with the env's Gamma0); returns
+    (theta [4], curve rows, cost seconds, bad steps).
 
     method "ad": the pathwise gradient (reverse mode through the rollout); "es": the gradient of
     the loss smoothed at scale sigma, from `pairs` antithetic pairs of forward rollouts
-    (tune_loss.es_gradient), plus one rollout at theta for the curve."""
+    (tune_loss.es_gradient), plus one rollout at theta for the curve.
+    resume: a `save`d state ({"theta", "opt_state", "curve", "skipped"}) to go on from; save(state)
+    is called after every step. Cost: the mean wall time of the steps that did not compile, times
+    `steps` (None if every step compiled)."""
     if method not in ("ad", "es"):
         raise ValueError(f"tune: --tune-method={method!r} must be 'ad' or 'es'")
-    theta = T.encode({"gamma0": float(env.ctrl_params.gamma0), **cond.settings})
+    start = start if start is not None else {"gamma0": float(env.ctrl_params.gamma0), **cond.settings}
+    theta = T.encode(start)
     opt = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
     opt_state = opt.init(theta)
+    curve, skipped = [], 0
+    if resume is not None:
+        theta = jnp.asarray(resume["theta"], theta.dtype)
+        leaves, treedef = jax.tree_util.tree_flatten(opt_state)
+        if len(resume["opt_state"]) != len(leaves):
+            raise ValueError("tune: progress.json's optimiser state does not match this optimiser; "
+                             "delete it (or use another --out) to start over")
+        opt_state = jax.tree_util.tree_unflatten(
+            treedef, [jnp.asarray(v, leaf.dtype).reshape(leaf.shape) for v, leaf in zip(resume["opt_state"], leaves)])
+        curve, skipped = list(resume["curve"]), int(resume["skipped"])
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
     fwd = jax.jit(loss_fn)
     dt, variant = float(env.ctrl_params.dt), env.config.variant
     es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
-    curve, cost, skipped = [], 0.0, 0
-    for it in range(steps):
+    first = True  # this process's first step compiles
+    for it in range(len(curve), steps):
         model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed + it)
         args = (policy, model, keys, dists, command, adapt)
         t0 = time.perf_counter()
@@ -87,37 +108,58 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
             grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args)
             grad = np.asarray(grad)
         wall = time.perf_counter() - t0
-        cost += wall if it else 0.0  # the first call compiles; its wall time is in "compile_s"
         finite = bool(np.all(np.isfinite(grad)))
         curve.append({"step": it, "loss": _finite_or_none(loss), "grad": [_finite_or_none(g) for g in grad],
                       "finite": finite,
                       "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"])),
                       "settings": T.settings_of(theta, dt, variant), "wall_s": round(wall, 3),
-                      **({"compile_s": round(wall, 1)} if it == 0 else {})})
-        if not finite:  # contact can make a gradient non-finite: skip that batch, keep theta
+                      **({"compile_s": round(wall, 1)} if first else {})})
+        first = False
+        if finite:
+            updates, opt_state = opt.update(jnp.asarray(grad), opt_state, theta)
+            theta = optax.apply_updates(theta, updates)
+        else:  # contact can make a gradient non-finite: skip that batch, keep theta
             skipped += 1
-            continue
-        updates, opt_state = opt.update(jnp.asarray(grad), opt_state, theta)
-        theta = optax.apply_updates(theta, updates)
-    # the compiled steps' mean cost for every step (None: one step, all compile)
-    cost = cost * steps / (steps - 1) if steps > 1 else None
+        if save is not None:
+            save({"theta": np.asarray(theta).tolist(), "curve": curve, "skipped": skipped,
+                  "opt_state": [np.asarray(x).ravel().tolist() for x in jax.tree_util.tree_leaves(opt_state)]})
+    timed = [r["wall_s"] for r in curve if "compile_s" not in r]
+    cost = float(np.mean(timed)) * steps if timed else None
     return theta, curve, cost, skipped
 
 
-def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed):
-    """The grid's points scored by the loss on the first step's robots; (best, rows, cost seconds)."""
+def grid_points(env, grid):
+    """The grid's (kappa, lambda0, k0, gamma0) as one Params with [G] leaves (vmap over its points)."""
+    points = [env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0)
+              for kappa, lambda0, k0, gamma0 in grid]
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *points)
+
+
+def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_per_batch=GRID_ROBOTS):
+    """The grid's points scored by the loss on the first step's robots, in one program: `lax.map`
+    over the points, vmapped in batches of robots_per_batch // num_robots points.
+    Returns (best, rows, cost seconds, compile seconds)."""
     model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed)
-    fn = jax.jit(params_loss)
-    rows, cost = [], 0.0
-    for i, (kappa, lambda0, k0, gamma0) in enumerate(grid):
-        params = env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0)
-        (loss, aux), wall = _timed(fn, params, policy, model, keys, dists, command, adapt)
-        cost += wall if i else 0.0
-        rows.append({"kappa": kappa, "lambda0": lambda0, "k0": k0, "gamma0": gamma0, "loss": float(loss),
-                     "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"]))})
-    cost = cost * len(grid) / (len(grid) - 1) if len(grid) > 1 else None
-    best = min(rows, key=lambda r: r["loss"])
-    return {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}, rows, cost
+    stacked = grid_points(env, grid)
+    batch_size = max(1, min(len(grid), robots_per_batch // max(num_robots, 1)))
+
+    def score(points, policy, model, keys, dists, command, adapt):
+        return jax.lax.map(lambda p: params_loss(p, policy, model, keys, dists, command, adapt), points,
+                           batch_size=batch_size)
+
+    args = (stacked, policy, model, keys, dists, command, adapt)
+    t0 = time.perf_counter()
+    compiled = jax.jit(score).lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    (loss, aux), cost = _timed(compiled, *args)  # loss [G], aux leaves [G, B]
+    rows = [{"kappa": kappa, "lambda0": lambda0, "k0": k0, "gamma0": gamma0, "loss": _finite_or_none(loss[i]),
+             "mean_vx": float(np.mean(aux["mean_vx"][i])), "fall_rate": float(np.mean(aux["fell"][i]))}
+            for i, (kappa, lambda0, k0, gamma0) in enumerate(grid)]
+    finite = [r for r in rows if r["loss"] is not None]
+    if not finite:
+        raise RuntimeError("tune: every grid point's loss is non-finite; check the disturbance and --seconds")
+    best = min(finite, key=lambda r: r["loss"])
+    return {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}, rows, cost, compile_s
 
 
 def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
@@ -132,8 +174,10 @@ def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant)
 
 def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out: Path, num_robots: int,
         seconds: float, steps: int, lr: float, window: int, seed: int, variant: str,
-        grid: Sequence[tuple[float, float, float, float]], method: str = "ad", sigma: float = 0.1, pairs: int = 8) -> dict:
-    """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md."""
+        grid: Sequence[tuple[float, float, float, float]], method: str = "ad", sigma: float = 0.1, pairs: int = 8,
+        start: str = "grid") -> dict:
+    """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md
+    (and progress.json, from which a rerun of the same settings resumes)."""
     if not 1 <= steps < HELD_OUT_SEED_OFFSET:
         raise ValueError(f"tune: --tune-steps={steps} must be in [1, {HELD_OUT_SEED_OFFSET}) (step i draws "
                          f"the robots of seed + i; the held-out robots are seed + {HELD_OUT_SEED_OFFSET})")
@@ -141,6 +185,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         raise ValueError(f"tune: --tune-lr={lr} must be > 0")
     if window < 0:
         raise ValueError(f"tune: --tune-window={window} must be >= 0 (0: the whole horizon)")
+    if start not in START_FROM:
+        raise ValueError(f"tune: --tune-from={start!r} must be one of {', '.join(START_FROM)}")
     env = T.tuning_env(remat=True, variant=variant)
     num_steps = max(1, int(round(seconds / env.dt)))
     if window and num_steps % window:
@@ -150,45 +196,90 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     model, in_axes = _batch(env, cond, num_robots, seed)[:2]
     loss_fn = T.make_loss(env, in_axes, num_steps, cfg)
     params_loss = T.make_params_loss(env, in_axes, num_steps, cfg)
-    theta, curve, grad_cost, skipped = gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed,
-                                                       method=method, sigma=sigma, pairs=pairs)
-    grid_best, grid_rows, grid_cost = grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed)
-    tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
     gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for it
-    candidates = {"paper": {**cond.settings, "gamma0": gamma0}, "grid_best": grid_best,
-                  "tuned": tuned}
+    paper = {**cond.settings, "gamma0": gamma0}
+    key = {"policy": policy_label, "condition": cond.name, "num_robots": num_robots, "seconds": seconds, "lr": lr,
+           "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed, "variant": variant,
+           "start": start, "grid": [list(g) for g in grid]}
+    progress_path = out / "progress.json"
+    progress = _load_progress(progress_path, key)
+    if progress["grid"] is None:
+        grid_best, grid_rows, grid_cost, grid_compile = grid_tuning(env, params_loss, policy, cond, num_robots, grid,
+                                                                    seed)
+        progress["grid"] = {"best": grid_best, "rows": grid_rows, "cost": grid_cost, "compile_s": grid_compile}
+        io.write_json(progress_path, progress)
+    else:
+        print(f"tune: the grid's scores from {progress_path}", flush=True)
+    grid_best = progress["grid"]["best"]
+    if progress["gradient"] is not None:
+        print(f"tune: resuming from gradient step {len(progress['gradient']['curve'])} of {steps} ({progress_path})",
+              flush=True)
+
+    def save(state):
+        progress["gradient"] = state
+        io.write_json(progress_path, progress)
+
+    theta, curve, grad_cost, skipped = gradient_tuning(
+        env, loss_fn, policy, cond, num_robots, steps, lr, seed, method=method, sigma=sigma, pairs=pairs,
+        start=grid_best if start == "grid" else paper, resume=progress["gradient"], save=save)
+    tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
+    candidates = {"paper": paper, "grid_best": grid_best, "tuned": tuned}
     payload = {
         "experiment": f"tune_{disturbance}",
         "disturbance": disturbance,
         "condition": cond.name,
         "tuned": tuned,
-        "grid_best": candidates["grid_best"],
-        "paper": candidates["paper"],
+        "grid_best": grid_best,
+        "paper": paper,
         "held_out": None,  # filled below; written first so a failing sweep loses no tuning
-        "curve": curve,
-        "grid": grid_rows,
-        "cost_s": {"gradient": _round(grad_cost), "grid": _round(grid_cost)},
+        "curve": curve[:steps],
+        "grid": progress["grid"]["rows"],
+        "cost_s": {"gradient": _round(grad_cost), "grid": _round(progress["grid"]["cost"])},
+        "compile_s": {"grid": _round(progress["grid"]["compile_s"]),
+                      "gradient": next((r["compile_s"] for r in curve if "compile_s" in r), None)},
         "skipped_steps": skipped,
         "settings": {"policy": policy_label, "num_robots": num_robots, "seconds": seconds, "steps": steps,
                      "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed,
-                     "held_out_seed": seed + HELD_OUT_SEED_OFFSET, "variant": variant,
+                     "start": start, "held_out_seed": seed + HELD_OUT_SEED_OFFSET, "variant": variant,
                      "device": jax.devices()[0].device_kind},
     }
     io.write_json(out / "results.json", payload)
+    t0 = time.perf_counter()
     payload["held_out"] = held_out(cond, candidates, policy, num_robots, seconds, seed + HELD_OUT_SEED_OFFSET,
                                    variant)
+    payload["cost_s"]["held_out"] = _round(time.perf_counter() - t0)  # compile included
     io.write_json(out / "results.json", payload)
-    plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance}")
+    plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance} ({cond.name})")
     io.write_text(out / "table.md", "\n".join(report(payload)) + "\n")
     return payload
+
+
+def _load_progress(path: Path, key: dict) -> dict:
+    """progress.json's content if it was written for these settings, else a fresh one; a corrupt file
+    is a one-line error (it is written atomically, so only a hand edit breaks it)."""
+    import json
+
+    fresh = {"key": key, "grid": None, "gradient": None}
+    if not path.exists():
+        return fresh
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"tune: {path} is not readable JSON ({e}); delete it to start over") from None
+    if old.get("key") != json.loads(json.dumps(key)):
+        print(f"tune: {path} was written for other settings; starting over", flush=True)
+        return fresh
+    return {"key": key, "grid": old.get("grid"), "gradient": old.get("gradient")}
 
 
 def report(payload: dict) -> list[str]:
     """table.md: the held-out comparison and what each way of tuning cost."""
     s = payload["settings"]
     lines = [f"# tune_{payload['disturbance']}: RL2AC settings by gradient vs grid vs paper", "",
-             f"Policy: {s['policy']}. Tuned on {s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
-             f"(gradient {_method(s)}, seed {s['seed']}, window {s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
+             f"Condition: {payload.get('condition', payload['disturbance'])}. Policy: {s['policy']}. Tuned on "
+             f"{s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
+             f"(gradient {_method(s)}, from the {s.get('start', 'paper')} settings, seed {s['seed']}, window "
+             f"{s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
              f"{s['held_out_seed']}. Device: {s['device']}.", "",
              "| settings | kappa | lambda0 | k0 | gamma0 | mean v_x (m/s) | 95% CI | fall rate | tracking error |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -200,9 +291,12 @@ def report(payload: dict) -> list[str]:
                      f"{row['fall_rate']:.2f} | {row['tracking_error']:.3f} |")
     c = payload["cost_s"]
     secs = lambda x: "n/a (one call: compile only)" if x is None else f"{x:.1f} s"  # noqa: E731
+    comp = payload.get("compile_s") or {}
     lines += ["", f"Cost on this device: gradient {secs(c['gradient'])} ({s['steps']} gradient steps), grid "
-              f"{secs(c['grid'])} ({len(payload['grid'])} forward rollouts); compile time excluded. "
-              f"Non-finite gradients skipped: {payload['skipped_steps']}."]
+              f"{secs(c['grid'])} ({len(payload['grid'])} points in one batched program); compile time excluded "
+              f"(gradient {secs(comp.get('gradient'))}, grid {secs(comp.get('grid'))})"
+              + (f"; the held-out sweep {c['held_out']:.1f} s, compile included" if c.get("held_out") is not None else "")
+              + f". Non-finite gradients skipped: {payload['skipped_steps']}."]
     return lines
 
 
@@ -256,16 +350,24 @@ def main(args) -> dict:
     if name not in TUNE_DISTURBANCES:
         raise SystemExit(f"error: unknown --disturbance {name!r}; choose from: {', '.join(TUNE_DISTURBANCES)}")
     conds = [c for c in experiments.REGISTRY[name].conditions() if "proposed" in c.modes]
-    cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
+    only = getattr(args, "only", None)
+    if only:  # --only NAME: tune on that condition of the experiment (e.g. rf_torque_hip_mirrored)
+        cond = next((c for c in conds if c.name == only.strip()), None)
+        if cond is None:
+            raise SystemExit(f"error: --only {only!r} names no condition of {name} that runs RL2AC; choose from: "
+                             f"{', '.join(c.name for c in conds)}")
+    else:
+        cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
     policy, label = policies.resolve_or_exit(args.checkpoint)
     seconds = args.seconds if args.seconds is not None else 5.0
     grid = [(float(a), float(b), float(c), experiments.gamma0(c, start)) for a, b, c, start in
             itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0,
                               experiments.GRID_START)]
-    payload = run(policy, label, cond, name, Path(args.out) / f"tune_{name}", num_robots=args.num_robots,
+    folder = f"tune_{name}" + (f"_{cond.name}" if only else "")  # one folder (and progress.json) per condition
+    payload = run(policy, label, cond, name, Path(args.out) / folder, num_robots=args.num_robots,
                   seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
                   seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,
-                  sigma=args.tune_sigma, pairs=args.tune_pairs)
+                  sigma=args.tune_sigma, pairs=args.tune_pairs, start=getattr(args, "tune_from", "grid"))
     print("\n".join(report(payload)))
-    print(f"wrote {args.out}/tune_{name}/ (results.json, learning_curve.png, table.md)")
+    print(f"wrote {args.out}/{folder}/ (results.json, learning_curve.png, table.md)")
     return payload

@@ -153,13 +153,14 @@ def test_report_lists_every_way_of_tuning_with_its_cost():
     assert set(lines) >= {"pd", "paper", "grid_best", "tuned"}
     assert "| 2 | 1.5 | 30 | 3 | 0.300 | [0.290, 0.310] | 0.25 |" in lines["tuned"]
     assert "| — | — | — | — |" in lines["pd"]  # PD has no settings
-    assert "gradient 12.5 s (3 gradient steps), grid 40.0 s (45 forward rollouts)" in md
+    assert "gradient 12.5 s (3 gradient steps), grid 40.0 s (45 points in one batched program)" in md
     assert "Non-finite gradients skipped: 1" in md
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--experiment", "tune", "--tune-steps", "0"], "--tune-steps must be >= 1"),
     (["--experiment", "tune", "--tune-window", "-2"], "--tune-window >= 0"),
+    (["--experiment", "tune", "--tune-from", "best"], "--tune-from must be 'grid' or 'paper'"),
 ])
 def test_cli_rejects_bad_tuning_settings(argv, message, capsys):
     from eval.__main__ import main
@@ -220,3 +221,71 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert any(abs(payload["tuned"][k] - start[k]) > 1e-4 for k in start)  # Adam moved theta
     assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0, "gamma0": 1.0}
     assert (out / "learning_curve.png").stat().st_size > 0 and "| tuned |" in (out / "table.md").read_text()
+    # the gradient starts from the grid's best point (--tune-from grid, the default)
+    assert start == pytest.approx(payload["grid_best"], rel=1e-5)
+    best = min(payload["grid"], key=lambda r: r["loss"])
+    assert payload["grid_best"] == {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}
+    # interrupted after its first gradient step: the same command resumes from progress.json
+    progress = json.loads((out / "progress.json").read_text())
+    assert len(progress["gradient"]["curve"]) == 2 and progress["grid"]["rows"] == payload["grid"]
+    first = payload["curve"][0]
+    progress["gradient"]["curve"] = progress["gradient"]["curve"][:1]
+    progress["gradient"]["theta"] = [float(np.log(first["settings"][k])) for k in ("kappa", "lambda0", "k0", "gamma0")]
+    (out / "progress.json").write_text(json.dumps(progress))
+    (out / "results.json").unlink()
+    assert main(argv) == 0
+    again = json.loads((out / "results.json").read_text())
+    assert again["grid"] == payload["grid"] and again["curve"][0] == first  # neither rerun
+    assert len(again["curve"]) == 2 and "compile_s" in again["curve"][1]  # step 1 ran in this process
+    assert again["curve"][1]["loss"] == pytest.approx(payload["curve"][1]["loss"], rel=1e-4, abs=1e-6)
+    # other settings: progress.json is not theirs, the run starts over
+    assert main(argv[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
+    fresh = json.loads((out / "results.json").read_text())
+    assert fresh["curve"][0]["settings"] == pytest.approx(fresh["paper"], rel=1e-5)
+    (out / "progress.json").write_text("{not json")
+    assert main(argv) == 2  # a corrupt progress file: a one-line error, the file left for the user
+    assert (out / "progress.json").read_text() == "{not json"
+
+
+def test_tune_progress_file_errors_in_one_line(tmp_path):
+    from eval import tune
+
+    path = tmp_path / "progress.json"
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="progress.json is not readable JSON .*delete it to start over"):
+        tune._load_progress(path, {"a": 1})
+    path.write_text('{"key": {"a": 2}, "grid": [1], "gradient": null}')
+    assert tune._load_progress(path, {"a": 1}) == {"key": {"a": 1}, "grid": None, "gradient": None}
+    path.write_text('{"key": {"a": 1}, "grid": {"best": 1}, "gradient": null}')
+    assert tune._load_progress(path, {"a": 1})["grid"] == {"best": 1}
+
+
+def test_grid_points_run_batched_as_they_run_one_by_one(a1):
+    """grid_tuning's one vmapped program (lax.map in batches) gives each point the loss of that
+    point's own rollout."""
+    from eval import sweeps, tune
+    from eval import tune_loss as T
+
+    env, policy = a1["env"], a1["args"][0]
+    cond = sweeps.Condition("payload_19kg", D.payload(19.0), settings=dict(kappa=1.2, lambda0=3.0, k0=20.0))
+    model, in_axes, keys, dists, command, adapt = tune._batch(env, cond, 2, 0)
+    params_loss = T.make_params_loss(env, in_axes, 2)
+    grid = [(1.2, 3.0, 20.0, 1.0), (0.0, 0.3, 200.0, 196.0), (25.0, 1.0, 5.0, 4.9)]
+    best, rows, cost, compile_s = tune.grid_tuning(env, params_loss, policy, cond, 2, grid, 0, robots_per_batch=4)
+    one = jax.jit(params_loss)
+    for (kappa, lambda0, k0, gamma0), row in zip(grid, rows):
+        loss, aux = one(env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0), policy, model,
+                        keys, dists, command, adapt)
+        assert row["loss"] == pytest.approx(float(loss), rel=1e-4, abs=1e-7)
+        assert row["mean_vx"] == pytest.approx(float(np.mean(aux["mean_vx"])), rel=1e-4, abs=1e-6)
+    assert best == dict(zip(("kappa", "lambda0", "k0", "gamma0"), min(zip(grid, rows), key=lambda t: t[1]["loss"])[0]))
+    assert cost >= 0 and compile_s > 0
+
+
+def test_tune_only_names_a_condition_of_the_disturbance(capsys):
+    """--only picks the condition to tune on; a name the experiment lacks is a one-line error that
+    lists the ones it has."""
+    from eval.__main__ import main
+
+    with pytest.raises(SystemExit, match="--only 'nosuch' names no condition of leg_torque .*rf_torque_hip_mirrored"):
+        main(["--experiment", "tune", "--disturbance", "leg_torque", "--only", "nosuch", "--checkpoint", "untrained"])
