@@ -92,6 +92,9 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
         opt_state = jax.tree_util.tree_unflatten(
             treedef, [jnp.asarray(v, leaf.dtype).reshape(leaf.shape) for v, leaf in zip(resume["opt_state"], leaves)])
         curve, skipped = list(resume["curve"]), int(resume["skipped"])
+        if len(curve) > steps:
+            raise ValueError(f"tune: progress.json holds {len(curve)} gradient steps, more than --tune-steps={steps}; "
+                             f"pass --tune-steps {len(curve)} or more, or delete it to start over")
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
     fwd = jax.jit(loss_fn)
     dt, variant = float(env.ctrl_params.dt), env.config.variant
@@ -232,7 +235,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         "grid_best": grid_best,
         "paper": paper,
         "held_out": None,  # filled below; written first so a failing sweep loses no tuning
-        "curve": curve[:steps],
+        "curve": curve,
         "grid": progress["grid"]["rows"],
         "cost_s": {"gradient": _round(grad_cost), "grid": _round(progress["grid"]["cost"])},
         "compile_s": {"grid": _round(progress["grid"]["compile_s"]),

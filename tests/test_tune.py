@@ -289,3 +289,14 @@ def test_tune_only_names_a_condition_of_the_disturbance(capsys):
 
     with pytest.raises(SystemExit, match="--only 'nosuch' names no condition of leg_torque .*rf_torque_hip_mirrored"):
         main(["--experiment", "tune", "--disturbance", "leg_torque", "--only", "nosuch", "--checkpoint", "untrained"])
+
+
+def test_resuming_more_steps_than_asked_for_is_a_one_line_error(a1):
+    from eval import sweeps, tune
+
+    theta = np.log([1.2, 3.0, 20.0, 1.0])
+    leaves = [np.zeros(4).tolist()] * 2  # any: the check on the steps comes first
+    resume = {"theta": theta.tolist(), "opt_state": [[0]] + leaves, "curve": [{}] * 3, "skipped": 0}
+    cond = sweeps.Condition("payload_19kg", D.payload(19.0), settings=dict(kappa=1.2, lambda0=3.0, k0=20.0))
+    with pytest.raises(ValueError, match="holds 3 gradient steps, more than --tune-steps=2; pass --tune-steps 3"):
+        tune.gradient_tuning(a1["env"], None, None, cond, 1, 2, 0.1, 0, resume=resume)
