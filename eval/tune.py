@@ -47,6 +47,13 @@ ES_STREAM = 0x7E5  # fold_in tag of the smoothed gradient's perturbations
 HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
 GRID_ROBOTS = 4096  # robots per vmapped batch of grid points (16 points of 256 robots)
 START_FROM = ("grid", "paper")  # where the gradient steps start
+START_FLOOR = 0.05  # a grid point's zero setting (kappa = 0: no composite term) starts Adam here
+
+
+def positive_start(settings: dict, floor: float = START_FLOOR) -> dict:
+    """A grid point as Adam's start: theta is log(settings), so every tuned one must be > 0, and the
+    grid has kappa = 0 (and may have lambda0 = 0); such a setting starts at `floor` instead."""
+    return {k: (float(v) if v > 0 else floor) if k in T.TUNED else v for k, v in settings.items()}
 
 
 def _batch(env, cond: sweeps.Condition, num_robots: int, seed: int):
@@ -224,7 +231,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
 
     theta, curve, grad_cost, skipped = gradient_tuning(
         env, loss_fn, policy, cond, num_robots, steps, lr, seed, method=method, sigma=sigma, pairs=pairs,
-        start=grid_best if start == "grid" else paper, resume=progress["gradient"], save=save)
+        start=positive_start(grid_best) if start == "grid" else paper, resume=progress["gradient"], save=save)
     tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
     candidates = {"paper": paper, "grid_best": grid_best, "tuned": tuned}
     payload = {

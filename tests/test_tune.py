@@ -222,7 +222,9 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert payload["paper"] == {"kappa": 1.2, "lambda0": 3.0, "k0": 20.0, "gamma0": 1.0}
     assert (out / "learning_curve.png").stat().st_size > 0 and "| tuned |" in (out / "table.md").read_text()
     # the gradient starts from the grid's best point (--tune-from grid, the default)
-    assert start == pytest.approx(payload["grid_best"], rel=1e-5)
+    from eval import tune
+
+    assert start == pytest.approx(tune.positive_start(payload["grid_best"]), rel=1e-5)
     best = min(payload["grid"], key=lambda r: r["loss"])
     assert payload["grid_best"] == {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}
     # interrupted after its first gradient step: the same command resumes from progress.json
@@ -300,3 +302,15 @@ def test_resuming_more_steps_than_asked_for_is_a_one_line_error(a1):
     cond = sweeps.Condition("payload_19kg", D.payload(19.0), settings=dict(kappa=1.2, lambda0=3.0, k0=20.0))
     with pytest.raises(ValueError, match="holds 3 gradient steps, more than --tune-steps=2; pass --tune-steps 3"):
         tune.gradient_tuning(a1["env"], None, None, cond, 1, 2, 0.1, 0, resume=resume)
+
+
+def test_a_grid_point_with_kappa_zero_starts_adam_just_above_it():
+    """The grid has kappa = 0 (no composite term), which log(settings) cannot hold: Adam starts
+    there from START_FLOOR; the other settings are kept."""
+    from eval import tune
+
+    got = tune.positive_start({"kappa": 0.0, "lambda0": 0.3, "k0": 200.0, "gamma0": 196.0})
+    assert got == {"kappa": tune.START_FLOOR, "lambda0": 0.3, "k0": 200.0, "gamma0": 196.0}
+    T.encode(got)  # log-parametrisable now
+    with pytest.raises(ValueError, match="kappa=0.0 must be > 0"):
+        T.encode({"kappa": 0.0, "lambda0": 0.3, "k0": 200.0, "gamma0": 196.0})
