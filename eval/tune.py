@@ -6,9 +6,9 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
 
 1. **gradient**: `steps` Adam steps on theta = log(kappa, lambda0, k0, gamma0), from the grid's
    best point (`start="grid"`, the default) or from the paper's settings (`"paper"`: under 19 kg
-   every robot falls there within 0.3 s, and the gradient is about 1e-5, a plateau); every step draws a fresh batch of training robots (initial states, Table II
-   actuator factors), so the gradient is averaged over robots and over steps. The gradient is
-   the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
+   every robot falls there within 0.3 s, and the gradient is about 1e-5, a plateau); every step
+   draws a fresh batch of training robots (initial states, Table II actuator factors), so the
+   gradient is averaged over robots and over steps. The gradient is the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
    smoothed over theta (`es`: antithetic perturbations, forward rollouts only), which contact's
    jumps in the loss do not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
 2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
