@@ -8,9 +8,10 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
    best point (`start="grid"`, the default) or from the paper's settings (`"paper"`: under 19 kg
    every robot falls there within 0.3 s, and the gradient is about 1e-5, a plateau); every step
    draws a fresh batch of training robots (initial states, Table II actuator factors), so the
-   gradient is averaged over robots and over steps. The gradient is the pathwise one (`--tune-method ad`, reverse mode through the rollout) or that of the loss
-   smoothed over theta (`es`: antithetic perturbations, forward rollouts only), which contact's
-   jumps in the loss do not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
+   gradient is averaged over robots and over steps. The gradient is the pathwise one
+   (`--tune-method ad`, reverse mode through the rollout) or that of the loss smoothed over theta
+   (`es`: antithetic perturbations, forward rollouts only), which contact's jumps in the loss do
+   not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
 2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
    by the same loss, forward only, on the first step's training robots; the lowest wins. The
    points run as one program, vmapped in batches of about GRID_ROBOTS robots (`lax.map`).
