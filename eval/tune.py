@@ -17,7 +17,13 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
    points run as one program, vmapped in batches of about GRID_ROBOTS robots (`lax.map`).
 3. **paper**: the paper's settings for that disturbance.
 
-The held-out comparison runs the three settings (and PD, "baseline") as one sweep
+Adam's iterates (the start, each step's settings, the last) are then scored on one fixed batch of
+validation robots (seed + VALIDATION_SEED_OFFSET): each step's training loss is measured on that
+step's own robots, so a falling curve there can be the batches' luck, and a pathwise gradient
+that cannot see falls (contact's jumps) can walk away from a good start. "tuned" is Adam's last
+iterate, "selected" the validation's lowest (the start, if no step improved on it).
+
+The held-out comparison runs the four settings (and PD, "baseline") as one sweep
 (eval/sweeps.py) with another seed: mean v_x with its 95% CI, fall rate, tracking error. The
 cost of each way is the wall time of its rollouts on this machine.
 
@@ -46,6 +52,7 @@ from eval import tune_loss as T
 TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
 ES_STREAM = 0x7E5  # fold_in tag of the smoothed gradient's perturbations
 HELD_OUT_SEED_OFFSET = 1000  # held-out robots: seed + this (training step i: seed + i)
+VALIDATION_SEED_OFFSET = 500  # robots that score every Adam iterate, to pick one: seed + this
 GRID_ROBOTS = 4096  # robots per vmapped batch of grid points (16 points of 256 robots)
 START_FROM = ("grid", "paper")  # where the gradient steps start
 START_FLOOR = 0.05  # a grid point's zero setting (kappa = 0: no composite term) starts Adam here
@@ -173,6 +180,20 @@ def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_p
     return {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}, rows, cost, compile_s
 
 
+def validate_iterates(env, params_loss, policy, cond, num_robots, iterates: Sequence[dict], seed):
+    """Every Adam iterate (settings dicts, in order) scored by the loss on one fixed batch of robots
+    (seed: neither a training step's nor the held-out ones), in one batched program as the grid's.
+    The training loss of step i is measured on step i's own robots, so it mixes the settings' effect
+    with the batch's luck; on fixed robots the curve shows what the steps did, and its minimum
+    picks the iterate to keep. Returns (losses [N] (None where not finite), index of the lowest,
+    cost seconds, compile seconds)."""
+    points = [tuple(float(it[k]) for k in T.TUNED) for it in iterates]
+    best, rows, cost, compile_s = grid_tuning(env, params_loss, policy, cond, num_robots, points, seed)
+    losses = [r["loss"] for r in rows]
+    index = min((i for i, x in enumerate(losses) if x is not None), key=lambda i: losses[i])
+    return losses, index, cost, compile_s
+
+
 def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
     """One sweep: PD and each candidate's settings on held-out robots; summary rows by name."""
     conds = [sweeps.Condition(f"{cond.name}|pd", cond.disturbance, command=cond.command, modes=("baseline",))]
@@ -189,9 +210,9 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         start: str = "grid") -> dict:
     """The whole experiment for one disturbance; writes results.json, learning_curve.png, table.md
     (and progress.json, from which a rerun of the same settings resumes)."""
-    if not 1 <= steps < HELD_OUT_SEED_OFFSET:
-        raise ValueError(f"tune: --tune-steps={steps} must be in [1, {HELD_OUT_SEED_OFFSET}) (step i draws "
-                         f"the robots of seed + i; the held-out robots are seed + {HELD_OUT_SEED_OFFSET})")
+    if not 1 <= steps < VALIDATION_SEED_OFFSET:
+        raise ValueError(f"tune: --tune-steps={steps} must be in [1, {VALIDATION_SEED_OFFSET}) (step i draws "
+                         f"the robots of seed + i; the validation robots are seed + {VALIDATION_SEED_OFFSET})")
     if not lr > 0:
         raise ValueError(f"tune: --tune-lr={lr} must be > 0")
     if window < 0:
@@ -234,24 +255,36 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         env, loss_fn, policy, cond, num_robots, steps, lr, seed, method=method, sigma=sigma, pairs=pairs,
         start=positive_start(grid_best) if start == "grid" else paper, resume=progress["gradient"], save=save)
     tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
-    candidates = {"paper": paper, "grid_best": grid_best, "tuned": tuned}
+    # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is the lowest
+    iterates = [r["settings"] for r in curve] + [tuned]
+    val_losses, val_index, val_cost, val_compile = validate_iterates(
+        env, params_loss, policy, cond, num_robots, iterates, seed + VALIDATION_SEED_OFFSET)
+    for row, v in zip(curve, val_losses):
+        row["validation_loss"] = v
+    selected = iterates[val_index]
+    candidates = {"paper": paper, "grid_best": grid_best, "tuned": tuned, "selected": selected}
     payload = {
         "experiment": f"tune_{disturbance}",
         "disturbance": disturbance,
         "condition": cond.name,
         "tuned": tuned,
+        "selected": selected,
+        "selection": {"step": val_index, "of": len(iterates), "validation_losses": val_losses,
+                      "seed": seed + VALIDATION_SEED_OFFSET, "num_robots": num_robots},
         "grid_best": grid_best,
         "paper": paper,
         "held_out": None,  # filled below; written first so a failing sweep loses no tuning
         "curve": curve,
         "grid": progress["grid"]["rows"],
-        "cost_s": {"gradient": _round(grad_cost), "grid": _round(progress["grid"]["cost"])},
-        "compile_s": {"grid": _round(progress["grid"]["compile_s"]),
+        "cost_s": {"gradient": _round(grad_cost), "grid": _round(progress["grid"]["cost"]),
+                   "selection": _round(val_cost)},
+        "compile_s": {"grid": _round(progress["grid"]["compile_s"]), "selection": _round(val_compile),
                       "gradient": next((r["compile_s"] for r in curve if "compile_s" in r), None)},
         "skipped_steps": skipped,
         "settings": {"policy": policy_label, "num_robots": num_robots, "seconds": seconds, "steps": steps,
                      "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed,
-                     "start": start, "held_out_seed": seed + HELD_OUT_SEED_OFFSET, "variant": variant,
+                     "start": start, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
+                     "validation_seed": seed + VALIDATION_SEED_OFFSET, "variant": variant,
                      "device": jax.devices()[0].device_kind},
     }
     io.write_json(out / "results.json", payload)
@@ -291,7 +324,15 @@ def report(payload: dict) -> list[str]:
              f"{s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
              f"(gradient {_method(s)}, from the {s.get('start', 'paper')} settings, seed {s['seed']}, window "
              f"{s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
-             f"{s['held_out_seed']}. Device: {s['device']}.", "",
+             f"{s['held_out_seed']}. Device: {s['device']}."]
+    sel = payload.get("selection")
+    if sel is not None:  # older results.json files have no selection
+        which = "the start" if sel["step"] == 0 else ("Adam's last" if sel["step"] == sel["of"] - 1
+                                                      else f"after step {sel['step'] - 1}")
+        lines += ["", f"tuned: Adam's last iterate; selected: the lowest of its {sel['of']} iterates (the start, "
+                      f"each step's) on {sel['num_robots']} fixed validation robots, seed {sel['seed']}: "
+                      f"{which} (iterate {sel['step']})."]
+    lines += ["",
              "| settings | kappa | lambda0 | k0 | gamma0 | mean v_x (m/s) | 95% CI | fall rate | tracking error |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, row in payload["held_out"].items():
@@ -304,8 +345,10 @@ def report(payload: dict) -> list[str]:
     secs = lambda x: "n/a (one call: compile only)" if x is None else f"{x:.1f} s"  # noqa: E731
     comp = payload.get("compile_s") or {}
     lines += ["", f"Cost on this device: gradient {secs(c['gradient'])} ({s['steps']} gradient steps), grid "
-              f"{secs(c['grid'])} ({len(payload['grid'])} points in one batched program); compile time excluded "
-              f"(gradient {secs(comp.get('gradient'))}, grid {secs(comp.get('grid'))})"
+              f"{secs(c['grid'])} ({len(payload['grid'])} points in one batched program)"
+              + (f", selection {secs(c['selection'])}" if c.get("selection") is not None else "")
+              + f"; compile time excluded (gradient {secs(comp.get('gradient'))}, grid {secs(comp.get('grid'))}"
+              + (f", selection {secs(comp['selection'])}" if comp.get("selection") is not None else "") + ")"
               + (f"; the held-out sweep {c['held_out']:.1f} s, compile included" if c.get("held_out") is not None else "")
               + f". Non-finite gradients skipped: {payload['skipped_steps']}."]
     return lines
@@ -336,8 +379,11 @@ def plot_curve(curve: list[dict], path, title: str) -> None:
 
     steps = [r["step"] for r in curve]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    axes[0].plot(steps, [r["loss"] for r in curve], marker="o", ms=3)
-    axes[0].set(xlabel="gradient step", ylabel="loss (training robots)", title="loss")
+    axes[0].plot(steps, [r["loss"] for r in curve], marker="o", ms=3, label="training robots (step's own)")
+    if any(r.get("validation_loss") is not None for r in curve):
+        axes[0].plot(steps, [r.get("validation_loss") for r in curve], marker="s", ms=3, label="fixed validation robots")
+    axes[0].set(xlabel="gradient step", ylabel="loss", title="loss at each step's settings")
+    axes[0].legend()
     axes[1].plot(steps, [r["mean_vx"] for r in curve], marker="o", ms=3, label="mean v_x")
     axes[1].plot(steps, [r["fall_rate"] for r in curve], marker="x", ms=3, label="fall rate")
     axes[1].set(xlabel="gradient step", title="training robots")

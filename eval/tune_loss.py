@@ -41,7 +41,7 @@ from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import policy as policy_lib
 
 TUNED = ("kappa", "lambda0", "k0", "gamma0")  # theta's order
-GAMMA0_MARGIN = 0.95  # gamma0 <= 0.95 k0
+GAMMA0_MARGIN = 0.99  # gamma0 <= 0.99 k0: above the grid's fast start (0.98 k0), so Adam starts on it unclipped
 
 
 def encode(settings: dict) -> jax.Array:

@@ -42,11 +42,18 @@ def test_settings_stay_positive_and_bounded():
     theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0))
     np.testing.assert_allclose(list(T.settings_of(theta, 0.001).values()), [1.2, 3.0, 20.0, 1.0], rtol=1e-6)
     wild = T.settings_of(jnp.array([-30.0, 10.0, 0.0, 5.0]), 0.001)  # lambda0 e^10, gamma0 e^5 > k0 = 1
-    assert wild["kappa"] > 0 and wild["lambda0"] == pytest.approx(1000.0) and wild["gamma0"] == pytest.approx(0.95)
+    assert wild["kappa"] > 0 and wild["lambda0"] == pytest.approx(1000.0)
+    assert wild["gamma0"] == pytest.approx(T.GAMMA0_MARGIN)
     C.Params(**wild)  # the controller accepts what decode gives (dt lambda0 <= 1, |gamma0| < k0)
     full = T.settings_of(jnp.array([0.0, 0.0, np.log(20.0), np.log(19.0)]), 0.001, "full")
-    assert full["gamma0"] == pytest.approx(0.95 * 20.0 / np.sqrt(12), rel=1e-5)  # |gamma0 I_12|_F < k0
+    assert full["gamma0"] == pytest.approx(T.GAMMA0_MARGIN * 20.0 / np.sqrt(12), rel=1e-5)  # |gamma0 I_12|_F < k0
     C.init(C.Params(variant="full", **full), 12)  # passes the full variant's Frobenius check
+    # the grid's fast start (Gamma0 = 0.98 k0) is below the margin: Adam starts on it, not clipped to
+    # below it (where the gradient in Gamma0 would be 0 and the start another point than the grid's)
+    from eval import experiments as E
+
+    fast = dict(kappa=1.2, lambda0=3.0, k0=200.0, gamma0=E.gamma0(200.0, "fast"))
+    assert T.settings_of(T.encode(fast), 0.001) == pytest.approx(fast, rel=1e-5)
     with pytest.raises(ValueError, match="kappa=0.0 must be > 0"):
         T.encode(dict(kappa=0.0, lambda0=3.0, k0=20.0))
     with pytest.raises(ValueError, match="window"):
@@ -155,6 +162,17 @@ def test_report_lists_every_way_of_tuning_with_its_cost():
     assert "| — | — | — | — |" in lines["pd"]  # PD has no settings
     assert "gradient 12.5 s (3 gradient steps), grid 40.0 s (45 points in one batched program)" in md
     assert "Non-finite gradients skipped: 1" in md
+    assert "selected" not in md  # an older results.json, before the validation pick
+    # with the validation pick: which iterate won, and its cost
+    payload["selection"] = {"step": 0, "of": 4, "validation_losses": [0.1, 0.2, 0.3, 0.4], "seed": 500,
+                            "num_robots": 4}
+    payload["cost_s"]["selection"], payload["compile_s"] = 3.0, {"selection": 20.0}
+    payload["held_out"]["selected"] = _row("proposed", 0.25, dict(kappa=4.5, lambda0=1.0, k0=50.0))
+    md = "\n".join(tune.report(payload))
+    assert "the lowest of its 4 iterates" in md and "seed 500: the start (iterate 0)" in md
+    assert "selection 3.0 s" in md and "selection 20.0 s)" in md and "| selected | 4.5 |" in md
+    payload["selection"]["step"] = 2
+    assert "after step 1 (iterate 2)" in "\n".join(tune.report(payload))
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -210,8 +228,16 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert main(argv) == 0
     out = tmp_path / "tune_heavy_load"
     payload = json.loads((out / "results.json").read_text())
-    assert set(payload["held_out"]) == {"pd", "paper", "grid_best", "tuned"}
+    assert set(payload["held_out"]) == {"pd", "paper", "grid_best", "tuned", "selected"}
     assert payload["held_out"]["tuned"]["settings"] == pytest.approx(payload["tuned"])  # gamma0 reached the sweep
+    # every iterate scored on the validation robots; "selected" is the lowest of them
+    sel = payload["selection"]
+    iterates = [r["settings"] for r in payload["curve"]] + [payload["tuned"]]
+    assert sel["of"] == 3 and len(sel["validation_losses"]) == 3 and sel["seed"] == 500
+    assert [r["validation_loss"] for r in payload["curve"]] == sel["validation_losses"][:2]
+    assert sel["step"] == int(np.argmin(sel["validation_losses"]))
+    assert payload["selected"] == pytest.approx(iterates[sel["step"]])
+    assert payload["held_out"]["selected"]["settings"] == pytest.approx(payload["selected"])
     from eval import experiments as E
 
     n_grid = len(E.GRID_KAPPA) * len(E.GRID_LAMBDA0) * len(E.GRID_K0) * len(E.GRID_START)
