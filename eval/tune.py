@@ -112,6 +112,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
                              f"pass --tune-steps {len(curve)} or more, or delete it to start over")
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
     fwd = jax.jit(loss_fn)
+    fwd_many = jax.jit(T.es_batched(loss_fn)) if method == "es" else None  # the perturbations as one program
     dt, variant = float(env.ctrl_params.dt), env.config.variant
     es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
     first = True  # this process's first step compiles
@@ -123,7 +124,8 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
             (loss, aux), grad = jax.tree_util.tree_map(np.asarray, grad_fn(theta, *args))
         else:
             loss, aux = jax.tree_util.tree_map(np.asarray, fwd(theta, *args))
-            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args)
+            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args,
+                                    batched=fwd_many)
             grad = np.asarray(grad)
         wall = time.perf_counter() - t0
         finite = bool(np.all(np.isfinite(grad)))

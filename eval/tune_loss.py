@@ -184,19 +184,33 @@ def finite_difference(loss_fn, theta, i: int, h: float, *args) -> float:
     return float((up - down) / (2 * h))
 
 
-def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args):
+def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args, batched=None):
     """Antithetic Gaussian-smoothing estimate of d/dtheta E[loss(theta + sigma eps)] ([4]).
 
     sum_i (L(theta + sigma eps_i) - L(theta - sigma eps_i)) eps_i / (2 sigma pairs), eps_i ~ N(0, I):
     the gradient of the loss smoothed at scale sigma (in log-settings), from 2 pairs forward
     rollouts; unbiased for that smoothed loss, whatever jumps contact puts into the loss itself.
-    loss_fn: a jitted (theta, *args) -> (loss, aux). Returns (estimate, mean loss of the pairs)."""
+    loss_fn: a jitted (theta, *args) -> (loss, aux), run 2 pairs times one after the other; or
+    batched (es_batched(loss_fn), jitted once by the caller): the 2 pairs rollouts as one vmapped
+    program, the same numbers, and on a GPU about one rollout's time where 256 robots leave it idle.
+    Returns (estimate, mean loss of the pairs)."""
     if not sigma > 0 or pairs < 1:
         raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
     eps = jax.random.normal(key, (pairs,) + np.shape(theta))
+    if batched is not None:  # [2 pairs, 4]: the + perturbations, then the - ones
+        losses = batched(jnp.concatenate([theta + sigma * eps, theta - sigma * eps]), *args)[0]
+        up, down = losses[:pairs], losses[pairs:]
+        grad = jnp.sum((up - down)[:, None] * eps, axis=0) / (2.0 * sigma * pairs)
+        return grad, float(jnp.mean(losses))
     grad, total = jnp.zeros(np.shape(theta)), 0.0
     for e in eps:
         up, down = loss_fn(theta + sigma * e, *args)[0], loss_fn(theta - sigma * e, *args)[0]
         grad = grad + (up - down) * e / (2.0 * sigma * pairs)
         total += float(up + down)
     return grad, total / (2 * pairs)
+
+
+def es_batched(loss_fn):
+    """loss_fn (theta [4], *args) -> (loss, aux) vmapped over thetas [P, 4], the args shared: for
+    es_gradient(batched=jax.jit(es_batched(loss_fn)))."""
+    return lambda thetas, *args: jax.vmap(lambda th: loss_fn(th, *args))(thetas)

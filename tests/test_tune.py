@@ -205,6 +205,13 @@ def test_es_gradient_of_a_smooth_loss_is_its_gradient():
     assert mean_loss == pytest.approx(float(loss(theta)[0]), rel=0.01)
     with pytest.raises(ValueError, match="sigma"):
         T.es_gradient(loss, theta, jax.random.PRNGKey(0), 0.0, 4)
+    # the perturbations as one vmapped program give the loop's estimate
+    scaled = jax.jit(lambda th, s: (s * jnp.sum((th - target) ** 2 * jnp.arange(1.0, 5.0)), None))
+    loop, loop_mean = T.es_gradient(scaled, theta, jax.random.PRNGKey(3), 0.1, 6, 2.0)
+    many, many_mean = T.es_gradient(scaled, theta, jax.random.PRNGKey(3), 0.1, 6, 2.0,
+                                    batched=jax.jit(T.es_batched(scaled)))
+    np.testing.assert_allclose(np.asarray(many), np.asarray(loop), rtol=1e-5, atol=1e-6)
+    assert many_mean == pytest.approx(loop_mean, rel=1e-5)
 
 
 def test_es_gradient_sees_a_step_a_pathwise_gradient_cannot():
