@@ -11,8 +11,10 @@
 # first and name OUT_DIR in `carry`).
 # Expected on one H100 (benchmarks/RESULTS.md, 256 robots x 5 s): the grid 120 x 256 robots in one
 # batched program, about a minute; one pathwise gradient 12.5 s (30 steps: about 6 min) plus 74 s
-# of compile; the held-out sweep under a minute. TUNE_STEPS (default 30) and SECONDS_ (default 5)
-# pass through.
+# of compile; then every iterate on 256 fixed validation robots (31 points, one batched program,
+# about a quarter of the grid's time); the held-out sweep under a minute. TUNE_STEPS (default 30),
+# SECONDS_ (default 5) and METHOD (ad, the default, or es: the smoothed gradient, its 16
+# perturbations as one 4096-robot program; into tune_D_es) pass through.
 # $OUT/tune.tgz: OUT_DIR, tarred after each run; $OUT/log: the consoles.
 set -u
 out=${OUT:?set OUT to the folder whose files come back}
@@ -20,7 +22,7 @@ export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$PWD/.jax_cache}
 dir=${OUT_DIR:-results_tune}
 mkdir -p "$dir"
-extra=(--tune-steps "${TUNE_STEPS:-30}")
+extra=(--tune-steps "${TUNE_STEPS:-30}" --tune-method "${METHOD:-ad}")
 [ -n "${SECONDS_:-}" ] && extra+=(--seconds "$SECONDS_")
 for item in "$@"; do
   head=${item%%:*}; limit=560; [ "$item" != "$head" ] && limit=${item#*:}

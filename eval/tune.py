@@ -27,9 +27,10 @@ The held-out comparison runs the four settings (and PD, "baseline") as one sweep
 (eval/sweeps.py) with another seed: mean v_x with its 95% CI, fall rate, tracking error. The
 cost of each way is the wall time of its rollouts on this machine.
 
-Writes OUT/tune_<disturbance>/results.json, learning_curve.png and table.md. progress.json there
-holds the grid's scores and the optimiser's state after every gradient step (written atomically):
-the same command, rerun after an interruption (a device call's time limit), resumes from it.
+Writes OUT/tune_<disturbance>[_<condition> with --only][_es with --tune-method es]/results.json,
+learning_curve.png and table.md. progress.json there holds the grid's scores and the optimiser's
+state after every gradient step (written atomically): the same command, rerun after an
+interruption (a device call's time limit), resumes from it.
 """
 
 from __future__ import annotations
@@ -422,7 +423,8 @@ def main(args) -> dict:
     grid = [(float(a), float(b), float(c), experiments.gamma0(c, start)) for a, b, c, start in
             itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0,
                               experiments.GRID_START)]
-    folder = f"tune_{name}" + (f"_{cond.name}" if only else "")  # one folder (and progress.json) per condition
+    # one folder (and progress.json) per condition and gradient: an "es" run keeps the "ad" one's results
+    folder = f"tune_{name}" + (f"_{cond.name}" if only else "") + ("_es" if args.tune_method == "es" else "")
     payload = run(policy, label, cond, name, Path(args.out) / folder, num_robots=args.num_robots,
                   seconds=seconds, steps=args.tune_steps, lr=args.tune_lr, window=args.tune_window,
                   seed=args.seed, variant=args.variant, grid=grid, method=args.tune_method,

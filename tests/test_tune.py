@@ -233,7 +233,7 @@ def test_tune_experiment_end_to_end(tmp_path):
     argv = ["--experiment", "tune", "--checkpoint", "untrained", "--num-robots", "1", "--seconds", "0.04",
             "--tune-steps", "2", "--tune-method", "es", "--tune-pairs", "1", "--out", str(tmp_path)]
     assert main(argv) == 0
-    out = tmp_path / "tune_heavy_load"
+    out = tmp_path / "tune_heavy_load_es"  # the smoothed gradient's folder, beside the pathwise one's
     payload = json.loads((out / "results.json").read_text())
     assert set(payload["held_out"]) == {"pd", "paper", "grid_best", "tuned", "selected"}
     assert payload["held_out"]["tuned"]["settings"] == pytest.approx(payload["tuned"])  # gamma0 reached the sweep
