@@ -11,8 +11,8 @@
 # first and name OUT_DIR in `carry`).
 # Expected on one H100 (benchmarks/RESULTS.md, 256 robots x 5 s): the grid 120 x 256 robots in one
 # batched program, about a minute; one pathwise gradient 12.5 s (30 steps: about 6 min) plus 74 s
-# of compile; then every iterate on 256 fixed validation robots (31 points, one batched program,
-# about a quarter of the grid's time); the held-out sweep under a minute. TUNE_STEPS (default 30),
+# of compile; then every iterate on 256 fixed validation robots (31 points in one batched program,
+# against the grid's 120; not timed on a GPU yet); the held-out sweep under a minute. TUNE_STEPS (default 30),
 # SECONDS_ (default 5) and METHOD (ad, the default, or es: the smoothed gradient, its 16
 # perturbations as one 4096-robot program; into tune_D_es) pass through.
 # $OUT/tune.tgz: OUT_DIR, tarred after each run; $OUT/log: the consoles.

@@ -192,7 +192,8 @@ def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args, batched=No
     rollouts; unbiased for that smoothed loss, whatever jumps contact puts into the loss itself.
     loss_fn: a jitted (theta, *args) -> (loss, aux), run 2 pairs times one after the other; or
     batched (es_batched(loss_fn), jitted once by the caller): the 2 pairs rollouts as one vmapped
-    program, the same numbers, and on a GPU about one rollout's time where 256 robots leave it idle.
+    program, the same numbers (on a GPU 2 pairs x 256 robots use the card better than 256 at a
+    time; not timed there yet).
     Returns (estimate, mean loss of the pairs)."""
     if not sigma > 0 or pairs < 1:
         raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
