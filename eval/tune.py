@@ -296,7 +296,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
                                    variant)
     payload["cost_s"]["held_out"] = _round(time.perf_counter() - t0)  # compile included
     io.write_json(out / "results.json", payload)
-    plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance} ({cond.name})")
+    plot_curve(curve, out / "learning_curve.png", f"Tuning RL2AC by gradient: {disturbance} ({cond.name})",
+               tuned=tuned, validation=val_losses, selected=val_index)
     io.write_text(out / "table.md", "\n".join(report(payload)) + "\n")
     return payload
 
@@ -373,8 +374,11 @@ def _method(s: dict) -> str:
     return f"smoothed, sigma {s['sigma']:g}, {s['pairs']} antithetic pairs"
 
 
-def plot_curve(curve: list[dict], path, title: str) -> None:
-    """Loss, training v_x and the four settings per gradient step."""
+def plot_curve(curve: list[dict], path, title: str, tuned: dict | None = None,
+               validation: Sequence[float] | None = None, selected: int | None = None) -> None:
+    """Loss, training v_x and the four settings per gradient step. Iterate i is the settings step i
+    was taken at; the last one (`tuned`, after the last step) is drawn at x = len(curve), with its
+    validation loss; `selected` (an iterate's index) is starred."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -383,16 +387,20 @@ def plot_curve(curve: list[dict], path, title: str) -> None:
     steps = [r["step"] for r in curve]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     axes[0].plot(steps, [r["loss"] for r in curve], marker="o", ms=3, label="training robots (step's own)")
-    if any(r.get("validation_loss") is not None for r in curve):
-        axes[0].plot(steps, [r.get("validation_loss") for r in curve], marker="s", ms=3, label="fixed validation robots")
+    if validation is not None:
+        axes[0].plot(range(len(validation)), validation, marker="s", ms=3, label="fixed validation robots")
+        if selected is not None:
+            axes[0].plot([selected], [validation[selected]], marker="*", ms=12, ls="none", color="k",
+                         label=f"selected (iterate {selected})")
     axes[0].set(xlabel="gradient step", ylabel="loss", title="loss at each step's settings")
     axes[0].legend()
     axes[1].plot(steps, [r["mean_vx"] for r in curve], marker="o", ms=3, label="mean v_x")
     axes[1].plot(steps, [r["fall_rate"] for r in curve], marker="x", ms=3, label="fall rate")
     axes[1].set(xlabel="gradient step", title="training robots")
     axes[1].legend()
+    rows = [r["settings"] for r in curve] + ([tuned] if tuned is not None else [])
     for k in T.TUNED:
-        axes[2].semilogy(steps, [r["settings"][k] for r in curve], label=k)
+        axes[2].semilogy(range(len(rows)), [r[k] for r in rows], label=k)
     axes[2].set(xlabel="gradient step", title="settings")
     axes[2].legend()
     fig.suptitle(title)
