@@ -5,6 +5,7 @@ import pathlib
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from envs.a1 import constants as c
 from rl2ac_jax import checkpoint_io
@@ -43,18 +44,34 @@ REFERENCE_Q_R = np.array([
 ])
 
 
-SHIPPED = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "rl2ac_a1"
+CHECKPOINTS = pathlib.Path(__file__).resolve().parent.parent / "checkpoints"
+# every shipped policy: flat (CPU, H100) and rough terrain (CPU chain, H100); rough ones add issue 12's checks
+SHIPPED_ALL = ("rl2ac_a1", "rl2ac_a1_h100", "rl2ac_a1_rough", "rl2ac_a1_rough_h100")
 
 
-def test_shipped_policy_loads_acts_and_its_policy_json_is_its_own_walk():
-    """checkpoints/rl2ac_a1 (train.ship): the policy loads on the CPU and acts; the criteria in
-    policy.json are those its walk figures give (train.ship.check_criteria), nothing hand-set."""
+def test_every_shipped_policy_folder_is_tested():
+    shipped = {p.parent.name for p in CHECKPOINTS.glob("*/policy.json")}
+    assert shipped == set(SHIPPED_ALL), f"add {sorted(shipped - set(SHIPPED_ALL))} to SHIPPED_ALL"
+
+
+@pytest.mark.parametrize("name", SHIPPED_ALL)
+def test_shipped_policy_loads_acts_and_its_policy_json_is_its_own_walk(name):
+    """checkpoints/NAME (train.ship): the policy loads on the CPU and acts; the criteria in
+    policy.json are those its walk figures give (train.ship.check_criteria), nothing hand-set;
+    a rough-terrain policy's terrain checks are those its terrain_walk figures give, and pass."""
     import json
 
+    from benchmarks import terrain_walk
     from train import ship
 
-    record = json.loads((SHIPPED / "policy.json").read_text())
-    meta = checkpoint_io.read_meta(checkpoint_io.find_checkpoint(SHIPPED))
+    folder = CHECKPOINTS / name
+    record = json.loads((folder / "policy.json").read_text())
+    meta = checkpoint_io.read_meta(checkpoint_io.find_checkpoint(folder))
+    if "rough" in name:
+        results = record["terrain_walk"]["results"]
+        assert record["terrain_checks"] == terrain_walk.checks(results)
+        assert not record["terrain_checks_missing"] and all(record["terrain_checks"].values())
+        assert all(results[cond]["n"] >= 256 for cond, *_ in terrain_walk.CHECKS)
     assert record["iteration"] == meta["iteration"] and record["env_steps"] == meta["env_steps"]
     results = record["walk"]["results"]
     assert {k: v["pass"] for k, v in ship.check_criteria(results).items()} == {
@@ -62,7 +79,7 @@ def test_shipped_policy_loads_acts_and_its_policy_json_is_its_own_walk():
     assert record["walks"] == (not record["criteria_missing"] and all(v["pass"] for v in record["criteria"].values()))
     assert results["vx05"]["n"] >= 256 and results["vx05"]["seconds"] >= 10.0
     assert results["vx05"]["vx"] >= 0.45 and results["vx05"]["fall_rate"] <= 0.02  # it walks forward
-    policy = rl2ac_policy.load_policy(SHIPPED)
+    policy = rl2ac_policy.load_policy(folder)
     np.testing.assert_allclose(np.asarray(policy.q_default), c.Q_DEFAULT, rtol=1e-6)
     obs = {"state": jnp.zeros((3, 45)), "history": jnp.zeros((3, 225))}
     out = jax.jit(rl2ac_policy.act)(policy, obs)
