@@ -21,7 +21,12 @@ Adam's iterates (the start, each step's settings, the last) are then scored on o
 validation robots (seed + VALIDATION_SEED_OFFSET): each step's training loss is measured on that
 step's own robots, so a falling curve there can be the batches' luck, and a pathwise gradient
 that cannot see falls (contact's jumps) can walk away from a good start. "tuned" is Adam's last
-iterate, "selected" the validation's lowest (the start, if no step improved on it).
+iterate, "selected" the validation's lowest among the iterates that beat the start by more than
+the validation robots' noise (`select_iterate`: a paired, one-sided test per robot, Bonferroni
+over the iterates); the start if none does. The lowest of a couple of dozen noisy scores is
+partly luck: on one H100 at 256 robots x 5 s, the unguarded lowest under the RF hip torque was
+4% below the start on the validation robots and 0.03 m/s slower on held-out ones
+(benchmarks/RESULTS.md, "The decision").
 
 The held-out comparison runs the four settings (and PD, "baseline") as one sweep
 (eval/sweeps.py) with another seed: mean v_x with its 95% CI, fall rate, tracking error. The
@@ -36,6 +41,7 @@ interruption (a device call's time limit), resumes from it.
 from __future__ import annotations
 
 import itertools
+import statistics
 import time
 from pathlib import Path
 from typing import Sequence
@@ -57,6 +63,7 @@ VALIDATION_SEED_OFFSET = 500  # robots that score every Adam iterate, to pick on
 GRID_ROBOTS = 4096  # robots per vmapped batch of grid points (16 points of 256 robots)
 START_FROM = ("grid", "paper")  # where the gradient steps start
 START_FLOOR = 0.05  # a grid point's zero setting (kappa = 0: no composite term) starts Adam here
+SELECT_ALPHA = 0.05  # selection: the family-wise one-sided level of "this iterate beats the start"
 
 
 def positive_start(settings: dict, floor: float = START_FLOOR) -> dict:
@@ -156,10 +163,10 @@ def grid_points(env, grid):
     return jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *points)
 
 
-def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_per_batch=GRID_ROBOTS):
-    """The grid's points scored by the loss on the first step's robots, in one program: `lax.map`
-    over the points, vmapped in batches of robots_per_batch // num_robots points.
-    Returns (best, rows, cost seconds, compile seconds)."""
+def score_points(env, params_loss, policy, cond, num_robots, grid, seed, robots_per_batch=GRID_ROBOTS):
+    """Settings points scored by the loss on the robots of `seed`, in one program: `lax.map` over
+    the points, vmapped in batches of robots_per_batch // num_robots points.
+    Returns (loss [G], aux with leaves [G, B] or [G, T], cost seconds, compile seconds)."""
     model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed)
     stacked = grid_points(env, grid)
     batch_size = max(1, min(len(grid), robots_per_batch // max(num_robots, 1)))
@@ -173,6 +180,14 @@ def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_p
     compiled = jax.jit(score).lower(*args).compile()
     compile_s = time.perf_counter() - t0
     (loss, aux), cost = _timed(compiled, *args)  # loss [G], aux leaves [G, B]
+    return loss, aux, cost, compile_s
+
+
+def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_per_batch=GRID_ROBOTS):
+    """The grid's points scored by the loss on the first step's robots (score_points), the lowest
+    wins. Returns (best, rows, cost seconds, compile seconds)."""
+    loss, aux, cost, compile_s = score_points(env, params_loss, policy, cond, num_robots, grid, seed,
+                                              robots_per_batch)
     rows = [{"kappa": kappa, "lambda0": lambda0, "k0": k0, "gamma0": gamma0, "loss": _finite_or_none(loss[i]),
              "mean_vx": float(np.mean(aux["mean_vx"][i])), "fall_rate": float(np.mean(aux["fell"][i]))}
             for i, (kappa, lambda0, k0, gamma0) in enumerate(grid)]
@@ -183,18 +198,52 @@ def grid_tuning(env, params_loss, policy, cond, num_robots, grid, seed, robots_p
     return {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}, rows, cost, compile_s
 
 
+def select_iterate(robot_losses, alpha: float = SELECT_ALPHA) -> dict:
+    """Which iterate to keep, from every iterate's loss on the same validation robots.
+
+    robot_losses: [N, B], iterate 0 the start. Per robot, d_i = L_i - L_0 (paired: the robots are
+    shared, so their own difficulty cancels). Iterate i beats the start when
+    mean(d_i) + z * se(d_i) < 0, with z the one-sided normal quantile at alpha / (N - 1)
+    (Bonferroni over the N - 1 comparisons). The kept one is the lowest mean among those that beat
+    it; the start when none does, or with fewer than 2 robots (no spread to judge by).
+    Returns {"step", "lowest" (the unguarded argmin), "z", "diff" [N], "se" [N], "beats_start" [N]}
+    (diff/se None where an iterate's loss is not finite)."""
+    L = np.asarray(robot_losses, np.float64)
+    if L.ndim != 2 or L.shape[0] < 1:
+        raise ValueError(f"select_iterate: robot_losses must be [iterates, robots], got shape {L.shape}")
+    n, b = L.shape
+    finite = np.all(np.isfinite(L), axis=1)
+    means = np.where(finite, np.where(finite[:, None], L, 0.0).mean(1), np.inf)
+    lowest = int(np.argmin(means))
+    z = statistics.NormalDist().inv_cdf(1.0 - alpha / max(n - 1, 1))
+    diff, se, beats = [None] * n, [None] * n, [False] * n
+    if finite[0]:
+        for i in range(n):
+            if not finite[i]:
+                continue
+            d = L[i] - L[0]
+            diff[i] = float(d.mean())
+            se[i] = float(d.std(ddof=1) / np.sqrt(b)) if b > 1 else None
+            beats[i] = i > 0 and se[i] is not None and diff[i] + z * se[i] < 0.0
+    winners = [i for i in range(n) if beats[i]]
+    step = min(winners, key=lambda i: means[i]) if winners else 0
+    return {"step": step, "lowest": lowest, "z": float(z), "alpha": alpha, "diff": diff, "se": se,
+            "beats_start": beats}
+
+
 def validate_iterates(env, params_loss, policy, cond, num_robots, iterates: Sequence[dict], seed):
-    """Every Adam iterate (settings dicts, in order) scored by the loss on one fixed batch of robots
-    (seed: neither a training step's nor the held-out ones), in one batched program as the grid's.
-    The training loss of step i is measured on step i's own robots, so it mixes the settings' effect
-    with the batch's luck; on fixed robots the curve shows what the steps did, and its minimum
-    picks the iterate to keep. Returns (losses [N] (None where not finite), index of the lowest,
-    cost seconds, compile seconds)."""
+    """Every Adam iterate (settings dicts, in order; the start first) scored by the loss on one
+    fixed batch of robots (seed: neither a training step's nor the held-out ones), in one batched
+    program as the grid's. The training loss of step i is measured on step i's own robots, so it
+    mixes the settings' effect with the batch's luck; on fixed robots the curve shows what the
+    steps did, and select_iterate picks the iterate to keep. Returns (losses [N] (None where not
+    finite), select_iterate's dict, cost seconds, compile seconds)."""
     points = [tuple(float(it[k]) for k in T.TUNED) for it in iterates]
-    best, rows, cost, compile_s = grid_tuning(env, params_loss, policy, cond, num_robots, points, seed)
-    losses = [r["loss"] for r in rows]
-    index = min((i for i, x in enumerate(losses) if x is not None), key=lambda i: losses[i])
-    return losses, index, cost, compile_s
+    loss, aux, cost, compile_s = score_points(env, params_loss, policy, cond, num_robots, points, seed)
+    losses = [_finite_or_none(x) for x in loss]
+    if all(x is None for x in losses):
+        raise RuntimeError("tune: every iterate's validation loss is non-finite; check the disturbance and --seconds")
+    return losses, select_iterate(aux["robot_loss"]), cost, compile_s
 
 
 def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
@@ -260,8 +309,9 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
     # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is the lowest
     iterates = [r["settings"] for r in curve] + [tuned]
-    val_losses, val_index, val_cost, val_compile = validate_iterates(
+    val_losses, pick, val_cost, val_compile = validate_iterates(
         env, params_loss, policy, cond, num_robots, iterates, seed + VALIDATION_SEED_OFFSET)
+    val_index = pick["step"]
     for row, v in zip(curve, val_losses):
         row["validation_loss"] = v
     selected = iterates[val_index]
@@ -272,8 +322,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         "condition": cond.name,
         "tuned": tuned,
         "selected": selected,
-        "selection": {"step": val_index, "of": len(iterates), "validation_losses": val_losses,
-                      "seed": seed + VALIDATION_SEED_OFFSET, "num_robots": num_robots},
+        "selection": {"of": len(iterates), "validation_losses": val_losses,
+                      "seed": seed + VALIDATION_SEED_OFFSET, "num_robots": num_robots, **pick},
         "grid_best": grid_best,
         "paper": paper,
         "held_out": None,  # filled below; written first so a failing sweep loses no tuning
@@ -333,9 +383,17 @@ def report(payload: dict) -> list[str]:
     if sel is not None:  # older results.json files have no selection
         which = "the start" if sel["step"] == 0 else ("Adam's last" if sel["step"] == sel["of"] - 1
                                                       else f"after step {sel['step'] - 1}")
-        lines += ["", f"tuned: Adam's last iterate; selected: the lowest of its {sel['of']} iterates (the start, "
-                      f"each step's) on {sel['num_robots']} fixed validation robots, seed {sel['seed']}: "
-                      f"{which} (iterate {sel['step']})."]
+        if "lowest" in sel:  # since 2026-12-22: the lowest that beats the start beyond the robots' noise
+            rule = (f"the lowest of its {sel['of']} iterates (the start, each step's) on {sel['num_robots']} fixed "
+                    f"validation robots, seed {sel['seed']}, among those whose paired improvement over the start "
+                    f"is significant (one-sided, family-wise {sel['alpha']:g}, z {sel['z']:.2f}); the start if none")
+            lowest = ("" if sel["lowest"] == sel["step"] else
+                      f"; the unguarded lowest was iterate {sel['lowest']}, not significantly below the start")
+        else:
+            rule = (f"the lowest of its {sel['of']} iterates (the start, each step's) on {sel['num_robots']} fixed "
+                    f"validation robots, seed {sel['seed']}")
+            lowest = ""
+        lines += ["", f"tuned: Adam's last iterate; selected: {rule}: {which} (iterate {sel['step']}){lowest}."]
     lines += ["",
              "| settings | kappa | lambda0 | k0 | gamma0 | mean v_x (m/s) | 95% CI | fall rate | tracking error |",
              "|---|---|---|---|---|---|---|---|---|"]

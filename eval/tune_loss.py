@@ -120,7 +120,8 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
 
     model/in_axes: disturbance.batch_model of the robots' disturbances; keys [B, 2]; dists the
     stacked disturbances [B]; command [B, 3]; adapt [B] (0: PD only, the gradient is zero there).
-    aux: mean_vx [B] (time mean), fell [B] (0/1), costs [T] (mean over robots per step).
+    aux: mean_vx [B] (time mean), fell [B] (0/1), costs [T] (mean over robots per step),
+    robot_loss [B] (each robot's mean cost over time; loss is their mean).
     """
     if num_steps < 1:
         raise ValueError(f"make_loss: num_steps={num_steps} must be >= 1")
@@ -162,7 +163,7 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
         (_, alive), ys = jax.lax.scan(run_window, carry, jnp.arange(num_steps // window))
         costs, vx, alive_t = (y.reshape(num_steps, -1) for y in ys)  # [T, B]
         aux = {"mean_vx": vx.sum(0) / jnp.maximum(alive_t.sum(0), 1.0), "fell": 1.0 - alive,
-               "costs": costs.mean(1)}
+               "costs": costs.mean(1), "robot_loss": costs.mean(0)}
         return costs.mean(), aux
 
     return loss

@@ -175,6 +175,32 @@ def test_report_lists_every_way_of_tuning_with_its_cost():
     assert "after step 1 (iterate 2)" in "\n".join(tune.report(payload))
 
 
+def test_selection_keeps_the_start_unless_an_iterate_beats_it_beyond_the_robots_noise():
+    """select_iterate: the lowest of many equally good iterates is luck, and the start is kept; a
+    real improvement is kept, even one smaller than the robots' spread (the test is paired); among
+    several real ones, the lowest; non-finite iterates and a single robot never win."""
+    from eval import tune
+
+    rng = np.random.default_rng(0)
+    difficulty = rng.gamma(2.0, 0.2, size=256)  # robots differ far more than the settings do
+    same = difficulty + rng.normal(0.0, 0.05, size=(25, 256))  # 25 iterates, one mean
+    pick = tune.select_iterate(same)
+    assert pick["lowest"] != 0 and pick["step"] == 0 and not any(pick["beats_start"])
+    assert pick["z"] == pytest.approx(2.865, abs=0.001)  # one-sided at 0.05 / 24
+    better = same.copy()
+    better[7] -= 0.02  # 0.02 below, against a robot spread of about 0.28: visible only paired
+    better[12] -= 0.04
+    pick = tune.select_iterate(better)
+    assert pick["step"] == 12 and pick["beats_start"][7] and pick["beats_start"][12]
+    assert pick["diff"][12] == pytest.approx(-0.04, abs=0.01) and pick["se"][12] < 0.01
+    worse = better.copy()
+    worse[12] = np.nan  # a non-finite iterate is not kept
+    assert tune.select_iterate(worse)["step"] == 7 and tune.select_iterate(worse)["diff"][12] is None
+    assert tune.select_iterate(better[:, :1])["step"] == 0  # one robot
+    with pytest.raises(ValueError, match="must be \\[iterates, robots\\]"):
+        tune.select_iterate(np.zeros(3))
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--experiment", "tune", "--tune-steps", "0"], "--tune-steps must be >= 1"),
     (["--experiment", "tune", "--tune-window", "-2"], "--tune-window >= 0"),
@@ -242,7 +268,8 @@ def test_tune_experiment_end_to_end(tmp_path):
     iterates = [r["settings"] for r in payload["curve"]] + [payload["tuned"]]
     assert sel["of"] == 3 and len(sel["validation_losses"]) == 3 and sel["seed"] == 500
     assert [r["validation_loss"] for r in payload["curve"]] == sel["validation_losses"][:2]
-    assert sel["step"] == int(np.argmin(sel["validation_losses"]))
+    assert sel["lowest"] == int(np.argmin(sel["validation_losses"]))
+    assert sel["step"] == 0 and sel["beats_start"] == [False] * 3  # one robot: no spread to beat the start by
     assert payload["selected"] == pytest.approx(iterates[sel["step"]])
     assert payload["held_out"]["selected"]["settings"] == pytest.approx(payload["selected"])
     from eval import experiments as E
@@ -347,3 +374,18 @@ def test_a_grid_point_with_kappa_zero_starts_adam_just_above_it():
     T.encode(got)  # log-parametrisable now
     with pytest.raises(ValueError, match="kappa=0.0 must be > 0"):
         T.encode({"kappa": 0.0, "lambda0": 0.3, "k0": 200.0, "gamma0": 196.0})
+
+
+def test_tune_selection_benchmark_rejects_what_is_not_a_tune_run(tmp_path):
+    """benchmarks.tune_selection: a missing, corrupt or foreign JSON is a one-line error."""
+    from benchmarks import tune_selection
+
+    with pytest.raises(SystemExit, match="does not exist; pass a tune run's results.json"):
+        tune_selection.load_run(str(tmp_path / "none.json"))
+    bad = tmp_path / "bad.json"
+    bad.write_text("{oops")
+    with pytest.raises(SystemExit, match="is not readable JSON"):
+        tune_selection.load_run(str(bad))
+    bad.write_text('{"benchmark": "walk", "results": {}}')
+    with pytest.raises(SystemExit, match="not a tune run's results.json with a selection \\(no disturbance"):
+        tune_selection.load_run(str(bad))
