@@ -307,7 +307,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         env, loss_fn, policy, cond, num_robots, steps, lr, seed, method=method, sigma=sigma, pairs=pairs,
         start=positive_start(grid_best) if start == "grid" else paper, resume=progress["gradient"], save=save)
     tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
-    # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is the lowest
+    # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is select_iterate's pick
     iterates = [r["settings"] for r in curve] + [tuned]
     val_losses, pick, val_cost, val_compile = validate_iterates(
         env, params_loss, policy, cond, num_robots, iterates, seed + VALIDATION_SEED_OFFSET)
