@@ -468,3 +468,26 @@ def test_rollout_metrics_fall_rate_per_terrain_type():
     np.testing.assert_allclose(float(m["terrain/fall/rough"]), 1.0, rtol=1e-6)
     assert float(m["terrain/fall/slope_up"]) == 0.0  # no episode ended there
     np.testing.assert_allclose(float(m["episode/fall"]), 2 / 3, rtol=1e-6)
+
+
+def test_snapshots_keep_the_policy_at_the_first_iteration_past_each_step_count(tmp_path):
+    """--snapshot-steps: the policy part of the iteration that first reaches each count is kept
+    under snapshots/<env steps>/, loadable as a policy, beside the rotating checkpoints
+    (--keep-checkpoints 1 keeps only the newest), and a resume does not write it again."""
+    from rl2ac_jax import policy as policy_lib
+
+    out = tmp_path / "run"
+    # STEPS per iteration: STEPS + 1 is first reached by iteration 2, 3 * STEPS by iteration 3.
+    flags = ("--keep-checkpoints", "1", "--checkpoint-interval", "100",
+             "--snapshot-steps", str(STEPS + 1), str(3 * STEPS))
+    assert cli.main(cli_args(out, 3, *flags), env=fake_env()) == 0
+    snaps = sorted(p.name for p in (out / checkpoint.SNAPSHOTS_SUBDIR).iterdir())
+    assert snaps == [f"{2 * STEPS:010d}", f"{3 * STEPS:010d}"]
+    assert sorted(checkpoint_io.step_folders(out / checkpoint_io.CHECKPOINTS_SUBDIR)) == [3]
+    tree, meta = checkpoint_io.restore(out / checkpoint.SNAPSHOTS_SUBDIR / snaps[0])
+    assert (meta["iteration"], meta["env_steps"]) == (2, 2 * STEPS)
+    assert set(tree["params"]) == {"cenet", "actor"}  # the policy part: no critic, no Adam
+    policy_lib.load_policy(out / checkpoint.SNAPSHOTS_SUBDIR / snaps[0])
+    assert cli.main(cli_args(out, 4, "--resume", *flags), env=fake_env()) == 0
+    assert sorted(p.name for p in (out / checkpoint.SNAPSHOTS_SUBDIR).iterdir()) == snaps
+    assert cli.main(cli_args(tmp_path / "bad", 1, "--snapshot-steps", "0"), env=fake_env()) == 2

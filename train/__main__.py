@@ -172,18 +172,29 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                 _log(writer, metrics, progress.env_steps, output_dir / METRICS_FILE,
                      iteration=progress.iteration, wall_time_s=round(wall_time, 2),
                      elapsed_s=round(_clock() - run_start, 2))
-            if progress.iteration % config.checkpoint_interval == 0 or done:
+            crossed = snapshots_crossed(config, progress.env_steps)
+            if progress.iteration % config.checkpoint_interval == 0 or done or crossed:
                 meta = checkpoint.make_meta(
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
                 )
                 if grid is not None and progress.env_state is not None:
                     meta[curriculum_state.META_KEY] = curriculum_state.snapshot(grid, progress.env_state)
-                checkpointer.save(progress.iteration, progress.state, meta)
+                step_dir = checkpointer.save(progress.iteration, progress.state, meta)
+                if crossed:
+                    snap = checkpoint.write_snapshot(step_dir, output_dir, progress.env_steps)
+                    tqdm.tqdm.write(f"snapshot of iteration {progress.iteration} "
+                                    f"({progress.env_steps} env steps): {snap}")
             if out_of_time:
                 tqdm.tqdm.write(f"time limit {config.time_limit_s:g} s reached at iteration "
                                 f"{progress.iteration}; checkpoint written, continue with --resume")
                 break
     return last
+
+
+def snapshots_crossed(config: TrainConfig, env_steps: int) -> list[int]:
+    """The config's snapshot_steps that the iteration ending at `env_steps` reached first."""
+    before = env_steps - config.steps_per_iteration
+    return [s for s in config.snapshot_steps if before < s <= env_steps]
 
 
 def _walk_line(progress: loop.Progress, walk: dict[str, float], wall_time: float) -> str:

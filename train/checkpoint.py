@@ -26,9 +26,11 @@ from train.loop import Start, Trainer
 from train.state import TrainingState
 
 __all__ = [
-    "CheckpointError", "Checkpointer", "checkpoint_root", "export_policy", "make_meta", "restore",
-    "save",
+    "CheckpointError", "Checkpointer", "SNAPSHOTS_SUBDIR", "checkpoint_root", "export_policy",
+    "make_meta", "restore", "save", "snapshot_dir", "write_snapshot",
 ]
+
+SNAPSHOTS_SUBDIR = "snapshots"  # <output_dir>/snapshots/<env steps>/: policy parts kept apart
 
 
 def checkpoint_root(output_dir: str | pathlib.Path) -> pathlib.Path:
@@ -158,3 +160,21 @@ def export_policy(src: str | pathlib.Path, dst: str | pathlib.Path) -> pathlib.P
         json.dump(meta, f, indent=2)
     tmp.rename(dst)  # complete or absent
     return dst
+
+
+def snapshot_dir(output_dir: str | pathlib.Path, env_steps: int) -> pathlib.Path:
+    """<output_dir>/snapshots/<env steps, zero-padded to 10 digits> (sorts by env steps)."""
+    return pathlib.Path(output_dir).expanduser().absolute() / SNAPSHOTS_SUBDIR / f"{int(env_steps):010d}"
+
+
+def write_snapshot(step_dir: str | pathlib.Path, output_dir: str | pathlib.Path,
+                   env_steps: int) -> pathlib.Path:
+    """Keeps the policy part of checkpoint `step_dir` as snapshot_dir(output_dir, env_steps),
+    loadable by every `--checkpoint` flag; an existing snapshot of these env steps stays."""
+    step_dir = pathlib.Path(step_dir)
+    snap = snapshot_dir(output_dir, env_steps)
+    target = snap / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        export_policy(step_dir, target)
+    return snap

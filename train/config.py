@@ -102,11 +102,15 @@ class TrainConfig:
     wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
     episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)
     num_envs: int = 4096  # robots simulated in parallel
-    num_timesteps: int = 786_432_000  # env steps; 8000 iterations (paper) of 4096 x 24
+    num_timesteps: int = 576_000_000  # env steps: the paper's 8000 iterations x 3000 envs x 24
     seed: int = 0
     output_dir: str = "runs/rl2ac_a1"  # checkpoints/, tensorboard/ and config.json go here
     checkpoint_interval: int = 100  # iterations between checkpoints (and one at the end)
     keep_checkpoints: int = 5  # newest checkpoints kept on disk
+    # Env steps at which the policy part is also kept, apart from the rotating checkpoints:
+    # <output_dir>/snapshots/<env steps, 10 digits>/ (the first iteration at or past each; the
+    # training-scale study reads them). E.g. --snapshot-steps 25000000 50000000 100000000
+    snapshot_steps: tuple[int, ...] = ()
     log_interval: int = 10  # iterations between TensorBoard writes
     eval_interval: int = 50  # iterations between deterministic evaluations (walk/*); 0: none
     num_eval_envs: int = 128
@@ -134,6 +138,8 @@ class TrainConfig:
             log_interval=self.log_interval,
             num_eval_envs=self.num_eval_envs,
         )
+        if any(not s > 0 for s in self.snapshot_steps):
+            raise ConfigError(f"config.snapshot_steps must be positive env steps, got {self.snapshot_steps!r}")
         if self.time_limit_s < 0:
             raise ConfigError(f"config.time_limit_s must be >= 0, got {self.time_limit_s!r}")
         if self.eval_interval < 0:
