@@ -17,7 +17,7 @@
 # takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
 # converged on stairs, and the same policy climbs half as well (RESULTS.md, fifteenth session). Later links
 # --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
-# script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then benchmarks.terrain_walk
+# script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then eval.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots; TERRAIN_CONDITIONS, default issue 12's three
 # checks: stairs_up rough flat) into $OUT/terrain_walk.json.
 set -u
@@ -39,7 +39,7 @@ timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]
 kill $t
 tar czf "$out/rough.tgz" runs/rough
 # shellcheck disable=SC2086 # TERRAIN_CONDITIONS is a list
-timeout "${TERRAIN_S:-150}" python -m benchmarks.terrain_walk --checkpoint runs/rough --num-robots 256 \
+timeout "${TERRAIN_S:-150}" python -m eval.terrain_walk --checkpoint runs/rough --num-robots 256 \
   --conditions ${TERRAIN_CONDITIONS:-stairs_up rough flat} --out "$out/terrain_walk.json" 2>&1 | grep -v -i warp > "$out/log_terrain_walk"
 grep "^\[" "$out/log_rough" | grep -E " it |time limit|error" | tail -n 12
 grep -E "^(stairs|rough|flat|slope)" "$out/log_terrain_walk"

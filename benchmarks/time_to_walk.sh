@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Issue 11's time-to-walk: `python -m train` from scratch with its default settings, alone on one
-# GPU, with the in-training walk check every EVAL iterations (default 10), then benchmarks.walk on
+# GPU, with the in-training walk check every EVAL iterations (default 10), then eval.walk on
 # the final checkpoint at the sweeps' 1 ms physics.
 #
 #   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
@@ -21,7 +21,7 @@ timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$lim
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_s"
 kill $t
 tar czf "$out/s.tgz" runs/s
-timeout "${WALK_S:-120}" python -m benchmarks.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
+timeout "${WALK_S:-120}" python -m eval.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
   --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
 grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
 tail -n 5 "$out/log_walk_s"

@@ -1,14 +1,15 @@
-"""Issue 11's time to walk, read from a `python -m train` run folder (seconds to run).
+"""The time to walk, read from a `python -m train` run folder (seconds to run).
 
     python -m benchmarks.time_to_walk_report runs/s --out benchmarks/out/time_to_walk.json
 
 The in-training walk check (`--eval-interval`, train/evaluate.py: nominal robots, deterministic,
 at the training physics) logs walk/<condition>/<quantity> every few iterations. This lists, per
 check, the env steps, the seconds since training began (compile and evals included) and the
-figures, marks the checks that meet issue 11's nominal criteria (vx >= 0.45 and falls <= 2% at
-(0.5, 0, 0), vx within 0.05 of 0.2 at (0.2, 0, 0), yaw rate within 0.1 of 0.5 at (0, 0, 0.5)),
+figures, marks the checks that meet the nominal walking criteria (eval.walk.CRITERIA: vx >= 0.45
+and falls <= 2% at (0.5, 0, 0), vx within 0.05 of 0.2 at (0.2, 0, 0), yaw rate within 0.1 of 0.5
+at (0, 0, 0.5)),
 and reports the first one that does. The Table II criterion is not in the in-training check; it
-comes from `python -m benchmarks.walk` on a checkpoint.
+comes from `python -m eval.walk` on a checkpoint.
 
 Seconds since training began: metrics.jsonl's `elapsed_s` where the trainer wrote it; for runs
 from before it did, the TensorBoard events' wall-clock time less the run's line in commands.log
@@ -38,9 +39,9 @@ class Args:
 
 
 def passes(walk: dict) -> bool:
-    """Issue 11's nominal criteria (train.ship.CRITERIA on the in-training conditions) on one
+    """The nominal walking criteria (eval.walk.CRITERIA on the in-training conditions) on one
     in-training check {condition/quantity: value}; the check logs fall_rate as "fall"."""
-    from train.ship import CRITERIA
+    from eval.walk import CRITERIA
 
     return all(test(walk[f"{cond}/{'fall' if q == 'fall_rate' else q}"])
                for _, cond, q, test in CRITERIA if cond in CONDITIONS)

@@ -18,10 +18,10 @@
 # B_ARGS="--num-envs 1024" replaces run b's extra flags (default: --ppo.oracle-velocity), e.g. for a
 # fresh run of the paper's actor that measures time-to-walk from scratch.
 #
-# WALK_S=90 (default 0: skip) then runs benchmarks.walk on both final checkpoints at the 1 ms
+# WALK_S=90 (default 0: skip) then runs eval.walk on both final checkpoints at the 1 ms
 # physics the sweeps use (nominal and Table II robots, command 0.5 m/s), in parallel, each cut at
 # WALK_S seconds: $OUT/walk_{a,b}.json, the 5 ms -> 1 ms transfer check in the same call.
-# WALK_CONDITIONS="vx05 vx02 yaw05 vx05_randomized" (benchmarks.walk's names) picks the conditions.
+# WALK_CONDITIONS="vx05 vx02 yaw05 vx05_randomized" (eval.walk's names) picks the conditions.
 set -u
 limit=${1:?usage: train_ab.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
@@ -42,7 +42,7 @@ for r in a b; do tar czf "$out/$r.tgz" "runs/$r"; done
 walk_s=${WALK_S:-0}
 if [ "$walk_s" -gt 0 ]; then
   for r in a b; do
-    (timeout "$walk_s" python -m benchmarks.walk --checkpoint "runs/$r" --num-robots 256 --seconds 10 \
+    (timeout "$walk_s" python -m eval.walk --checkpoint "runs/$r" --num-robots 256 --seconds 10 \
        --conditions ${WALK_CONDITIONS:-vx05 vx05_randomized} --out "$out/walk_$r.json" 2>&1 | grep -v -i warp > "$out/log_walk_$r") &
   done
   wait

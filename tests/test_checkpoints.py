@@ -61,7 +61,7 @@ def test_shipped_policy_loads_acts_and_its_policy_json_is_its_own_walk(name):
     a rough-terrain policy's terrain checks are those its terrain_walk figures give, and pass."""
     import json
 
-    from benchmarks import terrain_walk
+    from eval import terrain_walk
     from train import ship
 
     folder = CHECKPOINTS / name

@@ -82,7 +82,7 @@ def test_an_existing_out_needs_force_and_is_replaced_whole(run_dir, tmp_path):
 def test_bad_input_is_a_one_line_error(run_dir, tmp_path, capsys):
     bad = tmp_path / "walk.json"
     bad.write_text("{not json")
-    with pytest.raises(SystemExit, match="is not a benchmarks.walk output"):
+    with pytest.raises(SystemExit, match="is not an eval.walk output"):
         ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=str(bad)))
     assert not (tmp_path / "o").exists()
     assert ship.main([str(tmp_path / "no_run"), "--out", str(tmp_path / "o2")]) == 2
@@ -134,7 +134,7 @@ def test_a_terrain_walk_json_goes_into_the_record(run_dir, tmp_path):
     assert record["terrain_checks_missing"] == ["rough", "flat"]
     assert record["terrain_walk"]["results"]["stairs_up"]["reached_top"] == 0.9
     # a walk JSON passed as the terrain one is refused on one line, and nothing is written
-    with pytest.raises(SystemExit, match="--terrain-json .* is not a benchmarks.terrain_walk output"):
+    with pytest.raises(SystemExit, match="--terrain-json .* is not an eval.terrain_walk output"):
         ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
                             terrain_json=(_walk_json(tmp_path, WALKING),)))
     assert not (tmp_path / "o").exists()

@@ -1,8 +1,8 @@
-"""benchmarks/terrain_walk.py: the flight heights and issue 12's pass/fail checks (no rollout)."""
+"""eval/terrain_walk.py: the flight heights and the terrain pass/fail checks (no rollout)."""
 
 import pytest
 
-from benchmarks import terrain_walk as tw
+from eval import terrain_walk as tw
 
 
 def test_flight_rise_is_eight_of_the_papers_steps():

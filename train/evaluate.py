@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 from brax.training import acting
 
+from eval import walk as walk_lib
 from rl2ac_jax import policy as rl2ac_policy
 from train import loop
 from train.loop import Trainer
@@ -63,7 +64,8 @@ def evaluate(evaluator: acting.Evaluator, state: TrainingState) -> dict[str, flo
 # ---- the walking check: fixed commands, nominal robots --------------------------------------
 
 # (name, command (vx, vy, yaw rate)) evaluated during training: does it walk, turn, stand?
-WALK_COMMANDS = (("vx05", (0.5, 0.0, 0.0)), ("vx02", (0.2, 0.0, 0.0)), ("yaw05", (0.0, 0.0, 0.5)))
+# eval.walk's nominal conditions, whose criteria (eval.walk.CRITERIA) train.ship checks.
+WALK_COMMANDS = walk_lib.WALK_COMMANDS
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Ship a trained policy: `python -m train.ship RUN_DIR [--out checkpoints/rl2ac_a1]`.
 
-Issue 11's "train and ship" in one step, from a `python -m train` output folder (a chain of
+Train and ship in one step, from a `python -m train` output folder (a chain of
 `--resume` runs included):
 
 - the policy part of the newest checkpoint (CENet, actor, normaliser statistics, JSON; no
@@ -9,16 +9,16 @@ Issue 11's "train and ship" in one step, from a `python -m train` output folder 
 - OUT/config.json (the run's TrainConfig and EnvConfig) and OUT/learning_curve.png (train.curves:
   episode reward, vx at the 0.5 m/s command, fall rate, CENet KL and v̂'s R² vs env steps);
 - OUT/policy.json: the commands of the chain (commands.log), iterations, env steps, training
-  wall time, card, seed, and the policy's own walking figures (benchmarks/walk.py: nominal
+  wall time, card, seed, and the policy's own walking figures (eval/walk.py: nominal
   robots at (0.5, 0, 0), (0.2, 0, 0), (0, 0, 0.5), and Table II-randomized at (0.5, 0, 0)) with
-  issue 11's criteria checked one by one.
+  the walking criteria (eval.walk.CRITERIA) checked one by one.
 
-The walking figures come from `--walk-json` (a benchmarks.walk output measured on the GPU) or,
-without it, from running benchmarks.walk here with `--num-robots` / `--seconds`. A rough-terrain
-policy (issue 12: `--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, one or more
-benchmarks.terrain_walk outputs of the same checkpoint (on the CPU the stairs, the rough tile and
+The walking figures come from `--walk-json` (an eval.walk output measured on the GPU) or,
+without it, from running eval.walk here with `--num-robots` / `--seconds`. A rough-terrain
+policy (`--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, one or more
+eval.terrain_walk outputs of the same checkpoint (on the CPU the stairs, the rough tile and
 flat ground are run apart); their figures and checks, merged, go into policy.json too, with the
-checks of issue 12 that none of them ran listed as missing. OUT is written
+terrain checks (eval.walk.TERRAIN_CHECKS) that none of them ran listed as missing. OUT is written
 beside itself and renamed into place when complete; an existing OUT is replaced only with
 `--force`.
 """
@@ -37,41 +37,21 @@ import tyro
 from rl2ac_jax import checkpoint_io
 from rl2ac_jax.checkpoint_io import CheckpointError
 from rl2ac_jax.policy import DEFAULT_CHECKPOINT
+from eval.walk import CRITERIA, TERRAIN_CHECKS, check_criteria  # noqa: F401  (ship.CRITERIA)
 from train.config import COMMANDS_FILE, TRAIN_PHYSICS
-
-
-# Issue 11's "must show": (name, condition, quantity, test, bound).
-CRITERIA = (
-    ("vx at cmd (0.5, 0, 0) >= 0.45 m/s", "vx05", "vx", lambda v: v >= 0.45),
-    ("fall rate at cmd (0.5, 0, 0) <= 2%", "vx05", "fall_rate", lambda v: v <= 0.02),
-    ("vx at cmd (0.2, 0, 0) within 0.05 of 0.2", "vx02", "vx", lambda v: abs(v - 0.2) <= 0.05),
-    ("yaw rate at cmd (0, 0, 0.5) within 0.1 of 0.5 rad/s", "yaw05", "yaw_rate", lambda v: abs(v - 0.5) <= 0.1),
-    ("fall rate under Table II randomization <= 5%", "vx05_randomized", "fall_rate", lambda v: v <= 0.05),
-)
 
 
 @dataclasses.dataclass(frozen=True)
 class Args:
     run_dir: tyro.conf.Positional[str]  # a `python -m train` output folder
     out: str = str(DEFAULT_CHECKPOINT)
-    walk_json: Optional[str] = None  # a benchmarks.walk JSON of this run's policy; None: measure here
-    # benchmarks.terrain_walk JSONs of this run's policy (rough-terrain policies, issue 12), one
+    walk_json: Optional[str] = None  # an eval.walk JSON of this run's policy; None: measure here
+    # eval.terrain_walk JSONs of this run's policy (rough-terrain policies), one
     # per condition or several in one: merged into policy.json as "terrain_walk" / "terrain_checks"
     terrain_json: tuple[str, ...] = ()
     num_robots: int = 256  # for the walk eval when measured here
     seconds: float = 10.0
     force: bool = False  # replace an existing OUT
-
-
-def check_criteria(walk: dict) -> dict:
-    """{criterion: {"value", "pass"}} for the conditions present in walk (benchmarks.walk results);
-    a criterion whose condition or quantity is absent is missing from the result."""
-    out = {}
-    for name, cond, key, test in CRITERIA:
-        if key in walk.get(cond, {}):
-            value = float(walk[cond][key])
-            out[name] = {"value": value, "pass": bool(test(value))}
-    return out
 
 
 def read_commands(run_dir: pathlib.Path) -> list[str]:
@@ -80,7 +60,7 @@ def read_commands(run_dir: pathlib.Path) -> list[str]:
 
 
 def read_walk(path: str | pathlib.Path, benchmark: str = "walk", flag: str = "--walk-json") -> dict:
-    """A benchmarks.<benchmark> JSON with non-empty `results`; a one-line error if it is not one."""
+    """An eval.<benchmark> JSON with non-empty `results`; a one-line error if it is not one."""
     try:
         payload = json.loads(pathlib.Path(path).read_text())
         results = payload["results"]
@@ -89,12 +69,12 @@ def read_walk(path: str | pathlib.Path, benchmark: str = "walk", flag: str = "--
         if payload.get("benchmark", benchmark) != benchmark:
             raise ValueError(f"it is a {payload['benchmark']} output")
     except (OSError, ValueError, KeyError, TypeError) as e:
-        raise SystemExit(f"error: {flag} {path} is not a benchmarks.{benchmark} output ({e})") from None
+        raise SystemExit(f"error: {flag} {path} is not an eval.{benchmark} output ({e})") from None
     return payload
 
 
 def read_terrain(paths: tuple[str, ...] | list[str]) -> dict:
-    """benchmarks.terrain_walk outputs of one checkpoint under one physics and command, merged:
+    """eval.terrain_walk outputs of one checkpoint under one physics and command, merged:
     {"benchmark", "merged_from", "args": [each], "device", "physics", "results", "checks"}; a
     one-line error when they disagree or a condition appears twice."""
     payloads = [read_walk(p, "terrain_walk", "--terrain-json") for p in paths]
@@ -120,15 +100,13 @@ def read_terrain(paths: tuple[str, ...] | list[str]) -> dict:
 
 
 def missing_terrain_checks(results: dict) -> list[str]:
-    """Issue 12's conditions (benchmarks.terrain_walk.CHECKS) that the terrain outputs did not run."""
-    from benchmarks.terrain_walk import CHECKS
-
-    return [cond for cond, *_ in CHECKS if cond not in results]
+    """The terrain checks' conditions (eval.walk.TERRAIN_CHECKS) that the terrain outputs did not run."""
+    return [cond for cond, *_ in TERRAIN_CHECKS if cond not in results]
 
 
 def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots: int, seconds: float) -> dict:
-    from benchmarks import walk  # jax and the env: imported only when measured here
-    from benchmarks._common import device_info
+    from eval import walk  # jax and the env: imported only when measured here
+    from eval.io import device_info
     from rl2ac_jax import policy as policy_lib
 
     args = walk.Args(checkpoint=str(policy_dir), num_robots=num_robots, seconds=seconds)

@@ -1,0 +1,146 @@
+"""Does a policy walk? The walking figures of a flat-ground policy, and the one copy of the
+walking criteria (flat ground and terrain) that train.ship, train.evaluate, eval.terrain_walk
+and benchmarks/time_to_walk_report.py read.
+
+    python -m eval.walk --checkpoint checkpoints/rl2ac_a1 --num-robots 256 --seconds 10
+
+(`python -m benchmarks.walk` runs the same.) Deterministic policy (actor mean, z = μ_z), PD at
+1 kHz (Original mode), flat ground, one jitted eval/rollout.py program per condition:
+
+- "vx05", "vx02", "yaw05": nominal robots (no Table II), fixed commands (0.5, 0, 0),
+  (0.2, 0, 0), (0, 0, 0.5);
+- "vx05_randomized": Table II randomization (payload, CoM, friction per robot; Kp / Kd / motor
+  strength factors per episode), command (0.5, 0, 0).
+
+Per condition: mean body vx / vy / yaw rate over the time after `--settle-s` while the robot is
+up (robots that fall count until they fall), the fall rate (fell at any time), and n. Writes JSON
+(`--out`, atomically, with the device it ran on) and prints it.
+
+This module's top level imports no jax: train.ship reads the criteria before it loads anything.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+
+# condition: (command (vx, vy, yaw rate), Table II randomized)
+CONDITIONS = {
+    "vx05": ((0.5, 0.0, 0.0), False),
+    "vx02": ((0.2, 0.0, 0.0), False),
+    "yaw05": ((0.0, 0.0, 0.5), False),
+    "vx05_randomized": ((0.5, 0.0, 0.0), True),
+}
+
+# The nominal commands, which the in-training walk check (train/evaluate.py) runs too.
+WALK_COMMANDS = tuple((name, command) for name, (command, randomized) in CONDITIONS.items() if not randomized)
+
+# A flat-ground policy walks when all of these hold: (name, condition, quantity, test, bound).
+CRITERIA = (
+    ("vx at cmd (0.5, 0, 0) >= 0.45 m/s", "vx05", "vx", lambda v: v >= 0.45),
+    ("fall rate at cmd (0.5, 0, 0) <= 2%", "vx05", "fall_rate", lambda v: v <= 0.02),
+    ("vx at cmd (0.2, 0, 0) within 0.05 of 0.2", "vx02", "vx", lambda v: abs(v - 0.2) <= 0.05),
+    ("yaw rate at cmd (0, 0, 0.5) within 0.1 of 0.5 rad/s", "yaw05", "yaw_rate", lambda v: abs(v - 0.5) <= 0.1),
+    ("fall rate under Table II randomization <= 5%", "vx05_randomized", "fall_rate", lambda v: v <= 0.05),
+)
+
+# A rough-terrain policy also passes these (eval/terrain_walk.py's conditions):
+# (condition, metric, "min" or "max", bound).
+TERRAIN_CHECKS = (("stairs_up", "reached_top", "min", 0.80), ("rough", "fall_rate", "max", 0.05),
+                  ("flat", "mean_vx", "min", 0.45))
+
+
+def check_criteria(walk: dict) -> dict:
+    """{criterion: {"value", "pass"}} for the conditions present in walk (eval.walk results);
+    a criterion whose condition or quantity is absent is missing from the result."""
+    out = {}
+    for name, cond, key, test in CRITERIA:
+        if key in walk.get(cond, {}):
+            value = float(walk[cond][key])
+            out[name] = {"value": value, "pass": bool(test(value))}
+    return out
+
+
+# rl2ac_jax.policy.DEFAULT_CHECKPOINT (that module imports jax)
+DEFAULT_CHECKPOINT = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "rl2ac_a1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    checkpoint: str = str(DEFAULT_CHECKPOINT)
+    num_robots: int = 256
+    seconds: float = 10.0
+    settle_s: float = 1.0  # not averaged: the robot starts standing
+    seed: int = 0
+    conditions: tuple[str, ...] = tuple(CONDITIONS)
+    out: str = "benchmarks/out/walk.json"
+
+
+def evaluate(policy, args: Args, after_each=None) -> dict:
+    """{condition: {vx, vy, yaw_rate, fall_rate, n, command}} for the conditions in args;
+    after_each(results so far) runs after every condition (main writes the JSON there, so a run
+    cut short keeps the conditions it finished)."""
+    import time
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from envs.a1.env import A1Env, VmapEnv, training_env
+    from eval import rollout as rollout_lib
+
+    unknown = sorted(set(args.conditions) - set(CONDITIONS))
+    if unknown:
+        raise SystemExit(f"error: unknown condition(s) {unknown}; choose from {sorted(CONDITIONS)}")
+    env = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9, randomize_actuator=False)
+    env_rand = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9)
+    steps, settle = int(round(args.seconds / env.dt)), int(round(args.settle_s / env.dt))
+    n = args.num_robots
+    out = {}
+    for name in args.conditions:
+        command, randomized = CONDITIONS[name]
+        key = jax.random.PRNGKey(args.seed)
+        e = env_rand if randomized else env
+        venv = training_env(e, n, jax.random.fold_in(key, 1)) if randomized else VmapEnv(e)
+        state = jax.jit(lambda k: venv.reset(k, command=command, adapt=jnp.zeros(n)))(jax.random.split(key, n))
+        run = rollout_lib.make_rollout(e, venv.in_axes, steps)
+        t0 = time.perf_counter()
+        _, rec = jax.block_until_ready(run(policy, venv.model, state))
+        seconds = time.perf_counter() - t0
+        alive = np.asarray(rec.alive)  # [T, n]
+        use = alive * (np.arange(steps) >= settle)[:, None]
+        count = np.maximum(use.sum(0), 1.0)
+        mean = lambda x: float(np.mean((np.asarray(x) * use).sum(0) / count))  # noqa: E731
+        out[name] = dict(
+            command=list(command), randomized=randomized, n=n, seconds=args.seconds,
+            vx=round(mean(rec.v_body[..., 0]), 4), vy=round(mean(rec.v_body[..., 1]), 4),
+            yaw_rate=round(mean(rec.w_z), 4), fall_rate=round(float(1.0 - alive[-1].mean()), 4),
+            wall_s_with_compile=round(seconds, 1))
+        print(name, out[name], flush=True)
+        if after_each is not None:
+            after_each(out)
+    return out
+
+
+def payload(args: Args, results: dict, device: dict) -> dict:
+    return {"benchmark": "walk", "args": dataclasses.asdict(args), "device": device, "results": results}
+
+
+def main(args: Args) -> dict:
+    from eval.io import device_info, write_json
+    from rl2ac_jax import policy as policy_lib
+
+    policy = policy_lib.load_policy(args.checkpoint)
+    device = device_info()
+    save = lambda results: write_json(args.out, payload(args, results, device))  # noqa: E731
+    final = payload(args, evaluate(policy, args, after_each=save), device)
+    write_json(args.out, final)
+    print(json.dumps(final, indent=2))
+    return final
+
+
+if __name__ == "__main__":
+    import tyro
+
+    main(tyro.cli(Args))
