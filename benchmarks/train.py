@@ -1,134 +1,200 @@
-"""Training throughput: N PPO + CENet iterations of the real env on whatever device there is.
+"""Training throughput: where one PPO + CENet iteration spends its time, against raw mjx.step.
 
-    python benchmarks/train.py --num-envs 4096 --iterations 5 --output benchmarks/results/train.json
+    python -m benchmarks.train --num-envs 4096 8192 16384 --out benchmarks/out/train.json
 
-Prints and writes JSON: policy steps/s and physics steps/s (x substeps per policy step),
-compile time of the jitted iteration, wall time, and the split between collecting and
-updating (the collect-only function is compiled and timed separately). Not a test.
+For each batch size, at `python -m train`'s defaults (TrainConfig: the legged_gym physics of
+5 ms x 4 substeps with 5 Newton iterations, Table II randomization, unroll 24, 5 epochs x 4
+minibatches) unless overridden, in one process on one device, each program compiled once and
+then timed over `--iterations` calls (mean; the compile is reported apart):
+
+- `iteration`: the jitted iteration as `python -m train` runs it (collect, then update);
+- `loop`: the same through train.loop.run, the training loop's own per-iteration host work
+  (metrics to the host every iteration);
+- `collect`: the rollout alone (behaviour policy + env step: physics, the law, observation and
+  history, reward, termination, auto-reset), unroll_length steps of every env;
+- `env`: the env's step alone in the same scan, zero actions (no policy);
+- `raw_mjx`: raw mjx.step, unroll_length x n_substeps of them in one scan, on the same
+  randomized model batch and solver options: the ceiling;
+- `update`: iteration - collect (GAE, the SGD epochs, the normaliser update);
+- `walk_eval`: one in-training walking check (train/evaluate.py; every --eval-interval
+  iterations in training) and `checkpoint`: one full checkpoint write.
+
+env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
+`fraction_of_raw` = a program's physics steps/s over raw_mjx's. Prints and writes JSON.
+Not a test.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import pathlib
-import platform
-import sys
+import tempfile
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import tyro
+from mujoco import mjx
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from train import loop, rollout  # noqa: E402
-from train.config import PPOConfig, TrainConfig  # noqa: E402
+from benchmarks._common import device_info, write_json
+from train import checkpoint, evaluate, loop, rollout
+from train.config import PPOConfig, TrainConfig
 
 
 @dataclasses.dataclass(frozen=True)
-class Benchmark:
-    env_name: str = "rl2ac_a1"
-    num_envs: int = 4096
+class Args:
+    num_envs: tuple[int, ...] = (4096,)
+    iterations: int = 5  # timed calls per program, after the compiling one
     unroll_length: int = 24
-    iterations: int = 5  # timed iterations, after the compiling one
-    substeps: int = 20  # physics steps per policy step (1 kHz / 50 Hz)
-    measure_collect: bool = True  # also time the collect-only part
+    num_minibatches: int = 4
+    env_kwargs: tuple[str, ...] = ()  # KEY VALUE pairs, as `python -m train --env-kwargs`
+    # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
+    # fraction_of_raw are measured at every size); () : all of them
+    phases_at: tuple[int, ...] = ()
     seed: int = 0
-    output: str = "benchmarks/results/train.json"
+    out: str = "benchmarks/out/train.json"
 
 
-def _timed(fn, *args):
+def _pairs(items: tuple[str, ...]) -> dict:
+    if len(items) % 2:
+        raise SystemExit("error: --env-kwargs takes KEY VALUE pairs")
+    out = {}
+    for key, value in zip(items[::2], items[1::2]):
+        for cast in (int, float):
+            try:
+                value = cast(value)
+                break
+            except ValueError:
+                continue
+        out[key] = {"True": True, "False": False}.get(value, value) if isinstance(value, str) else value
+    return out
+
+
+def _timed(fn, *args, repeats: int):
+    """(compile + first call seconds, mean seconds of `repeats` more calls, last output)."""
     tic = time.perf_counter()
     out = jax.block_until_ready(fn(*args))
-    return out, time.perf_counter() - tic
-
-
-def run(bench: Benchmark) -> dict:
-    config = TrainConfig(
-        env_name=bench.env_name,
-        num_envs=bench.num_envs,
-        num_timesteps=bench.num_envs * bench.unroll_length * (bench.iterations + 1),
-        seed=bench.seed,
-        ppo=PPOConfig(unroll_length=bench.unroll_length),
-    )
-    wall = time.perf_counter()
-    trainer, setup_s = _timed(loop.make_trainer, config)
-    start, init_s = _timed(loop.fresh_start, trainer)
-    key = jax.random.PRNGKey(bench.seed)
-    env_state, reset_s = _timed(trainer.reset, jax.random.split(key, bench.num_envs))
-
-    tic = time.perf_counter()
-    compiled = trainer.iteration.lower(start.state, env_state).compile()
-    compile_s = time.perf_counter() - tic
-
-    state = start.state
-    (state, env_state, _), first_s = _timed(compiled, state, env_state)
+    first = time.perf_counter() - tic
     times = []
-    for _ in range(bench.iterations):
-        (state, env_state, metrics), seconds = _timed(compiled, state, env_state)
-        times.append(seconds)
-    result = {
-        "device": f"{jax.device_count()} x {jax.devices()[0].device_kind}",
-        "platform": jax.devices()[0].platform,
-        "jax": jax.__version__,
-        "python": platform.python_version(),
-        "env": bench.env_name,
-        "num_envs": bench.num_envs,
-        "unroll_length": bench.unroll_length,
-        "iterations": bench.iterations,
-        "substeps": bench.substeps,
-        "setup_s": setup_s,
-        "init_s": init_s,
-        "reset_s": reset_s,
-        "compile_s": compile_s,
-        "first_iteration_s": first_s,
-        "iteration_s_mean": float(np.mean(times)),
-        "iteration_s_min": float(np.min(times)),
-    }
-    policy_steps = bench.num_envs * bench.unroll_length
-    result["policy_steps_per_s"] = policy_steps / result["iteration_s_mean"]
-    result["physics_steps_per_s"] = result["policy_steps_per_s"] * bench.substeps
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - tic)
+    return first, float(np.mean(times)), out
 
-    if bench.measure_collect:
-        ppo = config.ppo
 
+def bench(num_envs: int, args: Args) -> dict:
+    config = TrainConfig(
+        num_envs=num_envs, seed=args.seed, env_kwargs=_pairs(args.env_kwargs),
+        num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
+        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=args.num_minibatches),
+    )
+    tic = time.perf_counter()
+    trainer = loop.make_trainer(config)
+    setup_s = time.perf_counter() - tic
+    env_config = trainer.base_env.unwrapped.config
+    substeps = int(env_config.n_substeps)
+    steps = num_envs * args.unroll_length  # env steps per iteration
+    start = loop.fresh_start(trainer)
+    env_state = trainer.reset(jax.random.split(jax.random.PRNGKey(args.seed), num_envs))
+    out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
+           "sim_dt": float(env_config.sim_dt), "solver_iterations": int(env_config.solver_iterations),
+           "setup_s": round(setup_s, 2)}
+
+    def rates(name: str, seconds: float, first: float) -> None:
+        out[name] = {"seconds": round(seconds, 5), "first_call_s": round(first, 2),
+                     "env_steps_per_s": round(steps / seconds),
+                     "physics_steps_per_s": round(steps * substeps / seconds)}
+
+    # The iteration as training runs it (its buffers are donated: thread the state through).
+    carry = [start.state, env_state]
+
+    def iterate():
+        carry[0], carry[1], metrics = trainer.iteration(carry[0], carry[1])
+        return metrics
+
+    first, mean, _ = _timed(iterate, repeats=args.iterations)
+    rates("iteration", mean, first)
+
+    # The training loop's own per-iteration work on top (metrics to the host each iteration).
+    run = loop.run(trainer, loop.Start(state=loop.host_copy(carry[0])))
+    next(run)  # its reset and a first iteration, untimed
+    seconds = [next(run).seconds for _ in range(args.iterations)]
+    rates("loop", float(np.mean(seconds)), 0.0)
+    run.close()
+
+    state, env_state, ppo = carry[0], carry[1], config.ppo
+    phases = not args.phases_at or num_envs in args.phases_at
+    if phases:
         def collect(state, env_state):
-            policy = rollout.make_behaviour_policy(
-                trainer.networks, state.params, state.normalizer, ppo
-            )
-            env_state, data = rollout.collect(
-                trainer.env, env_state, policy, state.key, ppo.unroll_length
-            )
+            policy = rollout.make_behaviour_policy(trainer.networks, state.params, state.normalizer, ppo)
+            env_state, data = rollout.collect(trainer.env, env_state, policy, state.key, ppo.unroll_length)
             return env_state, data.reward
 
-        tic = time.perf_counter()
-        collect_c = jax.jit(collect).lower(state, env_state).compile()
-        result["collect_compile_s"] = time.perf_counter() - tic
-        collect_times = []
-        for _ in range(bench.iterations):
-            (env_state, _), seconds = _timed(collect_c, state, env_state)
-            collect_times.append(seconds)
-        result["collect_s_mean"] = float(np.mean(collect_times))
-        result["update_s_mean_estimate"] = result["iteration_s_mean"] - result["collect_s_mean"]
-        result["collect_policy_steps_per_s"] = policy_steps / result["collect_s_mean"]
-        result["collect_physics_steps_per_s"] = (
-            result["collect_policy_steps_per_s"] * bench.substeps
-        )
-    result["final_step_reward"] = float(metrics["step/reward"])
-    result["wall_s"] = time.perf_counter() - wall
-    return result
+        first, mean, _ = _timed(jax.jit(collect), state, env_state, repeats=args.iterations)
+        rates("collect", mean, first)
+        out["update"] = {"seconds": round(out["iteration"]["seconds"] - mean, 5)}
+
+        action = jnp.zeros((num_envs, trainer.action_size))
+
+        def env_only(env_state):
+            body = lambda s, _: (trainer.env.step(s, action), None)  # noqa: E731
+            return jax.lax.scan(body, env_state, None, ppo.unroll_length)[0].reward
+
+        first, mean, _ = _timed(jax.jit(env_only), env_state, repeats=args.iterations)
+        rates("env", mean, first)
+
+        walker = evaluate.make_walk_evaluator(trainer)
+        if walker is not None:
+            tic = time.perf_counter()
+            evaluate.walk(walker, state, jax.random.PRNGKey(0))
+            first = time.perf_counter() - tic
+            tic = time.perf_counter()
+            evaluate.walk(walker, state, jax.random.PRNGKey(1))
+            out["walk_eval"] = {"seconds": round(time.perf_counter() - tic, 3), "first_call_s": round(first, 2)}
+        with tempfile.TemporaryDirectory() as tmp:
+            meta = checkpoint.make_meta(trainer, 1, steps, 0.0)
+            tic = time.perf_counter()
+            checkpoint.save(tmp, 1, state, meta, keep=1)
+            out["checkpoint"] = {"seconds": round(time.perf_counter() - tic, 3)}
+    # The ceiling: raw mjx.step on the same randomized model batch (the env's own model and
+    # in_axes from its training_env) and solver options, constant ctrl.
+    venv = trainer.env.env  # EpisodeStatsWrapper -> the env's training_env
+    data = env_state.pipeline_state
+
+    def raw_one(m, d):
+        body = lambda d, _: (mjx.step(m, d), None)  # noqa: E731
+        return jax.lax.scan(body, d, None, ppo.unroll_length * substeps)[0]
+
+    raw = jax.jit(lambda d: jax.vmap(raw_one, in_axes=(venv.in_axes, 0))(venv.model, d).qpos)
+    first, mean, _ = _timed(raw, data, repeats=args.iterations)
+    rates("raw_mjx", mean, first)
+    raw_rate = out["raw_mjx"]["physics_steps_per_s"]
+    for name in ("iteration", "loop", "collect", "env"):
+        if name in out:
+            out[name]["fraction_of_raw"] = round(out[name]["physics_steps_per_s"] / raw_rate, 4)
+    if phases:
+        total = out["iteration"]["seconds"]
+        out["shares"] = {  # of one iteration
+            "physics (raw mjx.step)": round(out["raw_mjx"]["seconds"] / total, 4),
+            "env beyond physics (law, observation, reward, resets)":
+                round((out["env"]["seconds"] - out["raw_mjx"]["seconds"]) / total, 4),
+            "behaviour policy in the rollout": round((out["collect"]["seconds"] - out["env"]["seconds"]) / total, 4),
+            "update (GAE, SGD, normaliser)": round(out["update"]["seconds"] / total, 4),
+        }
+
+    return out
 
 
-def main() -> None:
-    bench = tyro.cli(Benchmark)
-    result = run(bench)
-    text = json.dumps(result, indent=2)
-    print(text)
-    output = pathlib.Path(bench.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(text + "\n")
+def main(args: Args) -> dict:
+    results = {}
+    payload = {"benchmark": "train", "args": dataclasses.asdict(args), "device": device_info(),
+               "results": results}
+    for n in args.num_envs:  # written after each size: a run cut by its limit keeps what finished
+        results[str(n)] = bench(n, args)
+        write_json(args.out, payload)
+    return payload
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))
