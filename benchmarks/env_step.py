@@ -104,7 +104,7 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     for k in args.legged_gym_dt:  # policy steps per second: 4 physics steps of 5 ms against 20 of 1 ms
         rate = out[f"pd_5ms_iter{k}"]["policy_steps_per_s"]
         out[f"pd_5ms_iter{k}_vs_pd_policy_steps"] = round(rate / out["pd"]["policy_steps_per_s"], 4)
-    for k in args.solver_iterations:  # a converged contact solve's cost (benchmarks/solver_convergence.py)
+    for k in args.solver_iterations:  # a converged contact solve's cost (studies/solver_convergence.py)
         out[f"pd_iter{k}_vs_pd"] = round(out[f"pd_iter{k}"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
     return out
 

@@ -1,6 +1,6 @@
 """Benchmark: the robot-side numpy runtime on the CPU, per call, against the 1 kHz / 50 Hz budgets.
 
-    python -m benchmarks.numpy_runtime --out benchmarks/results/numpy_runtime_cpu.json
+    python -m benchmarks.numpy_runtime --out benchmarks/results/numpy_runtime/numpy_runtime_cpu_2026-12-15.json
     python -m benchmarks.numpy_runtime --policy policy.npz        (an exported file; default random weights)
 
 Times, one call at a time as a robot loop makes them (one robot, unbatched): the RL2AC step
@@ -129,7 +129,8 @@ def main(args: Args) -> dict:
     assert "jax" not in sys.modules, "the numpy runtime imported jax"
     payload = {
         "benchmark": "numpy_runtime", "args": dataclasses.asdict(args), "budget": budget, "results": results,
-        "device": {"cpu": cpu_name(), "cpu_count": os.cpu_count(),
+        "device": {"platform": "cpu", "device_kind": cpu_name(), "cpu": cpu_name(), "cpu_count": os.cpu_count(),
+                   "jax": None, "mujoco": None,
                    "python": platform.python_version(), "numpy": np.__version__,
                    "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}},
         "policy": policy.meta.get("source", ""),

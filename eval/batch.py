@@ -5,8 +5,8 @@ disturbance (data,
 envs/a1/disturbance.py), its fixed command (vx, vy, yaw rate), its adapt flag (False: the law's
 compensation is off, so the robot runs the PD law of Eq. 2 exactly, Section VI's Original /
 Baseline; True: Proposed, Eq. 15), the per-robot settings of its law (RL2AC: kappa of Eq. 12,
-lambda0 and k0 of Eq. 14) and its terrain tile. `build` stacks rows into a Batch (DESIGN.md's
-`(model, in_axes)` pattern): the disturbances [B], the mjx.Model with each robot's payload and
+lambda0 and k0 of Eq. 14) and its terrain tile. `build` stacks rows into a Batch (the
+`(model, in_axes)` pattern: only the batched model fields carry a robot axis): the disturbances [B], the mjx.Model with each robot's payload and
 its in_axes, the reset keys [B, 2], commands [B, 3], adapt flags [B], the law's Params with the
 per-robot fields [B] and their vmap axes, and the tiles [B, 2]. eval/sweeps.py and
 eval/mechanism.py both build their batches here; eval/programs.py compiles the programs that

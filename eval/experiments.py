@@ -47,7 +47,7 @@ def heavy_load():
     s = PAPER_SETTINGS["heavy_load"]
     # The paper gives κ, λ0 and k0 but not Γ(0); with Γ0 = 1 K̂ rises over about a second and the
     # shipped policy falls at 0.3 s in both modes. FAST_START_19KG starts Γ just below a larger
-    # bound (not the paper's setting; benchmarks/heavy_load_fast_start.py, RESULTS.md). Its
+    # bound (not the paper's setting; studies/heavy_load_fast_start.py, RESULTS.md). Its
     # Baseline is payload_19kg's (PD does not depend on RL2AC's settings): Proposed only.
     return [_nominal(), sweeps.Condition("payload_19kg", D.payload(19.0), settings=s, value=19.0),
             sweeps.Condition("payload_19kg_fast_start", D.payload(19.0), settings={**s, **FAST_START_19KG},
@@ -90,7 +90,7 @@ def leg_torque():
     s = PAPER_SETTINGS["leg_torque"]
     # From the reset, and from 1 s on, when the robot is walking (the paper does not say which).
     # And with the hip part mirrored (+10.3 Nm): the paper describes an inward movement of the RF
-    # leg; on our FR (hip axis +x) -10.3 Nm swings the foot outward (benchmarks/leg_torque_variants.py).
+    # leg; on our FR (hip axis +x) -10.3 Nm swings the foot outward (studies/leg_torque_variants.py).
     return [_nominal(), sweeps.Condition("rf_torque", D.leg_torque("FR"), settings=s),
             sweeps.Condition("rf_torque_from_1s", D.leg_torque("FR", onset=LEG_TORQUE_ONSET), settings=s),
             sweeps.Condition("rf_torque_hip_mirrored", D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), settings=s)]
@@ -233,7 +233,7 @@ def gain_sweep():
 def gamma0(k0: float, start: str) -> float:
     """Γ0 of a grid point: "slow", the paper's implicit Γ(0) = 1 (K̂ then rises over about a second
     under 19 kg); "fast", just below the bound k0 (Eq. 14 needs ‖Γ0‖ < k0), so adaptation runs near
-    full rate from the first substep (benchmarks/heavy_load_fast_start.py)."""
+    full rate from the first substep (studies/heavy_load_fast_start.py)."""
     if start == "slow":
         return min(1.0, 0.5 * k0)
     if start == "fast":
@@ -298,7 +298,7 @@ def _grid_key(settings: dict) -> tuple[float, float, float, float]:
 
 def leakage_sweep():
     """A κ × λ0 × k0 × σ grid over the paper's 10 s: Eq. (12)'s K̂ drifts for as long as a robot walks
-    (benchmarks/k_hat_drift.py), and a leakage σ (σ-modification, `Params.sigma`; not in the paper)
+    (studies/k_hat_drift.py), and a leakage σ (σ-modification, `Params.sigma`; not in the paper)
     settles it. Does one leaky setting track under every disturbance and leave the undisturbed
     robot alone? The 4 s gain sweep cannot tell: the drift shows after it ends."""
     conds = []

@@ -35,6 +35,21 @@ def device_info() -> dict:
     }
 
 
+def host_info() -> dict:
+    """The machine of a result that runs without JAX (native MuJoCo, numpy): platform "cpu" and
+    the versions that matter, in device_info's keys."""
+    return {
+        "platform": "cpu",
+        "device_kind": platform.processor() or platform.machine(),
+        "device_count": 1,
+        "jax": None,
+        "mujoco": _version("mujoco"),
+        "mujoco_mjx": None,
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+    }
+
+
 def device_label(info: dict) -> str:
     """'NVIDIA H200 (gpu, jax 0.11.2, mujoco-mjx 3.17.0)' or 'CPU, 2 cores (jax 0.10.2, mujoco-mjx
     4.2.0)': the card line of a table.md."""

@@ -50,6 +50,7 @@ import jax
 import numpy as np
 from flax import struct
 
+from envs.a1 import constants as a1_constants
 from envs.a1 import contact as contact_lib
 from envs.a1 import disturbance as D
 from envs.a1 import model as a1_model
@@ -201,7 +202,7 @@ PAPER = ("qualitative only: in stance q does not track a while in swing it does 
          "τ_e = Kp(a − q) 'can well approximate' normalized τ_m = JᵀF under every command (Fig. 3); "
          "Eq. (7) Δτ ≈ K_u(a − q_r) is assumed, not measured")
 METHOD = dict(
-    tau_e="Kp (a - q), Kp = 20 (nominal actuator), sampled after each 50 Hz policy step",
+    tau_e=f"Kp (a - q), Kp = {a1_constants.KP:g} (the env's, nominal actuator), sampled after each 50 Hz policy step",
     tau_m="-sum_c J_c^T f_c: f_c ground force on the foot (mjx support.contact_force), J_c translational "
           "Jacobian of the contact point on the foot body w.r.t. qvel[6:18] (mjx support.jac); the joint "
           "torque that holds the contact force (static stance: Kp(a-q) - Kd qd = tau_m + qfrc_bias)",

@@ -24,7 +24,8 @@ def run_demo(args) -> dict:
             e = res[mode]["steady_err"].mean(0)
             rows.append({"condition": f"plant_{variant}", "mode": mode, "num_robots": len(d), "steady_err": e.tolist()})
             table.append(f"| {variant} | {mode} | {' / '.join(f'{x:.4f}' for x in e)} |")
-    io.write_json(out / "results.json", {"experiment": "plant", "rows": rows, "settings": {"seconds": seconds}})
+    io.write_json(out / "results.json", {"experiment": "plant", "rows": rows,
+                                                  "settings": {"seconds": seconds, "device": io.device_info()}})
     t = np.arange(traces["diagonal"]["baseline"]["err"].shape[1]) * 1e-3
     cols = [(v, m, j) for v in traces for m in ("baseline", "proposed") for j in range(3)]
     io.write_csv(out / "plant_errors.csv", ["t"] + [f"{v}_{m}_joint{j}" for v, m, j in cols],

@@ -1,7 +1,7 @@
 """The evaluation's jitted programs, built once per process and keyed by all that changes them.
 
-A Program is the jitted batched reset (PITFALLS.md: jit the batched reset before its output feeds
-another jit) and the jitted rollout (eval/rollout.py, Algorithm 1 at 50 Hz / 1 kHz) for one
+A Program is the jitted batched reset (jit the batched reset before its output feeds another jit:
+an unjitted batched reset runs op by op) and the jitted rollout (eval/rollout.py, Algorithm 1 at 50 Hz / 1 kHz) for one
 batch. What a program closes over, and therefore its cache key:
 
 - the env's whole EnvConfig (frozen, hashable: law, variant, terrain, actuator randomization,

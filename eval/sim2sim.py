@@ -276,6 +276,7 @@ def main(argv=None) -> int:
           f"(x{s['real_time_factor']:.1f} real time); policy step {s['policy_step_us']:.0f} us, "
           f"controller step {s['controller_step_us']:.1f} us (numpy runtime, in the loop)")
     if args.out:
+        payload["settings"].setdefault("device", io.host_info())
         io.write_json(args.out, payload)
         print(f"wrote {args.out}")
     return 0

@@ -11,7 +11,7 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
    gradient is averaged over robots and over steps. The gradient is the pathwise one
    (`--tune-method ad`, reverse mode through the rollout) or that of the loss smoothed over theta
    (`es`: antithetic perturbations, forward rollouts only), which contact's jumps in the loss do
-   not fool (eval/tune_loss.py; benchmarks/tune_reliability.py).
+   not fool (eval/tune_loss.py; studies/tune_reliability.py).
 2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
    by the same loss, forward only, on the first step's training robots; the lowest wins. The
    points run as one program, vmapped in batches of about GRID_ROBOTS robots (`lax.map`).
@@ -338,7 +338,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
                      "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed,
                      "start": start, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
                      "validation_seed": seed + VALIDATION_SEED_OFFSET, "variant": variant,
-                     "device": jax.devices()[0].device_kind},
+                     "device": io.device_info()},
     }
     io.write_json(out / "results.json", payload)
     t0 = time.perf_counter()
@@ -378,7 +378,7 @@ def report(payload: dict) -> list[str]:
              f"{s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
              f"(gradient {_method(s)}, from the {s.get('start', 'paper')} settings, seed {s['seed']}, window "
              f"{s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
-             f"{s['held_out_seed']}. Device: {s['device']}."]
+             f"{s['held_out_seed']}. Device: {io.device_label(s['device']) if isinstance(s['device'], dict) else s['device']}."]
     sel = payload.get("selection")
     if sel is not None:  # older results.json files have no selection
         which = "the start" if sel["step"] == 0 else ("Adam's last" if sel["step"] == sel["of"] - 1

@@ -24,7 +24,7 @@ touching down a millisecond earlier is a jump in the force, and over a longer ho
 the loss): `window` cuts the horizon into truncated windows (the state's gradient is stopped
 between them; the settings' is not), and `es_gradient` estimates the gradient of the loss
 smoothed over theta (antithetic Gaussian perturbations, forward rollouts only), which sees the
-jumps that a pathwise gradient misses (benchmarks/tune_reliability.py measures both).
+jumps that a pathwise gradient misses (studies/tune_reliability.py measures both).
 """
 
 from __future__ import annotations

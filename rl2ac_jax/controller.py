@@ -12,7 +12,7 @@ action ``a`` and the CENet's reference ``q_ref`` (= q_r) held fixed over the pol
                                                            sigma = 0 in the paper, see Params)
     tau     = stance * K_hat^T phi + Kp (a - q) - Kd qd    (Eq. 15 = Eq. 9)
 
-The gain is stepped in information form (DESIGN.md): with c = 1 - dt lambda > 0 the new P is
+The gain is stepped in information form: with c = 1 - dt lambda > 0 the new P is
 c P + dt phi phi^T, an SPD matrix plus a PSD one, so Gamma stays symmetric positive definite, and
 its norm cannot pass k0 because lambda -> 0 as |Gamma| -> k0 (exactly when dt lambda0 <= 1 and
 |Gamma0| < k0). An Euler step on Gamma itself loses definiteness under strong excitation.

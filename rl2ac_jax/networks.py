@@ -5,7 +5,7 @@
             about 1% of the first steps with a reward above the only_positive clip);
             the mean's output layer starts at 0.01 x LeCun-normal, so the first actions are
             q_default + noise (Andrychowicz et al. 2021, "What matters in on-policy RL", and
-            brax / purejaxrl's small policy heads; benchmarks/init_policy.py measures why)
+            brax / purejaxrl's small policy heads; studies/init_policy.py measures why)
     critic  [o_t (45), privileged (P)]     ─(512, 256, 128) ELU─► V [scalar]
 
 The critic's privileged input is the env's obs["privileged"]: true v_t (3), the disturbance
@@ -34,7 +34,7 @@ class ActorCriticConfig:
     critic_hidden: tuple[int, ...] = (512, 256, 128)
     # Initial action std. legged_gym's 1.0 makes the noise's own penalties exceed the tracking
     # terms on ~99% of steps, so the clipped reward is ~0 and PPO has no signal; 0.5: 55%
-    # (benchmarks/init_policy.py, RESULTS.md).
+    # (studies/init_policy.py, RESULTS.md).
     init_std: float = 0.5
     # Scale of the actor's output-layer init (1: flax's LeCun normal). At 1 the initial mean is a
     # random function of o_t and of the sampled latent z_t: rms 0.43, changing by 0.57 per step.

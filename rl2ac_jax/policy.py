@@ -26,7 +26,7 @@ from rl2ac_jax.checkpoint_io import CheckpointError
 from rl2ac_jax.cenet import CENet, CENetConfig, CENetOutput
 from rl2ac_jax.networks import Actor, ActorCriticConfig, make_actor
 
-# The shipped, trained policy (DESIGN.md: checkpoints/ holds it).
+# The shipped, trained policy (checkpoints/ holds it).
 DEFAULT_CHECKPOINT = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "rl2ac_a1"
 # the rough-terrain policy (issue 12), the default of the experiments on terrain once shipped
 ROUGH_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl2ac_a1_rough")
@@ -109,8 +109,42 @@ def forward(
     return actor.apply(actor_params, state, v_hat, z), out
 
 
+def stack(policies: Sequence[Policy]) -> Policy:
+    """P policies of the same networks as one Policy whose arrays have a leading axis [P]
+    (e.g. the snapshots of one training run): `act` then runs policy p on the p-th of P equal,
+    consecutive blocks of the robots. Raises ValueError for policies of other networks."""
+    if not policies:
+        raise ValueError("stack: no policies")
+    first = policies[0]
+    static = lambda p: (p.cenet, p.actor, p.obs_clip, p.oracle_velocity)  # noqa: E731
+    for i, p in enumerate(policies[1:], 1):
+        if static(p) != static(first) or jax.tree.structure(p) != jax.tree.structure(first) or any(
+                a.shape != b.shape for a, b in zip(jax.tree.leaves(p), jax.tree.leaves(first))):
+            raise ValueError(f"stack: policy {i} has other networks or settings than policy 0; "
+                             "stack only snapshots of one run")
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *policies)
+
+
+def num_stacked(policy: Policy) -> int:
+    """P of a stacked Policy (`stack`), 0 for a single one."""
+    return int(policy.q_default.shape[0]) if policy.q_default.ndim == 2 else 0
+
+
 def act(policy: Policy, obs: Mapping[str, jax.Array]) -> PolicyOutput:
-    """The deterministic policy step; obs holds at least "state" [..., 45], "history" [..., 225]."""
+    """The deterministic policy step; obs holds at least "state" [..., 45], "history" [..., 225].
+
+    A stacked policy (`stack`, P policies) takes obs [B, ...] with B = P n: robots p n .. (p+1) n - 1
+    are run by policy p.
+    """
+    P = num_stacked(policy)
+    if P:
+        blocks = jax.tree.map(lambda x: x.reshape((P, x.shape[0] // P) + x.shape[1:]), dict(obs))
+        out = jax.vmap(_act)(policy, blocks)
+        return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), out)
+    return _act(policy, obs)
+
+
+def _act(policy: Policy, obs: Mapping[str, jax.Array]) -> PolicyOutput:
     nobs = normalize(obs, policy.obs_mean, policy.obs_std, policy.obs_clip)
     noise = jnp.zeros(nobs["history"].shape[:-1] + (policy.cenet.config.latent_size,))
     (loc, _), out = forward(

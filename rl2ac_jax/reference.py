@@ -4,7 +4,7 @@ The CENet's q_r head (paper, Sec. III-B) estimates the joint positions at the ne
 20 ms ahead. A 1 kHz law that compares q with that q_r in stance compares it with where the
 stance leg will be after 20 ms more of its sweep: q_r - q carries a bias of one sign, in the
 direction of travel, with no disturbance at all (RESULTS.md, "the q_r lead",
-`benchmarks/qref_lead.py`). Referenced to it, an integral of the error turns into extra propulsion.
+`studies/qref_lead.py`). Referenced to it, an integral of the error turns into extra propulsion.
 
 The prediction made one policy step earlier, q_r[k-1], was for the start of step k. Within step
 k the reference at time t_k + tau, when the law is handed q, is the straight line between the

@@ -218,7 +218,7 @@ def test_network_config_rejects_bad_values():
 
 def test_a_fresh_actor_acts_near_the_default_pose():
     """init_output_scale 0.01 (the default): the initial mean is ~0 whatever o_t and z_t are;
-    at 1 (flax's plain LeCun init) it is a random function of them (benchmarks/init_policy.py)."""
+    at 1 (flax's plain LeCun init) it is a random function of them (studies/init_policy.py)."""
     k_init, k_obs = jax.random.split(jax.random.PRNGKey(3))
     obs, v_hat, z = (jax.random.normal(k, (256, n)) for k, n in
                      zip(jax.random.split(k_obs, 3), (OBS, 3, LATENT)))

@@ -1,9 +1,9 @@
-"""benchmarks/k_hat_drift.py's per-joint readout (Eq. 15: comp = stance * K_hat * phi), on a
+"""studies/k_hat_drift.py's per-joint readout (Eq. 15: comp = stance * K_hat * phi), on a
 hand-made Group: no rollout."""
 
 import numpy as np
 
-from benchmarks import k_hat_drift
+from studies import k_hat_drift
 from eval import sweeps
 
 

@@ -226,10 +226,10 @@ def test_experiment_end_to_end(tmp_path):
 
 
 def test_qref_lead_splits_the_error_into_prediction_and_half_step():
-    """benchmarks.qref_lead on made-up records: a joint sweeping at a constant rate with a perfect
+    """studies.qref_lead on made-up records: a joint sweeping at a constant rate with a perfect
     q_r (q_ref[t] = q[t]) shows e_mid = the half step and no prediction error; swing samples and
     the first t0 samples are left out."""
-    from benchmarks.qref_lead import lead_stats
+    from studies.qref_lead import lead_stats
 
     T, B = 20, 2
     t = np.arange(T, dtype=float)[:, None, None]

@@ -296,9 +296,9 @@ def test_bad_terrain_config_is_a_one_line_value_error(kwargs, match):
 
 
 def test_heading_commands_let_a_perfect_tracker_climb_the_curriculum():
-    """benchmarks/curriculum_commands: under yaw-rate commands a perfect tracker walks circles
+    """studies/curriculum_commands: under yaw-rate commands a perfect tracker walks circles
     and is demoted in about a third of its episodes; heading commands walk it off its tile."""
-    from benchmarks import curriculum_commands as cc
+    from studies import curriculum_commands as cc
 
     rng = np.random.default_rng(0)
     yaw_rate, heading = cc.episode("yaw_rate", 2000, rng), cc.episode("heading", 2000, rng)

@@ -74,7 +74,7 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
     termination/<rule> are the fractions of the finished episodes that ended in a fall / by that
     rule (the env's 0/1 metrics, summed over an episode); step/reward is the mean per-step
     reward of the whole unroll, step/reward_positive the share of its steps with a reward > 0:
-    under only_positive clipping the others carry no signal (benchmarks/reward_at_init.py: at
+    under only_positive clipping the others carry no signal (studies/reward_at_init.py: at
     the initial action std of 1.0 about 2% of steps do). terrain/level (envs with a
     "terrain_level" metric) is the mean difficulty level of all robots over the unroll, the
     curriculum's progress as legged_gym logs it; terrain/level/<type> the same over the robots

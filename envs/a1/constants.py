@@ -46,7 +46,7 @@ CALF_RANGE = (-2.69653369433, -0.916297857297)
 TORQUE_LIMIT = 33.5
 # PD gains. legged_gym's A1 config has Kp 20, Kd 0.5 (control.stiffness / damping); with Table II's
 # Kp and motor-strength factors (down to 0.9 x 0.9) and +2 kg, Kp 20 buckles the randomized A1's
-# legs under random actions (10 of 32 robots; 22: 4; 25-35: none; /work/shared/PITFALLS.md) and
+# legs under random actions (10 of 32 robots buckled at Kp 20, 4 at 22, none at 25-35) and
 # the 20-Kp env did not train. Kp 30 puts the randomized floor (30 x 0.81 = 24.3) at the measured
 # edge of 25; Kd 0.75 keeps legged_gym's ratio alpha = Kp / Kd = 40 (RL2AC's Eq. 10 uses alpha).
 KP = 30.0
@@ -70,7 +70,8 @@ FOOT_RADIUS = 0.02
 # Trunk height of the "home" keyframe, m: lowest (front) feet just touch the floor at Q_DEFAULT
 # with the trunk level (rear feet are 8.7 mm up and settle within ~0.1 s).
 HOME_HEIGHT = 0.3024
-# Simulation step, s (a1.xml <option timestep>), and substeps per 50 Hz policy step (DESIGN.md).
+# Simulation step, s (a1.xml <option timestep>), and substeps per 50 Hz policy step: the
+# paper's 1 kHz adaptive loop runs once per substep.
 SIM_DT = 0.001
 N_SUBSTEPS = 20
 

@@ -1,4 +1,4 @@
-"""Disturbances as data (DESIGN.md): one pytree per robot, covering Sections VI-VII.
+"""Disturbances as data: one pytree per robot, covering Sections VI-VII.
 
 A sweep is a batch of these (`stack`). Model-level parts (the payload) change the mjx.Model
 (`batch_model`, the (model, in_axes) pattern); step-level parts (joint torques, friction, motor

@@ -130,7 +130,7 @@ class EnvConfig:
     action_clip: float = 10.0
     # Command ranges, sampled per episode: legged_gym's +-1 on every axis. Narrower ranges (the
     # paper's experiments walk forward at 0.1-0.5 m/s) make standing still earn 57% of what perfect
-    # tracking earns, against 28% here (benchmarks/standing_reward.py): a trap for PPO.
+    # tracking earns, against 28% here (studies/standing_reward.py): a trap for PPO.
     command_x: tuple[float, float] = (-1.0, 1.0)  # m/s
     command_y: tuple[float, float] = (-1.0, 1.0)  # m/s
     command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
@@ -166,7 +166,7 @@ class EnvConfig:
     # Contact solver: Newton, 3 iterations / 5 line-search steps (the XML's). With impratio 100, one
     # iteration is not converged in a gait: a scripted trot in MJX then walks at 0.07 m/s instead
     # of 0.19 and earns half its reward (in MuJoCo C it walks the wrong way round); 3 iterations
-    # match 10 within 0.01 m/s (benchmarks/solver_convergence.py).
+    # match 10 within 0.01 m/s (studies/solver_convergence.py).
     solver_iterations: int = 3
     ls_iterations: int = 5
     # Friction-cone impedance ratio (the XML's 100, as Menagerie's A1: PD-standing feet hold). With

@@ -233,14 +233,16 @@ def _payload_batch(mjx_model, mass, offset, com_shift):
 
 
 def payload_batch(mjx_model: mjx.Model, mass: jax.Array, offset: jax.Array, com_shift=None):
-    """Batched payload (and optional CoM shift) over robots, jitted (PITFALLS.md: jit batched calls).
+    """Batched payload (and optional CoM shift) over robots, jitted (unjitted, the batched
+    model update is dispatched op by op, which is slow on the CPU).
 
     Args:
       mass: [B] kg; offset: [B, 3] m; com_shift: optional [B, 3] m, applied after the payload.
 
     Returns:
       (model, in_axes): the model with only PAYLOAD_FIELDS batched ([B, ...]) and the matching
-      in_axes pytree, for `jax.vmap(step, in_axes=(in_axes, 0, ...))` (DESIGN.md). Call this
+      in_axes pytree, for `jax.vmap(step, in_axes=(in_axes, 0, ...))`: only the batched fields carry a
+      robot axis, the rest of the model is shared. Call this
       outside jit (in_axes must stay Python ints/None).
     """
     mass = jnp.asarray(mass, jnp.float32)

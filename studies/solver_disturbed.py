@@ -1,11 +1,11 @@
 """Benchmark: do the sweeps' results hold at a converged contact solve? (MJX; on a 2-core CPU 382 s
 at 3:5 and 780 s at 10:20 for five conditions x four modes at 8 robots x 10 s, measured 2026-12-21)
 
-    python -m benchmarks.solver_disturbed --solvers 3:5 10:20 --num-robots 8 --seconds 5 \
+    python -m studies.solver_disturbed --solvers 3:5 10:20 --num-robots 8 --seconds 5 \
         --out benchmarks/out/solver_disturbed.json
 
 The env solves contact with 3 Newton iterations and 5 line-search steps (EnvConfig). That was
-checked on an open-loop trot (benchmarks/solver_convergence.py: 3 iterations within 0.012 m/s of
+checked on an open-loop trot (studies/solver_convergence.py: 3 iterations within 0.012 m/s of
 10). Under a disturbance a compensator can add up to its bound (15 Nm for the DOB) to the PD, and
 after one such policy step (at w_c 30) MJX at 3 iterations and MuJoCo C part by 0.14 rad/s
 (tests/test_numpy_runtime.py). This runs the shipped policy with PD and the compensators at their
@@ -26,7 +26,7 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reference_now import TABLE
+from studies.reference_now import TABLE
 from eval import policies, sweeps
 from rl2ac_jax import laws as laws_lib
 from rl2ac_jax.controller import PAPER_SETTINGS

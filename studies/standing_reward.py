@@ -1,6 +1,6 @@
 """Benchmark (issue 11): what standing still earns of the tracking reward, by command range.
 
-    python -m benchmarks.standing_reward --out benchmarks/results/standing_reward_2026-12-15.json
+    python -m studies.standing_reward --out benchmarks/results/training_setup/standing_reward_cpu_2026-12-15.json
 
 Table I's tracking terms are w exp(-|v - cmd|^2 / sigma) (sigma 0.25, w 1.0 linear, 0.5 yaw).
 A robot that stands (v = 0, w_z = 0) earns their expectation over the command distribution, which
@@ -80,7 +80,9 @@ def main(args: Args) -> dict:
             raise SystemExit(f"closed form {row['total_per_s']:.4f} and Monte Carlo "
                              f"{row['monte_carlo_total_per_s']:.4f} disagree for {name}")
         rows.append(row)
-    payload = {"benchmark": "standing_reward", "tracking_sigma": rewards.TRACKING_SIGMA,
+    from benchmarks._common import device_info
+
+    payload = {"benchmark": "standing_reward", "device": device_info(), "tracking_sigma": rewards.TRACKING_SIGMA,
                "w_lin": w_lin, "w_yaw": w_yaw, "rows": rows}
     write_json(args.out, payload)
     return payload

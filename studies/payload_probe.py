@@ -1,6 +1,6 @@
 """Benchmark: where the shipped policy stops carrying a payload, and how (MuJoCo C, CPU, seconds).
 
-    python -m benchmarks.payload_probe --payloads 0 5 10 15 19 --seconds 3 --out benchmarks/out/payload_probe.json
+    python -m studies.payload_probe --payloads 0 5 10 15 19 --seconds 3 --out benchmarks/out/payload_probe.json
 
 One robot per (payload, mode) in native MuJoCo at 1 ms (eval/native_a1.py, the numpy runtime;
 the same start for every run), command (0.5, 0, 0), Baseline (PD: adapt 0) and Proposed (RL2AC

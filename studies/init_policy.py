@@ -1,8 +1,8 @@
 """Benchmark (issue 11): the reward the trainer's own freshly initialised policy sees.
 
-    python -m benchmarks.init_policy --out benchmarks/results/init_policy_cpu.json
+    python -m studies.init_policy --out benchmarks/results/init_policy_cpu.json
 
-benchmarks/reward_at_init.py assumes a fresh policy acts as q_default + std * N(0, 1). The
+studies/reward_at_init.py assumes a fresh policy acts as q_default + std * N(0, 1). The
 trainer's behaviour policy (train/rollout.py) adds two things: the actor's mean is a random
 function of the normalised o_t, and, with `ppo.sample_latent`, of the CENet latent z = μ + σ ε,
 whose σ starts near 1, so that mean jumps from step to step like extra noise. This rolls that
@@ -22,7 +22,7 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reward_at_init import env_overrides
+from studies.reward_at_init import env_overrides
 from envs.a1.env import A1Env, training_env
 from rl2ac_jax.networks import ActorCriticConfig
 from train import loop, rollout

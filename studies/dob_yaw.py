@@ -1,7 +1,7 @@
 """Benchmark: why the DOB turns the robot left under the dumbbell on the right (MJX; on a 2-core CPU
 about 4 minutes at 8 robots x 10 s and two cut-offs, 6.5 at 32 robots and one)
 
-    python -m benchmarks.dob_yaw --num-robots 8 --seconds 10 --out benchmarks/out/dob_yaw.json
+    python -m studies.dob_yaw --num-robots 8 --seconds 10 --out benchmarks/out/dob_yaw.json
 
 Under the 3 kg dumbbell 0.3 m right of the base (Fig. 15-18) PD drifts right (yaw < 0), as in the
 paper, while the DOB at w_c 30 drifted left. Is that the DOB reacting to the dumbbell, or a turn

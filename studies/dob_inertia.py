@@ -1,7 +1,7 @@
 """Benchmark: is the DOB's nominal inertia J_n what slows the robot? (MJX; on a 2-core CPU about
 7 minutes for two conditions x four variants at 16 robots x 10 s)
 
-    python -m benchmarks.dob_inertia --only nominal,payload_10kg --variants baseline,dob,dob_j0,dob_j4 \
+    python -m studies.dob_inertia --only nominal,payload_10kg --variants baseline,dob,dob_j0,dob_j4 \
         --out benchmarks/out/dob_inertia.json
 
 The DOB (rl2ac_jax/dob.py) estimates d_hat = Q(s) (J_n s qd - tau_o), with J_n the diagonal of
@@ -30,7 +30,7 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reference_now import TABLE, stance_torque
+from studies.reference_now import TABLE, stance_torque
 from eval import policies, sweeps
 from rl2ac_jax.controller import PAPER_SETTINGS
 

@@ -1,6 +1,6 @@
 """Benchmark: what legged_gym's terrain curriculum does to a *perfect* tracker, per command mode.
 
-    python -m benchmarks.curriculum_commands --out benchmarks/results/curriculum_commands.json
+    python -m studies.curriculum_commands --out benchmarks/results/curriculum_commands.json
 
 A robot that tracks its command exactly (body-frame v_xy, yaw rate) is integrated in the plane
 over one episode, with the env's command sampling (EnvConfig ranges, resample every 10 s) in
@@ -67,7 +67,10 @@ def main(args: Args) -> dict:
     results = {mode: episode(mode, args.num_robots, rng) for mode in ("yaw_rate", "heading")}
     for mode, r in results.items():
         print(f"{mode:9s} promoted {r['promoted']:.3f} demoted {r['demoted']:.3f} kept {r['kept']:.3f}")
-    payload = {"benchmark": "curriculum_commands", "args": dataclasses.asdict(args), "results": results}
+    from eval.io import host_info
+
+    payload = {"benchmark": "curriculum_commands", "args": dataclasses.asdict(args), "device": host_info(),
+               "results": results}
     write_json(args.out, payload, echo=False)
     print(json.dumps(payload, indent=2))
     return payload

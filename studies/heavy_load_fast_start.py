@@ -1,6 +1,6 @@
 """Benchmark: does a faster-starting RL2AC catch the 19 kg payload before the legs fold? (MJX, CPU, minutes)
 
-    python -m benchmarks.heavy_load_fast_start --num-robots 16 --seconds 3 --out benchmarks/out/heavy_load_fast_start.json
+    python -m studies.heavy_load_fast_start --num-robots 16 --seconds 3 --out benchmarks/out/heavy_load_fast_start.json
 
 Under 19 kg (Section VI-A) the shipped policy falls at about 0.3 s with and without RL2AC, while
 K̂ rises over about a second (RESULTS.md). K̂'s rate is Γ φ (s + κ ε) (Eq. 12), and Γ starts at Γ0

@@ -1,6 +1,6 @@
 """Benchmark: which part of the paper's RF-leg torque (Section VI-B) fells the shipped policy (MJX, CPU, minutes).
 
-    python -m benchmarks.leg_torque_variants --num-robots 32 --seconds 4 --out benchmarks/out/leg_torque_variants.json
+    python -m studies.leg_torque_variants --num-robots 32 --seconds 4 --out benchmarks/out/leg_torque_variants.json
 
 The paper adds [-10.3, 4.82, 5.88] Nm to the RF leg's (hip, thigh, calf) and reports an "unnatural
 inward movement of RF leg". On our FR leg (hip axis +x, as in the URDF), -10.3 Nm about the hip

@@ -1,7 +1,7 @@
 """Benchmark: which part of integral_now slows the robot under a payload? (MJX; on a 2-core CPU about
 7 minutes for three conditions x three variants at 16 robots x 10 s)
 
-    python -m benchmarks.integral_channels --only nominal,payload_10kg,rf_torque_hip_mirrored \
+    python -m studies.integral_channels --only nominal,payload_10kg,rf_torque_hip_mirrored \
         --variants baseline,held,no_hip,leak_50ms --out benchmarks/out/integral_channels.json
 
 integral_now (rl2ac_jax/integral.py, error "q_ref_now") at Ki 100, tau_i,max 10, on the same
@@ -35,7 +35,7 @@ import numpy as np
 import tyro
 
 from benchmarks._common import device_info, write_json
-from benchmarks.reference_now import TABLE, stance_torque
+from studies.reference_now import TABLE, stance_torque
 from eval import batch, policies, sweeps
 from rl2ac_jax import integral, laws, pytree_params
 from rl2ac_jax.controller import PAPER_SETTINGS

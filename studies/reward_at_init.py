@@ -1,6 +1,6 @@
 """Benchmark (issue 11): the reward a freshly initialised policy sees, by its action noise.
 
-    python -m benchmarks.reward_at_init --kp 30 20 --stds 0 0.25 0.5 1 --out benchmarks/out/reward_at_init.json
+    python -m studies.reward_at_init --kp 30 20 --stds 0 0.25 0.5 1 --out benchmarks/out/reward_at_init.json
 
 A PPO policy starts with a mean near 0 and its initial action std (ActorCriticConfig.init_std,
 1.0 as legged_gym's). This runs that start: actions std * N(0, 1), Table II-randomized robots,

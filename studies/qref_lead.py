@@ -1,6 +1,6 @@
 """Benchmark: what q_r - q is in undisturbed stance, the error the integral law and the DOB act on (MJX, CPU, minutes).
 
-    python -m benchmarks.qref_lead --num-robots 8 --seconds 4 --out benchmarks/out/qref_lead.json
+    python -m studies.qref_lead --num-robots 8 --seconds 4 --out benchmarks/out/qref_lead.json
 
 The integral law (rl2ac_jax/integral.py) integrates q_ref - q in stance, and the DOB subtracts
 Kp (a - q_ref) from the measured torque; both assume q_ref - q is zero where the policy knows the

@@ -1,7 +1,7 @@
 """Benchmark: does the integral law overshoot the command because it removes the steady PD error?
 (MJX, CPU, about 2 minutes)
 
-    python -m benchmarks.integral_offset --num-robots 4 --seconds 4 --out benchmarks/out/integral_offset.json
+    python -m studies.integral_offset --num-robots 4 --seconds 4 --out benchmarks/out/integral_offset.json
 
 Undisturbed, the integral law walks faster than commanded (RESULTS.md, compensators). This runs
 PD and the integral law at its default on the same robots and prints, for the first robot after

@@ -1,7 +1,7 @@
 """Benchmark: is the q_r lead what makes the integral law and the DOB change the undisturbed gait?
 (MJX, CPU, about 15 minutes at the defaults)
 
-    python -m benchmarks.reference_now --num-robots 16 --seconds 10 --out benchmarks/out/reference_now.json
+    python -m studies.reference_now --num-robots 16 --seconds 10 --out benchmarks/out/reference_now.json
 
 Undisturbed, the integral law walks faster than commanded and the DOB slower (RESULTS.md,
 compensators). The CENet's q_r is the joint position expected at the *next* policy step, so on a

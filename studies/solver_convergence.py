@@ -1,6 +1,6 @@
 """Benchmark: does the env's contact solve (Newton, 1 iteration) converge in a dynamic gait?
 
-    python -m benchmarks.solver_convergence --out benchmarks/results/solver_convergence_cpu.json
+    python -m studies.solver_convergence --out benchmarks/results/solver_convergence_cpu.json
 
 MuJoCo C on the A1 MJCF, nominal robot, PD at 1 kHz (Kp 30, Kd 0.75) tracking an open-loop trot
 (diagonal pairs half a period apart, thigh -push cos(phase), calf lifted -0.5 max(sin(phase), 0),
@@ -10,7 +10,7 @@ push amplitudes. Converged settings agree with each other; a setting that does n
 a different gait. No GPU: MuJoCo C's solver is the one MJX mirrors (same Newton iteration).
 `--impratios 10 1` adds softer friction cones than the XML's 100 (which makes the solve harder).
 
-    python -m benchmarks.solver_convergence --engine mjx --solvers 1:5 2:5 3:5 10:20 --pushes -0.25
+    python -m studies.solver_convergence --engine mjx --solvers 1:5 2:5 3:5 10:20 --pushes -0.25
 
 `--engine mjx` runs the same trot as policy actions through the env itself (A1Env, nominal robot,
 no observation noise, command (0.5, 0, 0), 4 s, statistics after the first second) and adds what

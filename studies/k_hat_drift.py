@@ -1,6 +1,6 @@
 """Benchmark: does RL2AC's K̂ settle, or drift until the robot falls? (MJX, CPU, minutes)
 
-    python -m benchmarks.k_hat_drift --num-robots 32 --seconds 20 --out benchmarks/out/k_hat_drift.json
+    python -m studies.k_hat_drift --num-robots 32 --seconds 20 --out benchmarks/out/k_hat_drift.json
 
 Eq. (12) integrates K̂ by Γ φ (s + κ ε) with no leakage on K̂ itself: Eq. (14)'s forgetting bounds
 Γ, not K̂. If φ (s + κ ε) keeps a nonzero mean (a q_r that leads q by a policy step, an ε that cannot vanish), K̂

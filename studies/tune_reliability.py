@@ -1,6 +1,6 @@
 """Benchmark (issue 18): where contact makes the rollout gradient unreliable.
 
-    python -m benchmarks.tune_reliability --horizons 5 10 20 --num-robots 2 --out benchmarks/out/tune_reliability.json
+    python -m studies.tune_reliability --horizons 5 10 20 --num-robots 2 --out benchmarks/out/tune_reliability.json
 
 For each horizon (policy steps) and truncation window, the loss of eval/tune_loss.py under a 19 kg
 payload is differentiated in theta = log(kappa, lambda0, k0, gamma0) by reverse-mode AD and by
