@@ -19,16 +19,24 @@ JOINTS = [f"{leg} {j}" for leg in c.LEG_NAMES for j in ("hip", "thigh", "calf")]
 
 
 def velocity_vs_time(groups, dt, path, title, command=None):
-    """Forward velocity over time per mode, mean and 2.5-97.5% band over robots (Fig. 6b, 11b, 19)."""
+    """Forward velocity over time per group (Fig. 6b, 11b, 19): the mean and the 2.5-97.5% band over
+    every robot of the group, fallen or not (a fallen robot's v_x as simulated; the tables instead
+    count it as 0 m/s from its fall on). Each line has its own colour: a mode's colour for its
+    first group, then colours no mode uses."""
     fig, ax = plt.subplots(figsize=(7, 3.4))
+    spare = iter(("black", "magenta", "teal", "navy", "darkred", "lime", "darkviolet", "darkkhaki"))
+    used = set()
     for g in groups:
         t = np.arange(g.mean_trace["vx"].shape[0]) * dt
-        col = COLORS[g.mode]
-        ax.plot(t, g.mean_trace["vx"], color=col, label=f"{g.mode} ({g.condition.name})")
+        col = COLORS.get(g.mode, "tab:gray")
+        if col in used:
+            col = next(spare, "k")
+        used.add(col)
+        ax.plot(t, g.mean_trace["vx"], color=col, label=f"{g.mode} ({g.condition.name}), mean of all robots")
         ax.fill_between(t, g.mean_trace["vx_lo"], g.mean_trace["vx_hi"], color=col, alpha=0.15)
     if command is not None:
         ax.axhline(command, color="k", ls="--", lw=0.8, label="command")
-    ax.set(xlabel="t (s)", ylabel="v_x (m/s)", title=title)
+    ax.set(xlabel="t (s)", ylabel="v_x (m/s), all robots, fallen or not", title=title)
     ax.legend(fontsize=7)
     io.save_figure(fig, path)
     plt.close(fig)
