@@ -33,6 +33,9 @@ class Args:
     """Simulated seconds per rollout; default: the experiment's (10 s)."""
     checkpoint: Optional[str] = None
     """Policy checkpoint; default the shipped one; 'untrained' for random weights (smoke runs)."""
+    checkpoints: Optional[str] = None
+    """--experiment scale: a folder of policy folders, the snapshots of one training run (default
+    checkpoints/scale; a run's RUN/snapshots/ written by python -m train --snapshot-steps)."""
     seed: int = 0
     max_batch: int = 8192
     """Most robots in one compiled rollout; more run as equal chunks one after the other
@@ -144,7 +147,7 @@ def main(argv=None) -> int:
         wanted = {n.strip() for n in args.only.split(",") if n.strip()}
         for name in todo:
             exp = experiments.REGISTRY[name]
-            if name == "tune":  # its --disturbance's condition to tune on: checked by eval/tune.py
+            if name in ("tune", "scale"):  # tune: its --disturbance's condition; both checked by their module
                 continue
             if exp.run is not None:
                 return _error(f"--only selects conditions of a sweep; {name!r} has none (drop --only)")

@@ -679,6 +679,12 @@ def _tune(args) -> dict:
     return tune.main(args)
 
 
+def _scale(args) -> dict:
+    from eval import scale
+
+    return scale.run(args)
+
+
 REGISTRY: dict[str, Experiment] = {
     e.name: e
     for e in [
@@ -711,5 +717,8 @@ REGISTRY: dict[str, Experiment] = {
                    "(K̂ drift, a robust leaky default)", leakage_sweep, _report_leakage, "not in the paper"),
         Experiment("tune", "κ, λ0, k0, Γ0 tuned by gradient of a disturbed rollout (--disturbance), vs the grid "
                    "and the paper on held-out robots", run=_tune, default_seconds=5.0, paper="not in the paper"),
+        Experiment("scale", "the paper's settings on every snapshot of one training run (--checkpoints DIR): "
+                   "19 kg, 0-15 kg, the RF-leg torque, the lateral dumbbell, 0.2 m/s; Proposed - Baseline paired",
+                   run=_scale, paper="not in the paper"),
     ]
 }
