@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import tyro
 
-from envs.a1 import constants as c
+from envs.a1 import constants
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
 from rl2ac_jax import numpy_runtime as rt
@@ -42,18 +42,18 @@ def env_settings() -> dict:
     """What the robot side needs from the env (envs/a1/env.py, constants.py) beside the networks."""
     cfg = env_lib.EnvConfig()
     return {
-        "action_scale": c.ACTION_SCALE,
+        "action_scale": constants.ACTION_SCALE,
         "action_clip": cfg.action_clip,
         "kp": cfg.kp,
         "kd": cfg.kd,
-        "torque_limit": c.TORQUE_LIMIT,
-        "sim_dt": c.SIM_DT,
+        "torque_limit": constants.TORQUE_LIMIT,
+        "sim_dt": constants.SIM_DT,
         "n_substeps": cfg.n_substeps,
         "history": env_lib.HISTORY,
         "obs_scale_ang_vel": env_lib.OBS_SCALE_ANG_VEL,
         "obs_scale_dof_vel": env_lib.OBS_SCALE_DOF_VEL,
         "command_scale": list(env_lib.COMMAND_SCALE),
-        "joint_names": list(c.JOINT_NAMES),
+        "joint_names": list(constants.JOINT_NAMES),
         "nominal_inertia": [float(j) for j in a1_model.nominal_inertia(a1_model.load_mj_model())],  # J_n, the DOB's
     }
 

@@ -52,10 +52,10 @@ from flax import struct
 
 from envs.a1 import constants as a1_constants
 from envs.a1 import contact as contact_lib
-from envs.a1 import disturbance as D
+from envs.a1 import disturbance as disturbance_lib
 from envs.a1 import model as a1_model
 from eval import batch as batch_lib
-from eval.experiments import RF_TORQUE_HIP_MIRRORED
+from eval import conditions
 from eval import io, programs
 from eval import mechanism_report as report
 from eval import mechanism_stats as stats
@@ -83,14 +83,8 @@ def disturbances():
     beside the two that every robot falls under within 0.8 s (19 kg, the RF torque as written:
     RESULTS.md), the two of the same kind it walks under, so Eq. (7) has stance samples to fit:
     10 kg (payload_sweep's margin) and the RF torque with its hip part mirrored."""
-    s = ctrl_lib.PAPER_SETTINGS
-    return (
-        ("payload_19kg", D.payload(19.0), s["heavy_load"]),
-        ("payload_10kg", D.payload(10.0), s["heavy_load"]),
-        ("rf_torque", D.leg_torque("FR"), s["leg_torque"]),
-        ("rf_torque_hip_mirrored", D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), s["leg_torque"]),
-        ("dumbbell_3kg_right", D.payload(3.0, (0.0, -0.3, 0.0)), s["lateral_torque"]),
-    )
+    names = ("payload_19kg", "payload_10kg", "rf_torque", "rf_torque_hip_mirrored", "dumbbell_3kg_right")
+    return tuple((n, conditions.disturbance(n), ctrl_lib.PAPER_SETTINGS[conditions.DISTURBANCES[n][1]]) for n in names)
 
 
 # ---- the record ----------------------------------------------------------------------------------
@@ -156,13 +150,13 @@ class Group:
     name: str
     mode: str  # "original" (PD, no disturbance), "baseline" (PD, disturbed), "proposed" (RL2AC)
     command: tuple
-    disturbance: D.Disturbance
+    disturbance: disturbance_lib.Disturbance
     settings: dict
     part: str  # "commands" (Part A) or "eq7" (Part B)
 
 
 def groups() -> list[Group]:
-    gs = [Group(n, "original", cmd, D.none(), dict(ctrl_lib.PAPER_SETTINGS["heavy_load"]), "commands")
+    gs = [Group(n, "original", cmd, disturbance_lib.none(), dict(ctrl_lib.PAPER_SETTINGS["heavy_load"]), "commands")
           for n, cmd in COMMANDS]
     for name, dist, settings in disturbances():
         for mode in ("baseline", "proposed"):
@@ -178,7 +172,7 @@ def env_config(variant: str = "diagonal"):
 def rows(gs: Sequence[Group], num_robots: int) -> list[batch_lib.Row]:
     """num_robots rows per group, group by group; "original" robots carry no disturbance. Robot i
     of every group is the same robot (batch.robot_keys: paired)."""
-    return [batch_lib.Row(gi, g.disturbance if g.mode != "original" else D.none(), g.command,
+    return [batch_lib.Row(gi, g.disturbance if g.mode != "original" else disturbance_lib.none(), g.command,
                           adapt=g.mode == "proposed", settings=g.settings, robot=i)
             for gi, g in enumerate(gs) for i in range(num_robots)]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.a1 import constants as c
+from envs.a1 import constants
 from eval import io, plots
 from eval import mechanism_stats as stats
 
@@ -232,6 +232,6 @@ def write_csvs(out: Path, payload, rec, robot, t0, dt) -> None:
     trace = np.column_stack([np.arange(s, e) * dt, rec.contact[s:e, robot], rec.a[s:e, robot], rec.q[s:e, robot],
                              rec.q_ref[s:e, robot], tau_e, rec.tau_m[s:e, robot]])
     J = stats.JOINTS
-    header = (["t"] + [f"contact_{leg}" for leg in c.LEG_NAMES] + [f"a_{j}" for j in J] + [f"q_{j}" for j in J]
+    header = (["t"] + [f"contact_{leg}" for leg in constants.LEG_NAMES] + [f"a_{j}" for j in J] + [f"q_{j}" for j in J]
               + [f"q_r_{j}" for j in J] + [f"tau_e_{j}" for j in J] + [f"tau_m_{j}" for j in J])
     io.write_csv(out / "fig2_trace.csv", header, trace.round(5).tolist())

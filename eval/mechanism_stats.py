@@ -34,12 +34,12 @@ from typing import Optional
 
 import numpy as np
 
-from envs.a1 import constants as c
-from envs.a1 import disturbance as D
+from envs.a1 import constants
+from envs.a1 import disturbance as disturbance_lib
 from eval import metrics
 
 PHASE_BINS = 5  # stance-phase bins for the payload's matched nominal contact torque
-JOINTS = [f"{leg}_{j}" for leg in c.LEG_NAMES for j in ("hip", "thigh", "calf")]
+JOINTS = [f"{leg}_{j}" for leg in constants.LEG_NAMES for j in ("hip", "thigh", "calf")]
 PHASES = ("stance", "stance_after_touchdown", "swing")
 
 
@@ -182,7 +182,7 @@ def nominal_profile(rec, robots, t0):
     return prof, overall
 
 
-def demanded_torque(rec, robots, dist: D.Disturbance, profile) -> np.ndarray:
+def demanded_torque(rec, robots, dist: disturbance_lib.Disturbance, profile) -> np.ndarray:
     """Delta_tau [T, R, 12] the disturbance demands of the motors (module doc)."""
     prof, overall = profile
     tau_d = np.asarray(dist.joint_torque, np.float64)

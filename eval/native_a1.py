@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 from envs.a1 import actuator as actuator_lib
-from envs.a1 import constants as c
-from envs.a1 import disturbance as D
+from envs.a1 import constants
+from envs.a1 import disturbance as disturbance_lib
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
@@ -52,7 +52,7 @@ def law_fields(law: str) -> tuple[str, ...]:
 def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dict, variant: str = "diagonal"):
     """The numpy runtime's loop object for `law`, with this robot's gains and the env's defaults
     (envs/a1/env.py `_law_defaults`, rl2ac_jax/laws.py); settings override them."""
-    common = dict(kp=kp, kd=kd, tau_limit=c.TORQUE_LIMIT, dt=cfg.sim_dt)
+    common = dict(kp=kp, kd=kd, tau_limit=constants.TORQUE_LIMIT, dt=cfg.sim_dt)
     policy_dt = cfg.sim_dt * cfg.n_substeps
     unknown = sorted(set(settings) - set(law_fields(law))) if law in LAWS else []
     if unknown:
@@ -60,18 +60,18 @@ def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dic
     if law == "rl2ac":
         return rt.RL2AC(rt.controller_params(meta, variant=variant, **common, **settings), 12)
     if law == "integral_now":
-        base = dict(ki=c.INTEGRAL_KI, tau_i_max=c.INTEGRAL_TAU_MAX, swing_leak=laws_lib.INTEGRAL_NOW_SWING_LEAK)
+        base = dict(ki=constants.INTEGRAL_KI, tau_i_max=constants.INTEGRAL_TAU_MAX, swing_leak=laws_lib.INTEGRAL_NOW_SWING_LEAK)
         params = rt.IntegralParams(**common, policy_dt=policy_dt, error="q_ref_now", **{**base, **settings})
         return rt.Integral(params, 12)
     if law in ("dob", "dob_now"):
-        base = dict(cutoff=c.DOB_CUTOFF, d_max=c.DOB_D_MAX)
+        base = dict(cutoff=constants.DOB_CUTOFF, d_max=constants.DOB_D_MAX)
         reference = "now" if law == "dob_now" else "q_ref"
         params = rt.dob_params(meta, **common, policy_dt=policy_dt, reference=reference, **{**base, **settings})
         return rt.DOB(params, 12)
     raise ValueError(f"unknown law {law!r}; the numpy runtime has {', '.join(LAWS)}")
 
 
-def numpy_disturbance(dist: D.Disturbance) -> dict[str, np.ndarray]:
+def numpy_disturbance(dist: disturbance_lib.Disturbance) -> dict[str, np.ndarray]:
     """A Disturbance pytree as a dict of float64 numpy arrays (from the reset on: no onset here)."""
     if np.any(np.asarray(dist.onset) != 0.0):
         raise ValueError(f"onset={np.asarray(dist.onset).tolist()}: the MuJoCo C runtime applies disturbances "
@@ -108,9 +108,9 @@ class Start:
 
 def sample_start(rng: np.random.Generator, command, cfg: env_lib.EnvConfig, mj_model) -> Start:
     """As the env's `_new_episode` draws one (its distributions; numpy's RNG)."""
-    q = c.Q_DEFAULT + rng.uniform(-1.0, 1.0, 12) * cfg.init_joint_noise
+    q = constants.Q_DEFAULT + rng.uniform(-1.0, 1.0, 12) * cfg.init_joint_noise
     yaw = rng.uniform(-np.pi, np.pi)
-    qpos = np.array(mj_model.key(c.HOME_KEYFRAME).qpos, np.float64)
+    qpos = np.array(mj_model.key(constants.HOME_KEYFRAME).qpos, np.float64)
     qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
     qpos[7:19] = q
     qvel = np.zeros(mj_model.nv)
@@ -156,7 +156,7 @@ class NativeA1:
             mujoco.mj_setConst(m, mujoco.MjData(m))  # derived constants, which MJX leaves stale
         self.model, self.data = m, mujoco.MjData(m)
         self._local_corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
-                                       np.float64) * np.asarray(c.TRUNK_HALF_EXTENTS)
+                                       np.float64) * np.asarray(constants.TRUNK_HALF_EXTENTS)
 
     def reset(self, start: Start) -> None:
         m, d = self.model, self.data
@@ -256,7 +256,7 @@ class Loop:
             tau = self.ctrl.step(a, q_ref, q, qd, self.tau_meas, stance)
             self.t_ctrl += time.perf_counter() - t0
             tau = deliver(tau, qd, self.strength, self.dist["joint_friction"], self.dist["joint_damping"],
-                          c.TORQUE_LIMIT)
+                          constants.TORQUE_LIMIT)
             d.ctrl[:] = tau
             mujoco.mj_step(m, d)
             self.tau_meas = tau + self.external

@@ -8,14 +8,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from envs.a1 import constants as c  # noqa: E402
+from envs.a1 import constants  # noqa: E402
 from eval import io  # noqa: E402
 
 COLORS = {"original": "tab:green", "baseline": "tab:red", "proposed": "tab:blue", "no_composite": "tab:cyan",
           "no_forgetting": "tab:purple", "ungated": "tab:olive", "full": "tab:gray", "integral": "tab:orange",
           "dob": "tab:brown", "integral_now": "gold", "dob_now": "sienna", "proposed (robust)": "tab:pink"}  # every mode of eval/sweeps.py MODE_SPECS,
 # and the compensators report's leaky RL2AC row
-JOINTS = [f"{leg} {j}" for leg in c.LEG_NAMES for j in ("hip", "thigh", "calf")]
+JOINTS = [f"{leg} {j}" for leg in constants.LEG_NAMES for j in ("hip", "thigh", "calf")]
 
 
 def velocity_vs_time(groups, dt, path, title, command=None):
@@ -92,7 +92,7 @@ def gait_diagram(groups, dt, path, title, seconds=3.0):
         n = min(contact.shape[0], int(seconds / dt))
         ax.imshow(contact[-n:].T, aspect="auto", cmap="Greys", interpolation="nearest",
                   extent=[0, n * dt, 3.5, -0.5], vmin=0, vmax=1)
-        ax.set_yticks(range(4), c.LEG_NAMES, fontsize=7)
+        ax.set_yticks(range(4), constants.LEG_NAMES, fontsize=7)
         ax.set_title(f"{g.mode} ({g.condition.name})", fontsize=8)
     axes[-1, 0].set_xlabel("t (s), last window; black = stance")
     fig.suptitle(title, fontsize=9)

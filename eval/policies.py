@@ -12,7 +12,7 @@ import pathlib
 import jax
 import jax.numpy as jnp
 
-from envs.a1 import constants as c
+from envs.a1 import constants
 from rl2ac_jax import policy as policy_lib
 from rl2ac_jax.cenet import CENet, CENetConfig
 from rl2ac_jax.networks import ActorCriticConfig, make_actor
@@ -35,7 +35,7 @@ def untrained_policy(key: jax.Array) -> policy_lib.Policy:
         actor_params=actor_params,
         obs_mean={"state": jnp.zeros(45), "history": jnp.zeros(225)},
         obs_std={"state": jnp.ones(45), "history": jnp.ones(225)},
-        q_default=jnp.asarray(c.Q_DEFAULT, jnp.float32),
+        q_default=jnp.asarray(constants.Q_DEFAULT, jnp.float32),
         cenet=cenet,
         actor=actor,
         obs_clip=None,
@@ -61,7 +61,7 @@ def resolve(checkpoint: str | None, terrain: bool = False) -> tuple[policy_lib.P
     if checkpoint == "untrained":
         return untrained_policy(jax.random.PRNGKey(0)), "untrained (random weights)"
     path = pathlib.Path(checkpoint) if checkpoint else default_checkpoint(terrain)[0]
-    return policy_lib.load_policy(path, q_default=c.Q_DEFAULT), str(path)
+    return policy_lib.load_policy(path, q_default=constants.Q_DEFAULT), str(path)
 
 
 def resolve_or_exit(checkpoint: str | None) -> tuple[policy_lib.Policy, str]:

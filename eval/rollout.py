@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from envs.a1 import constants as c
+from envs.a1 import constants
 from envs.a1 import model as a1_model
 from envs.a1.env import VmapEnv
 from rl2ac_jax import policy as policy_lib
@@ -48,7 +48,7 @@ def k_hat_diagonal(ctrl) -> jax.Array:
 def joint_targets(env, out: policy_lib.PolicyOutput) -> jax.Array:
     """a = q_default + 0.25 clip(action) [B, 12], as the env applies it."""
     clip = env.config.action_clip
-    return env.q_default + c.ACTION_SCALE * jnp.clip(out.action, -clip, clip)
+    return env.q_default + constants.ACTION_SCALE * jnp.clip(out.action, -clip, clip)
 
 
 def record(env, in_axes):

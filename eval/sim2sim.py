@@ -44,24 +44,21 @@ import mujoco
 import numpy as np
 import tyro
 
-from envs.a1 import disturbance as D
+from envs.a1 import disturbance as disturbance_lib
 from envs.a1 import env as env_lib
 from envs.a1 import model as a1_model
-from eval.experiments import RF_TORQUE_HIP_MIRRORED
+from eval import conditions
 from eval.native_a1 import LAWS, NativeA1, Start, law_fields, numpy_disturbance, sample_start, simulate, start_from_env
 from rl2ac_jax import numpy_runtime as rt
 from rl2ac_jax.controller import PAPER_SETTINGS
 
-# name -> (disturbance factory, PAPER_SETTINGS key): the sweeps' conditions (eval/experiments.py).
-DISTURBANCES = {
-    "none": (D.none, "heavy_load"),
-    "heavy_load": (lambda: D.payload(19.0), "heavy_load"),  # Fig. 6-8
-    "leg_torque": (lambda: D.leg_torque("FR"), "leg_torque"),  # Fig. 11-14
-    # the same with its hip part mirrored (+10.3 Nm), as the sweeps' rf_torque_hip_mirrored
-    "leg_torque_hip_mirrored": (lambda: D.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), "leg_torque"),
-    "lateral_torque": (lambda: D.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),  # Fig. 15-18
-    "sim_to_real": (D.sim_to_real, "slow_motion"),  # Fig. 19-21
-}
+# --disturbance NAME -> the sweeps' disturbance of that name (eval/conditions.py DISTURBANCES)
+SIM2SIM_NAMES = {"none": "none", "heavy_load": "payload_19kg", "leg_torque": "rf_torque",
+                 "leg_torque_hip_mirrored": "rf_torque_hip_mirrored", "lateral_torque": "dumbbell_3kg_right",
+                 "sim_to_real": "sim_to_real"}
+# name -> (disturbance factory, PAPER_SETTINGS key)
+DISTURBANCES = {name: ((lambda n=table_name: conditions.disturbance(n)), conditions.DISTURBANCES[table_name][1])
+                for name, table_name in SIM2SIM_NAMES.items()}
 # the sweeps' modes; the laws beside RL2AC run at the env's defaults or --law-settings (eval/native_a1.py LAWS)
 MODES = ("original", "baseline", "proposed") + tuple(law for law in LAWS if law != "rl2ac")
 
@@ -94,7 +91,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
     warmup = min(1.0, seconds / 4)
     rows, timings = [], []
     for mode in modes:
-        d = numpy_disturbance(D.none() if mode == "original" else dist)
+        d = numpy_disturbance(disturbance_lib.none() if mode == "original" else dist)
         recs = []
         for r, st in enumerate(starts):
             law = mode if mode in LAWS else "rl2ac"
@@ -268,9 +265,9 @@ def main(argv=None) -> int:
                       law_settings=law_settings)
     except ValueError as e:
         return _error(str(e).splitlines()[0])
-    from eval import experiments, io
+    from eval import io, tables
 
-    print("\n".join(experiments.table(payload["rows"])))
+    print("\n".join(tables.table(payload["rows"])))
     s = payload["settings"]
     print(f"MuJoCo C, {s['seconds']:g} s x {s['num_robots']} robot(s) per mode: wall {s['wall_s']:.2f} s "
           f"(x{s['real_time_factor']:.1f} real time); policy step {s['policy_step_us']:.0f} us, "

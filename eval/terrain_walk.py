@@ -128,7 +128,7 @@ def checks(results: dict, command=COMMAND, physics: str = "sweep") -> dict:
 def evaluate(policy, args: Args, done=None) -> dict:
     """{condition: {mean_vx, vx_ci95, fall_rate, max_height_gain, reached_top, rise, n, ...}};
     done(results so far) is called after each condition (main writes the JSON there)."""
-    from envs.a1 import disturbance as D
+    from envs.a1 import disturbance as disturbance_lib
     from envs.a1 import terrain
     from eval import sweeps
 
@@ -142,7 +142,7 @@ def evaluate(policy, args: Args, done=None) -> dict:
     out = {}
     for name in args.conditions:
         tile_type, seconds = CONDITIONS[name]
-        cond = sweeps.Condition(name, D.none(), command=tuple(args.command), modes=("original",),
+        cond = sweeps.Condition(name, disturbance_lib.none(), command=tuple(args.command), modes=("original",),
                                 terrain=(KIND, tile_type, args.level) if tile_type else None)
         t0 = time.perf_counter()
         (g,) = sweeps.run([cond], policy, num_robots=args.num_robots, seconds=seconds, seed=args.seed,

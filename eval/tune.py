@@ -12,7 +12,7 @@ and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed r
    (`--tune-method ad`, reverse mode through the rollout) or that of the loss smoothed over theta
    (`es`: antithetic perturbations, forward rollouts only), which contact's jumps in the loss do
    not fool (eval/tune_loss.py; studies/tune_reliability.py).
-2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/experiments.py), each point scored
+2. **grid**: the gain sweep's kappa x lambda0 x k0 x Gamma0 grid (eval/grids.py), each point scored
    by the same loss, forward only, on the first step's training robots; the lowest wins. The
    points run as one program, vmapped in batches of about GRID_ROBOTS robots (`lax.map`).
 3. **paper**: the paper's settings for that disturbance.
@@ -53,7 +53,7 @@ import optax
 
 from eval import batch as batch_lib
 from eval import io, sweeps
-from eval import tune_loss as T
+from eval import tune_loss
 
 # Disturbances `--experiment tune` tunes on: the experiment whose "proposed" condition it takes.
 TUNE_DISTURBANCES = ("heavy_load", "leg_torque", "lateral_torque", "slow_motion")
@@ -69,7 +69,7 @@ SELECT_ALPHA = 0.05  # selection: the family-wise one-sided level of "this itera
 def positive_start(settings: dict, floor: float = START_FLOOR) -> dict:
     """A grid point as Adam's start: theta is log(settings), so every tuned one must be > 0, and the
     grid has kappa = 0 (and may have lambda0 = 0); such a setting starts at `floor` instead."""
-    return {k: (float(v) if v > 0 else floor) if k in T.TUNED else v for k, v in settings.items()}
+    return {k: (float(v) if v > 0 else floor) if k in tune_loss.TUNED else v for k, v in settings.items()}
 
 
 def _batch(env, cond: sweeps.Condition, num_robots: int, seed: int):
@@ -102,7 +102,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
     if method not in ("ad", "es"):
         raise ValueError(f"tune: --tune-method={method!r} must be 'ad' or 'es'")
     start = start if start is not None else {"gamma0": float(env.ctrl_params.gamma0), **cond.settings}
-    theta = T.encode(start)
+    theta = tune_loss.encode(start)
     opt = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
     opt_state = opt.init(theta)
     curve, skipped = [], 0
@@ -120,7 +120,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
                              f"pass --tune-steps {len(curve)} or more, or delete it to start over")
     grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
     fwd = jax.jit(loss_fn)
-    fwd_many = jax.jit(T.es_batched(loss_fn)) if method == "es" else None  # the perturbations as one program
+    fwd_many = jax.jit(tune_loss.es_batched(loss_fn)) if method == "es" else None  # the perturbations as one program
     dt, variant = float(env.ctrl_params.dt), env.config.variant
     es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
     first = True  # this process's first step compiles
@@ -132,7 +132,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
             (loss, aux), grad = jax.tree_util.tree_map(np.asarray, grad_fn(theta, *args))
         else:
             loss, aux = jax.tree_util.tree_map(np.asarray, fwd(theta, *args))
-            grad, _ = T.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args,
+            grad, _ = tune_loss.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args,
                                     batched=fwd_many)
             grad = np.asarray(grad)
         wall = time.perf_counter() - t0
@@ -140,7 +140,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
         curve.append({"step": it, "loss": _finite_or_none(loss), "grad": [_finite_or_none(g) for g in grad],
                       "finite": finite,
                       "mean_vx": float(np.mean(aux["mean_vx"])), "fall_rate": float(np.mean(aux["fell"])),
-                      "settings": T.settings_of(theta, dt, variant), "wall_s": round(wall, 3),
+                      "settings": tune_loss.settings_of(theta, dt, variant), "wall_s": round(wall, 3),
                       **({"compile_s": round(wall, 1)} if first else {})})
         first = False
         if finite:
@@ -238,7 +238,7 @@ def validate_iterates(env, params_loss, policy, cond, num_robots, iterates: Sequ
     mixes the settings' effect with the batch's luck; on fixed robots the curve shows what the
     steps did, and select_iterate picks the iterate to keep. Returns (losses [N] (None where not
     finite), select_iterate's dict, cost seconds, compile seconds)."""
-    points = [tuple(float(it[k]) for k in T.TUNED) for it in iterates]
+    points = [tuple(float(it[k]) for k in tune_loss.TUNED) for it in iterates]
     loss, aux, cost, compile_s = score_points(env, params_loss, policy, cond, num_robots, points, seed)
     losses = [_finite_or_none(x) for x in loss]
     if all(x is None for x in losses):
@@ -271,15 +271,15 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
         raise ValueError(f"tune: --tune-window={window} must be >= 0 (0: the whole horizon)")
     if start not in START_FROM:
         raise ValueError(f"tune: --tune-from={start!r} must be one of {', '.join(START_FROM)}")
-    env = T.tuning_env(remat=True, variant=variant)
+    env = tune_loss.tuning_env(remat=True, variant=variant)
     num_steps = max(1, int(round(seconds / env.dt)))
     if window and num_steps % window:
         raise ValueError(f"tune: {seconds:g} s is {num_steps} policy steps, not a multiple of "
                          f"--tune-window={window}; pick a window that divides it")
-    cfg = T.LossConfig(window=window)
+    cfg = tune_loss.LossConfig(window=window)
     model, in_axes = _batch(env, cond, num_robots, seed)[:2]
-    loss_fn = T.make_loss(env, in_axes, num_steps, cfg)
-    params_loss = T.make_params_loss(env, in_axes, num_steps, cfg)
+    loss_fn = tune_loss.make_loss(env, in_axes, num_steps, cfg)
+    params_loss = tune_loss.make_params_loss(env, in_axes, num_steps, cfg)
     gamma0 = float(env.ctrl_params.gamma0)  # the paper does not give Gamma0: the env's default for it
     paper = {**cond.settings, "gamma0": gamma0}
     key = {"policy": policy_label, "condition": cond.name, "num_robots": num_robots, "seconds": seconds, "lr": lr,
@@ -306,7 +306,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     theta, curve, grad_cost, skipped = gradient_tuning(
         env, loss_fn, policy, cond, num_robots, steps, lr, seed, method=method, sigma=sigma, pairs=pairs,
         start=positive_start(grid_best) if start == "grid" else paper, resume=progress["gradient"], save=save)
-    tuned = T.settings_of(theta, float(env.ctrl_params.dt), variant)
+    tuned = tune_loss.settings_of(theta, float(env.ctrl_params.dt), variant)
     # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is select_iterate's pick
     iterates = [r["settings"] for r in curve] + [tuned]
     val_losses, pick, val_cost, val_compile = validate_iterates(
@@ -457,7 +457,7 @@ def plot_curve(curve: list[dict], path, title: str, tuned: dict | None = None,
     axes[1].set(xlabel="gradient step", title="training robots")
     axes[1].legend()
     rows = [r["settings"] for r in curve] + ([tuned] if tuned is not None else [])
-    for k in T.TUNED:
+    for k in tune_loss.TUNED:
         axes[2].semilogy(range(len(rows)), [r[k] for r in rows], label=k)
     axes[2].set(xlabel="gradient step", title="settings")
     axes[2].legend()
@@ -470,12 +470,12 @@ def plot_curve(curve: list[dict], path, title: str, tuned: dict | None = None,
 def main(args) -> dict:
     """The `python -m eval --experiment tune` runner (Experiment.run): the condition of
     --disturbance's experiment, the gain sweep's grid, the policy of --checkpoint."""
-    from eval import experiments, policies
+    from eval import conditions, paper, policies
 
     name = getattr(args, "disturbance", "heavy_load")
     if name not in TUNE_DISTURBANCES:
         raise SystemExit(f"error: unknown --disturbance {name!r}; choose from: {', '.join(TUNE_DISTURBANCES)}")
-    conds = [c for c in experiments.REGISTRY[name].conditions() if "proposed" in c.modes]
+    conds = [c for c in paper.CONDITIONS[name]() if "proposed" in c.modes]
     only = getattr(args, "only", None)
     if only:  # --only NAME: tune on that condition of the experiment (e.g. rf_torque_hip_mirrored)
         cond = next((c for c in conds if c.name == only.strip()), None)
@@ -486,9 +486,9 @@ def main(args) -> dict:
         cond = next((c for c in conds if c.value == 0.2), conds[0])  # slow_motion: Fig. 19's 0.2 m/s
     policy, label = policies.resolve_or_exit(args.checkpoint)
     seconds = args.seconds if args.seconds is not None else 5.0
-    grid = [(float(a), float(b), float(c), experiments.gamma0(c, start)) for a, b, c, start in
-            itertools.product(experiments.GRID_KAPPA, experiments.GRID_LAMBDA0, experiments.GRID_K0,
-                              experiments.GRID_START)]
+    grid = [(float(a), float(b), float(c), conditions.gamma0(c, start)) for a, b, c, start in
+            itertools.product(conditions.GRID_KAPPA, conditions.GRID_LAMBDA0, conditions.GRID_K0,
+                              conditions.GRID_START)]
     # one folder (and progress.json) per condition and gradient: an "es" run keeps the "ad" one's results
     folder = f"tune_{name}" + (f"_{cond.name}" if only else "") + ("_es" if args.tune_method == "es" else "")
     payload = run(policy, label, cond, name, Path(args.out) / folder, num_robots=args.num_robots,

@@ -55,11 +55,11 @@ def _select_gl_backend() -> None:
 
 _select_gl_backend()
 
-from envs.a1 import constants as c  # noqa: E402
-from envs.a1 import disturbance as D  # noqa: E402
+from envs.a1 import constants  # noqa: E402
+from envs.a1 import disturbance as disturbance_lib  # noqa: E402
 from envs.a1 import model as a1_model  # noqa: E402
 
-POLICY_DT = c.SIM_DT * 20  # s, the 50 Hz policy step the trajectory is recorded at
+POLICY_DT = constants.SIM_DT * 20  # s, the 50 Hz policy step the trajectory is recorded at
 
 # The condition each experiment's video shows by default: the one of the paper's figure.
 DEFAULT_CONDITION = {
@@ -85,12 +85,12 @@ class VideoError(ValueError):
 
 def condition(experiment: str, name: Optional[str] = None):
     """The sweeps.Condition a video of `experiment` shows (DEFAULT_CONDITION, or `name`)."""
-    from eval import experiments
+    from eval import registry
 
     if experiment not in DEFAULT_CONDITION:
         raise VideoError(f"unknown experiment {experiment!r} for a video (flat-ground sweeps only); "
                          f"choose from: {', '.join(DEFAULT_CONDITION)}")
-    conds = {cd.name: cd for cd in experiments.REGISTRY[experiment].conditions() if cd.terrain is None}
+    conds = {cd.name: cd for cd in registry.REGISTRY[experiment].conditions() if cd.terrain is None}
     name = name or DEFAULT_CONDITION[experiment]
     if name not in conds:
         raise VideoError(f"unknown condition {name!r} of {experiment}; choose from: {', '.join(conds)}")
@@ -119,7 +119,7 @@ def check_modes(modes: Sequence[str]) -> tuple[str, ...]:
     return tuple(modes)
 
 
-def describe(dist: D.Disturbance) -> str:
+def describe(dist: disturbance_lib.Disturbance) -> str:
     """A short label of a disturbance: '19 kg payload', 'FR leg torque [-10.3, 4.82, 5.88] Nm', ..."""
     parts = []
     mass, offset = float(dist.payload_mass), np.asarray(dist.payload_offset, np.float64)
@@ -127,7 +127,7 @@ def describe(dist: D.Disturbance) -> str:
         where = f" at ({', '.join(f'{x:+.2f}' for x in offset)}) m" if np.any(offset != 0) else ""
         parts.append(f"{mass:g} kg payload{where}")
     tau = np.asarray(dist.joint_torque, np.float64).reshape(4, 3)
-    for leg, t in zip(c.LEG_NAMES, tau):
+    for leg, t in zip(constants.LEG_NAMES, tau):
         if np.any(t != 0):
             parts.append(f"{leg} leg torque [{', '.join(f'{x:g}' for x in t)}] Nm")
     fric, strength = np.asarray(dist.joint_friction), np.asarray(dist.motor_strength)
@@ -190,26 +190,26 @@ def simulate(cond, modes: Sequence[str], policy, seconds: float, seed: int = 0, 
 # ---- rendering (native MuJoCo) -------------------------------------------------------------------
 
 
-def render_model(dist: Optional[D.Disturbance] = None, width: int = 320, height: int = 240) -> mujoco.MjModel:
+def render_model(dist: Optional[disturbance_lib.Disturbance] = None, width: int = 320, height: int = 240) -> mujoco.MjModel:
     """The A1 MJCF for rendering: a checkered floor, the payload of `dist` written into the trunk as
     eval/native_a1.py writes it (mass, CoM, inertia; mj_setConst) and drawn as a box on it, the
     legs under an external joint torque tinted red, an offscreen buffer of at least width x height."""
-    spec = mujoco.MjSpec.from_file(str(c.xml_path()))
+    spec = mujoco.MjSpec.from_file(str(constants.xml_path()))
     spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                      width=256, height=256, rgb1=[0.62, 0.66, 0.7], rgb2=[0.45, 0.49, 0.53])
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      width=64, height=64, rgb1=[0.55, 0.7, 0.85], rgb2=[0.1, 0.12, 0.15])
     mat = spec.add_material(name="checker", texrepeat=[2, 2], texuniform=True)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
-    floor = spec.geom(c.FLOOR_GEOM)
+    floor = spec.geom(constants.FLOOR_GEOM)
     floor.material, floor.rgba = "checker", [1.0, 1.0, 1.0, 1.0]
     mass = 0.0 if dist is None else float(dist.payload_mass)
     offset = np.zeros(3) if dist is None else np.asarray(dist.payload_offset, np.float64)
     if mass > 0:  # the payload marker: a box of PAYLOAD_DENSITY on top of the trunk, over the payload
-        top = c.TRUNK_HALF_EXTENTS[2]
+        top = constants.TRUNK_HALF_EXTENTS[2]
         hx, hy = 0.09, 0.07
         hz = max(0.005, mass / PAYLOAD_DENSITY / (8 * hx * hy))
-        trunk = spec.body(c.TRUNK_BODY)
+        trunk = spec.body(constants.TRUNK_BODY)
         trunk.add_geom(name="payload_marker", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
                        pos=[offset[0], offset[1], top + hz], contype=0, conaffinity=0, group=1, density=0.0,
                        rgba=list(PAYLOAD_RGBA))
@@ -227,7 +227,7 @@ def render_model(dist: Optional[D.Disturbance] = None, width: int = 320, height:
     if dist is not None:
         tau = np.asarray(dist.joint_torque)
         bodies = {int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)])
-                  for n, t in zip(c.JOINT_NAMES, tau) if t != 0}
+                  for n, t in zip(constants.JOINT_NAMES, tau) if t != 0}
         for g in range(m.ngeom):
             if int(m.geom_bodyid[g]) in bodies and int(m.geom_group[g]) == 1:
                 m.geom_rgba[g] = DISTURBED_LEG_RGBA
@@ -255,7 +255,7 @@ def render_trajectory(model: mujoco.MjModel, qpos: np.ndarray, width: int = 320,
     data = mujoco.MjData(model)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, c.TRUNK_BODY)
+    cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, constants.TRUNK_BODY)
     cam.distance, cam.elevation = distance, elevation
     cam.azimuth = math.degrees(heading(qpos[0])) + azimuth
     frames = np.empty((qpos.shape[0], height, width, 3), np.uint8)
