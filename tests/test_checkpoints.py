@@ -11,7 +11,10 @@ from envs.a1 import constants as c
 from rl2ac_jax import checkpoint_io
 from rl2ac_jax import policy as rl2ac_policy
 
-GPU_SAVED = pathlib.Path(__file__).resolve().parent / "fixtures" / "gpu_saved_730"
+CHECKPOINTS = pathlib.Path(__file__).resolve().parent.parent / "checkpoints"
+# The paper-scale run's first snapshot (25M env steps), written on an H200.
+GPU_SAVED = CHECKPOINTS / "scale" / "0025067520"
+PAPER_STATE = CHECKPOINTS / "train_state" / "rl2ac_a1_paper"  # that run's full state, also GPU-saved
 
 
 def test_gpu_saved_checkpoint_restores_here_and_acts():
@@ -31,20 +34,32 @@ def test_gpu_saved_checkpoint_restores_here_and_acts():
 
 # act(GPU_SAVED policy) for obs = zeros and obs = linspace(-1, 1, 45) (history: it, 5 times).
 REFERENCE_ACTION = np.array([
-    [-0.4265993, -0.2002998, 0.1972803, -2.1023529, 1.2652185, 1.3936721, -0.1830162, -0.0765443,
-     0.1162167, 0.3137046, 0.651067, 1.6534429],
-    [-4.7062044, 0.5965918, 0.8097727, -1.3946881, -1.9152406, -1.4994887, -0.9126265, -1.927474,
-     -4.1368136, -2.692646, -2.4726238, 0.6654947],
+    [-0.025475, -0.1929195, 0.0017445, -0.0703739, 0.0051316, -0.1658748, 0.1476582, -0.0565495,
+     -0.101204, -0.086454, 0.0238485, -0.0759613],
+    [-0.4336059, 0.1598385, -0.2472813, -0.1957449, -1.1526649, -0.1143386, 0.4298644, 0.28163,
+     -0.3560281, -0.5421498, -0.5817375, -0.0984217],
 ])
 REFERENCE_Q_R = np.array([
-    [-0.0563557, -0.2247371, -0.069533, -0.1214354, 0.0112609, -0.1511006, 0.1556506, -0.1751399,
-     -0.16302, 0.0731246, -0.1011193, -0.033744],
-    [-0.2519063, -0.6027028, -0.4475388, -0.2295871, -0.1049221, -0.1519837, -0.1245725, -0.1380845,
-     -0.2365472, -0.069542, 0.1022197, 0.0677108],
+    [0.0147818, 0.0768157, -0.0178946, -0.0026774, -0.0247412, -0.0177101, 0.1345226, -0.0385365,
+     -0.0433826, 0.0184518, -0.0406717, 0.0097793],
+    [-0.6721535, -0.4406655, -0.1848582, -0.3385503, -0.24435, -0.1035284, -0.1900719, 0.1460643,
+     -0.4669964, 0.0834486, 0.1242831, -0.2419819],
 ])
 
 
-CHECKPOINTS = pathlib.Path(__file__).resolve().parent.parent / "checkpoints"
+def test_the_gpu_saved_full_train_state_restores_here():
+    """The paper-scale run's one full state (resumed by the next link, possibly on a fresh
+    machine): parameters, Adam state, normaliser and key restore on the CPU, and it is at least
+    as far as the newest snapshot."""
+    tree, meta = checkpoint_io.restore(PAPER_STATE)
+    assert {"params", "opt_state", "normalizer", "key"} <= set(tree)
+    assert {"cenet", "actor", "critic"} <= set(tree["params"])
+    assert "gpu" in meta["device"]
+    newest = max(int(p.name) for p in (CHECKPOINTS / "scale").iterdir())
+    assert meta["env_steps"] >= newest
+    assert meta["config"]["num_timesteps"] == 576_000_000  # the paper's budget
+
+
 # every shipped policy: flat (CPU, H100) and rough terrain (CPU chain, H100); rough ones add issue 12's checks
 SHIPPED_ALL = ("rl2ac_a1", "rl2ac_a1_h100", "rl2ac_a1_rough", "rl2ac_a1_rough_h100")
 
