@@ -13,7 +13,8 @@ RESULTS = "benchmarks/results/"
 PATH = re.compile(r"(?<![\w/.(-])((?:benchmarks|docs|studies|checkpoints|eval|envs|rl2ac_jax|train|tests)/[\w./+-]*\w)")
 LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)]*)?\)")
 HISTORY = re.compile(r"\b(?:(?:twenty|thirty)-\w+|[a-z]+th|first|second|third)\s+session\b|\bsessions?\b|\bowed\b"
-                     r"|\bissues? #?\d+|could not be (?:started|had)|no GPU could", re.I)
+                     r"|\bissues? #?\d+|\bissue-\d+|\bthe issue\b|\bissue's\b|could not be (?:started|had)"
+                     r"|no GPU could|\bnext link\b", re.I)
 NOT_IN_REPO = ("benchmarks/out/",)  # written by the commands the docs show; ignored by git
 
 
