@@ -225,12 +225,17 @@ def plot(payload: dict, path) -> None:
         axes[2].plot(x, [p["d_mean_vx"] for p in ps], color=col, marker="o", ms=3, label=name)
         axes[2].fill_between(x, [p["d_mean_vx_ci95"][0] for p in ps], [p["d_mean_vx_ci95"][1] for p in ps],
                              color=col, alpha=0.15)
-    axes[0].set(xlabel="env steps (M)", ylabel="mean v_x (m/s), fallen = 0", xscale="log",
-                title="v_x: Proposed solid, Baseline dashed")
-    axes[1].set(xlabel="env steps (M)", ylabel="fall rate", xscale="log", title="falls")
+    ticks = sorted({r["env_steps"] / 1e6 for r in rows})
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xticks(ticks, [f"{t:.0f}M" for t in ticks])
+        ax.minorticks_off()
+        ax.set_xlabel("env steps of the snapshot")
+    axes[0].set(ylabel="mean v_x (m/s), a fallen robot counts 0", title="v_x: Proposed solid, Baseline dashed")
+    axes[1].set(ylabel="fall rate", title="falls: Proposed solid, Baseline dashed")
     axes[2].axhline(0.0, color="k", lw=0.8)
-    axes[2].set(xlabel="env steps (M)", ylabel="Δ v_x, Proposed - Baseline (m/s)", xscale="log",
-                title="paired difference, 95% CI")
-    axes[2].legend(fontsize=6)
+    axes[2].set(ylabel="Δ v_x, Proposed - Baseline (m/s)", title="paired difference, 95% CI")
+    axes[2].legend(fontsize=6, title="one colour per condition", title_fontsize=6)
+    fig.tight_layout()
     io.save_figure(fig, path)
     plt.close(fig)

@@ -8,7 +8,7 @@ The sweeps count a robot as fallen from the first step any of the env's fall rul
 tilt_limit 1 rad, a trunk-box corner within 5 mm of the ground; legged_gym ends an episode on
 base contact alone) and as 0 m/s from then on. Their robots are simulated on after a fall. This
 study runs the conditions of the paper's experiments (heavy_load's 19 kg, leg_torque as written,
-nominal) for Baseline (PD) and Proposed (RL2AC, the paper's settings) and, per group, reports:
+slow_motion at 0.2 m/s, payload_sweep's 15 kg, nominal) for Baseline (PD) and Proposed (RL2AC, the paper's settings) and, per group, reports:
 
 - `first_rule`: how many fallen robots each rule ended (several on the same step count for each);
 - `down`: robots that touched the ground with the trunk or tipped over at any time (what
@@ -48,7 +48,8 @@ class Args:
     num_robots: int = 64
     seconds: float = 10.0
     physics: str = "sweeps"  # or "legged_gym"
-    experiments: tuple[str, ...] = ("heavy_load", "leg_torque")  # their paper conditions, with nominal
+    # their paper conditions (19 kg, the RF-leg torque, 0.2 m/s under the sim-to-real gap, 15 kg), with nominal
+    experiments: tuple[str, ...] = ("heavy_load", "leg_torque", "slow_motion", "payload_sweep")
     seed: int = 0
     max_batch: int = 8192
     out: str = "benchmarks/out/fall_anatomy.json"
@@ -57,7 +58,8 @@ class Args:
 def _conditions(names) -> list[sweeps.Condition]:
     from eval import experiments
 
-    keep = {"heavy_load": ("payload_19kg",), "leg_torque": ("rf_torque",)}
+    keep = {"heavy_load": ("payload_19kg",), "leg_torque": ("rf_torque",), "slow_motion": ("cmd_0.20",),
+            "payload_sweep": ("payload_+15kg",)}
     conds = [sweeps.Condition("nominal", disturbance.none(), modes=("baseline",))]
     for exp in names:
         for c in experiments.REGISTRY[exp].conditions():
