@@ -178,6 +178,9 @@ def run(
 
 
 CHUNK_QUANTUM = 256  # above this many robots a chunk is a multiple of it, below a power of two
+# The smallest chunk a batch is padded to (up to max_batch): with one size for all small batches,
+# one compiled program serves them all (the tests run every sweep in chunks of 8).
+MIN_CHUNK = 1
 
 
 def chunk_size(B: int, max_batch: int, devices: int = 1) -> int:
@@ -203,7 +206,7 @@ def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, ma
     """Records [T, len(rows), ...] of these rows' robots, all in the program of env `config`."""
     env = programs.env(config)
     B = len(rows)
-    chunk = chunk_size(B, max_batch, jax.device_count())
+    chunk = chunk_size(max(B, min(MIN_CHUNK, max_batch)), max_batch, jax.device_count())
     n_chunks = -(-B // chunk)
     records = []
     bar = tqdm(total=n_chunks, desc=f"rollouts ({config.controller})", disable=not progress or n_chunks == 1,
@@ -222,16 +225,50 @@ def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, ma
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=1)[:, :B], *records)
 
 
+def finite_steps(r) -> np.ndarray:
+    """[T, R] True where every recorded field of the robot is finite at that step."""
+    leaves = jax.tree_util.tree_leaves(r)
+    T, R = leaves[0].shape[:2]
+    ok = np.ones((T, R), bool)
+    for x in leaves:
+        ok &= np.isfinite(np.asarray(x)).reshape(T, R, -1).all(-1)
+    return ok
+
+
+def hold_last_finite(r, ok: np.ndarray):
+    """Each robot's records with every step where `ok` [T, R] is False replaced by its last finite
+    step (zeros before the first): a robot whose simulation diverged stays where it was."""
+    T, R = ok.shape
+    last = np.maximum.accumulate(np.where(ok, np.arange(T)[:, None], -1), axis=0)  # [T, R]
+    take, robots = np.maximum(last, 0), np.arange(R)[None, :]
+
+    def hold(x):
+        x = np.asarray(x)
+        held = x[take, robots]
+        return np.where((last >= 0).reshape((T, R) + (1,) * (x.ndim - 2)), held, np.zeros_like(x))
+
+    return jax.tree_util.tree_map(hold, r)
+
+
 def group(cond: Condition, mode: str, r, dt: float, warmup: float) -> Group:
-    """The Group of one (condition, mode) from its robots' records r (rollout.Record [T, R, ...])."""
+    """The Group of one (condition, mode) from its robots' records r (rollout.Record [T, R, ...]).
+
+    A robot whose simulation diverges (a NaN or inf in its records) has fallen from the step it
+    appears, and its records hold their last finite values from there: its metrics stay finite,
+    and per_robot["diverged"] marks it."""
     cmd = np.asarray(cond.command, np.float64)
-    alive = r.alive
+    ok = finite_steps(r)
+    diverged = ~ok.all(0)
+    if diverged.any():
+        r = hold_last_finite(r, ok)
+    alive = r.alive * np.cumprod(ok, axis=0)
     per_robot = {
         "mean_vx": metrics.mean_velocity(r.v_body[..., 0], alive, dt, warmup),
         "mean_vy": metrics.mean_velocity(r.v_body[..., 1], alive, dt, warmup),
         "tracking_error": metrics.tracking_error(r.v_body[..., :2], cmd[:2], alive, dt, warmup),
         "fell": metrics.fell(alive),
         "time_to_fall": metrics.time_to_fall(alive, dt),
+        "diverged": diverged.astype(np.float64),
     }
     path = metrics.path_in_start_frame(r.pos, r.yaw)
     per_robot["lateral_deviation"] = path[-1, :, 1]
@@ -272,6 +309,7 @@ def summary_row(g: Group) -> dict:
         "mean_vx": vx,
         "vx_ci95": list(ci),
         "fall_rate": float(g.per_robot["fell"].mean()),
+        "diverged": int(g.per_robot["diverged"].sum()),  # robots whose simulation blew up (counted as falls)
         "time_to_fall": float(fallen.mean()) if fallen.size else None,
         "tracking_error": te,
         "tracking_error_ci95": list(te_ci),

@@ -9,6 +9,10 @@ import os
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# LLVM at -O1 instead of -O2: a fifth less XLA compile time for an MJX rollout on the CPU, the same
+# run time and the same numbers (measured on a 4-robot, 5-step RL2AC scan: 18.6 s vs 23.3 s of CPU).
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1").strip()
 
 import jax  # noqa: E402
 
@@ -36,3 +40,47 @@ def _free_compiled_programs():
         programs._PROGRAMS.clear()
     jax.clear_caches()
     gc.collect()
+
+
+# Every sweep of the tests runs its robots in chunks of SWEEP_CHUNK (eval/sweeps.py MIN_CHUNK;
+# the CLI tests pass --max-batch SWEEP_CHUNK), so one compiled program per law and terrain serves
+# every test and experiment; SWEEP_SECONDS (5 policy steps) is the one horizon of those tests.
+SWEEP_CHUNK = 32
+SWEEP_SECONDS = 0.1
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_sweep_batch_shape():
+    from eval import sweeps
+
+    sweeps.MIN_CHUNK = SWEEP_CHUNK
+    yield
+    sweeps.MIN_CHUNK = 1
+
+
+@pytest.fixture(scope="session")
+def sweep_policy():
+    """The untrained policy (eval/policies.py), built once for every test that only needs *a* policy."""
+    from eval import policies
+
+    return jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
+
+
+# Seconds each file took on the 2-core CPU, roughly (benchmarks/RESULTS.md, "The test suite on 2
+# CPU cores"): the slowest go to the two xdist workers first, so neither is left with a long file
+# at the end. Files not named here count as quick.
+FILE_SECONDS = {
+    "test_eval.py": 200, "test_env.py": 180, "test_tune.py": 170, "test_env_rules.py": 150,
+    "test_sweep_modes.py": 120, "test_reliability.py": 120, "test_multidevice.py": 110, "test_train.py": 100,
+    "test_train_direction.py": 90, "test_laws.py": 80, "test_numpy_runtime.py": 80, "test_terrain.py": 70,
+    "test_mechanism.py": 60, "test_a1_model.py": 60, "test_video.py": 50, "test_terrain_walk.py": 50,
+    "test_walk_eval.py": 40, "test_ship.py": 40, "test_cenet.py": 40, "test_divergence.py": 40,
+}
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Slowest files first (stable within a file: its fixtures and order stay as written)."""
+    def cost(item):
+        return -FILE_SECONDS.get(item.path.name, 0)
+
+    items.sort(key=cost)

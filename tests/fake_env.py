@@ -37,6 +37,9 @@ class FakeConfig:
     episode_length: int = 1000
     auto_reset: bool = True
     curriculum: bool = False
+    # > 0: at this step of an episode the simulation of every robot whose command's v_x is > 0
+    # blows up (NaN state and reward); like the real env's `nonfinite` rule that is a fall.
+    diverge_at: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,10 +101,14 @@ class FakeA1Env(base.Env):
         v = 0.9 * phys["v"] + 0.1 * jnp.array([jnp.mean(qd[1::3]), jnp.mean(qd[0::3]), 0.0])
         tracking = jnp.exp(-jnp.sum(jnp.square(v[:2] - phys["command"][:2])) / 0.25)
         action_rate = -0.01 * jnp.sum(jnp.square(action - phys["last_action"]))
+        steps = state.info["step"] + 1
+        if self.config.diverge_at > 0:
+            blow_up = (steps == self.config.diverge_at) & (phys["command"][0] > 0)
+            q, v = jnp.where(blow_up, jnp.nan, q), jnp.where(blow_up, jnp.nan, v)
+            tracking = jnp.where(blow_up, jnp.nan, tracking)
         new_phys = {**phys, "q": q, "qd": qd, "v": v, "last_action": action}
 
-        steps = state.info["step"] + 1
-        fell = jnp.any(jnp.abs(q) > 1.5)
+        fell = jnp.any(jnp.abs(q) > 1.5) | ~jnp.all(jnp.isfinite(q))
         # The time limit is the env's own only when it resets itself (else EpisodeWrapper's).
         truncated = (steps >= self.config.episode_length) & ~fell & self.config.auto_reset
         done = (fell | truncated).astype(jnp.float32)

@@ -249,5 +249,8 @@ def test_output_scale_one_is_flax_default_init():
             return nn.Dense(3)(hidden)
 
     plain = Plain().init(jax.random.PRNGKey(0), x)["params"]
-    for a, b in zip(jax.tree_util.tree_leaves(ours), jax.tree_util.tree_leaves(plain)):
+    ours_leaves, plain_leaves = jax.tree_util.tree_leaves(ours), jax.tree_util.tree_leaves(plain)
+    assert len(ours_leaves) == len(plain_leaves) == 4  # two Dense layers' kernel and bias: no extra, none missing
+    for a, b in zip(ours_leaves, plain_leaves):
+        assert a.shape == b.shape
         np.testing.assert_array_equal(a, b)

@@ -27,60 +27,76 @@ QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0, auto
 # open-loop standing action tips over in pitch within 2 s under PD and RL2AC alike (the rear legs
 # buckle); at 5 kg it stands, sags measurably under PD, and RL2AC has a steady state to recover.
 PAYLOAD = 5.0
-DISTS = D.stack([D.none(), D.payload(PAYLOAD), D.leg_torque("FR")])
+# One batch, one RL2AC program for every rollout here: robots 0-2 run PD (adapt 0: RL2AC is then
+# PD exactly), 3-5 the same robots with RL2AC adapting; 6-7 are one robot twice (the same key),
+# undisturbed and under the FR-leg torque from 0.1 s on (onset), under PD.
+DISTS = D.stack([D.none(), D.payload(PAYLOAD), D.leg_torque("FR")] * 2 + [D.none(), D.leg_torque("FR", onset=0.1)])
+ADAPT = jnp.array([0, 0, 0, 1, 1, 1, 0, 0], jnp.float32)
+NB = 8
+PD_NOMINAL, PD_PAYLOAD, PD_TORQUE, AC_NOMINAL, AC_PAYLOAD, AC_TORQUE, SAME, ONSET = range(NB)
 STEPS = 100  # policy steps of every rollout here (2 s): one compiled scan for all tests
 
 
 def _rollout_fn(venv):
-    """Jitted: n policy steps with a fixed action per robot; returns final state and heights."""
+    """Jitted: n policy steps with a fixed action per robot; returns the final state and per step
+    (base height, done, qpos, applied FR-leg torque)."""
 
     @functools.partial(jax.jit, static_argnums=2)
     def run(state, action, n):
         def body(s, _):
             s = venv.step(s, action)
-            return s, (s.pipeline_state.qpos[:, 2], s.done)
+            d = s.pipeline_state
+            return s, (d.qpos[:, 2], s.done, d.qpos, d.qfrc_applied[:, 6:9])
 
         return jax.lax.scan(body, state, None, n)
 
     return run
 
 
-@pytest.fixture(scope="module")
-def pd_batch():
-    env = A1Env(controller="pd", **QUIET)
-    model, axes = D.batch_model(env.mjx_model, DISTS)
-    venv = VmapEnv(env, model, axes)
-    reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3)))
-    return env, venv, reset, _rollout_fn(venv)
+def _keys(n, seed=0):
+    return jax.random.split(jax.random.PRNGKey(seed), n)
+
+
+def _batch_keys():
+    k3 = _keys(3)
+    return jnp.concatenate([k3, k3, jnp.stack([_keys(1)[0]] * 2)])
 
 
 @pytest.fixture(scope="module")
-def rl2ac_batch():
+def batch():
     gains = EnvConfig()  # the env's PD gains (Kp 30, Kd 0.75)
     params = C.Params(kp=gains.kp, kd=gains.kd, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=5.0, tau_limit=c.TORQUE_LIMIT)
     env = A1Env(controller="rl2ac", ctrl_params=params, **QUIET)
     model, axes = D.batch_model(env.mjx_model, DISTS)
     venv = VmapEnv(env, model, axes)
-    reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3)))
+    reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3), adapt=ADAPT))
     return env, venv, reset, _rollout_fn(venv)
 
 
-def _keys(n, seed=0):
-    return jax.random.split(jax.random.PRNGKey(seed), n)
+def _with_q_r(a):
+    """[12] joint action -> [NB, 24] (q_r = 0: RL2AC's q_ref is the default pose)."""
+    return jnp.broadcast_to(jnp.concatenate([a, jnp.zeros(12)]), (NB, 24))
 
 
 @pytest.fixture(scope="module")
-def standing_action(pd_batch):
+def still(batch):
+    """2 s of every robot of the batch with the zero action."""
+    env, venv, reset, run = batch
+    return run(reset(_batch_keys()), jnp.zeros((NB, 24)), STEPS)
+
+
+@pytest.fixture(scope="module")
+def standing_action(batch):
     """The action a trained policy would hold to stand at q_default (nominal robot).
 
     Under PD toward q_default the robot sags to q_ss; a <- a + (q_default - q_ss) converges to the
     a whose PD torque holds the weight at q_default (the feed-forward 'term m' of Eq. 5).
     """
-    env, venv, reset, run = pd_batch
+    env, venv, reset, run = batch
     a = jnp.zeros(12)
     for _ in range(8):  # damped: the legs couple through the ground, the raw iteration overshoots
-        s, _ = run(reset(_keys(3)), jnp.broadcast_to(a, (3, 12)), STEPS)
-        q_ss = s.pipeline_state.qpos[0, 7:19]
+        s, _ = run(reset(_batch_keys()), _with_q_r(a), STEPS)
+        q_ss = s.pipeline_state.qpos[PD_NOMINAL, 7:19]
         a = a + 0.4 * (env.q_default - q_ss) / c.ACTION_SCALE
     assert float(jnp.abs(env.q_default - q_ss).max()) < 0.02
     return a
@@ -169,67 +185,54 @@ def test_table2_model_fields_in_range_and_differ():
 # ---- standing, payload, torque disturbance --------------------------------------------------
 
 
-def test_stands_two_seconds_under_pd_at_default_pose(pd_batch):
-    env, venv, reset, run = pd_batch
-    state, (h, done) = run(reset(_keys(3)), jnp.zeros((3, 12)), STEPS)
-    h0, done0 = np.asarray(h[:, 0]), np.asarray(done[:, 0])
+def test_stands_two_seconds_under_pd_at_default_pose(still):
+    state, (h, done, _, _) = still
+    h0, done0 = np.asarray(h[:, PD_NOMINAL]), np.asarray(done[:, PD_NOMINAL])
     assert done0.max() == 0.0
     assert 0.24 < h0[-25:].mean() < 0.31  # the A1 stands at about 0.28 m under Kp = 30
-    g = np.asarray(state.obs["state"][0, 3:6])
+    g = np.asarray(state.obs["state"][PD_NOMINAL, 3:6])
     assert g[2] < -0.99  # upright
 
 
-def test_payload_lowers_height_and_rl2ac_recovers_most_of_it(pd_batch, rl2ac_batch, standing_action):
-    _, _, reset_pd, run_pd = pd_batch
-    _, _, reset_ac, run_ac = rl2ac_batch
-    a = jnp.broadcast_to(standing_action, (3, 12))
+def test_payload_lowers_height_and_rl2ac_recovers_most_of_it(batch, standing_action):
+    _, _, reset, run = batch
     # RL2AC gets q_ref = the default pose: the configuration the policy reaches without payload.
     # 4 s (two of the module's 2 s rollouts): under Kp 30 the PD sag is smaller than under Kp 20,
     # and so are phi = a - q_ref and the error that drive Eq. (12): RL2AC adapts more slowly
     # (measured sag ratio RL2AC / PD: 0.60 at 2 s, 0.30 at 4 s, 0.21 at 6 s).
-    ac = jnp.concatenate([a, jnp.zeros((3, 12))], -1)
-    s_pd, (h_pd1, done_pd1) = run_pd(reset_pd(_keys(3)), a, STEPS)
-    s_ac, (h_ac1, done_ac1) = run_ac(reset_ac(_keys(3)), ac, STEPS)
-    _, (h_pd, done_pd2) = run_pd(s_pd, a, STEPS)
-    _, (h_ac, done_ac2) = run_ac(s_ac, ac, STEPS)
-    nominal = np.asarray(h_pd[-25:, 0]).mean()
-    loaded_pd = np.asarray(h_pd[-25:, 1]).mean()
-    loaded_ac = np.asarray(h_ac[-25:, 1]).mean()
-    for done in (done_pd1, done_ac1, done_pd2, done_ac2):
-        assert float(done[:, :2].max()) == 0.0
+    ac = _with_q_r(standing_action)
+    s, (_, done1, _, _) = run(reset(_batch_keys()), ac, STEPS)
+    _, (h, done2, _, _) = run(s, ac, STEPS)
+    nominal = np.asarray(h[-25:, PD_NOMINAL]).mean()
+    loaded_pd = np.asarray(h[-25:, PD_PAYLOAD]).mean()
+    loaded_ac = np.asarray(h[-25:, AC_PAYLOAD]).mean()
+    for done in (done1, done2):
+        assert float(done[:, [PD_NOMINAL, PD_PAYLOAD, AC_NOMINAL, AC_PAYLOAD]].max()) == 0.0
     assert nominal - loaded_pd > 0.005, (nominal, loaded_pd)  # measurably lower (measured 8.6 mm under Kp 30)
     assert (nominal - loaded_ac) < 0.4 * (nominal - loaded_pd), (nominal, loaded_pd, loaded_ac)
 
 
-def test_rf_leg_torque_moves_those_joints_its_way(pd_batch):
-    _, _, reset, run = pd_batch
-    state, _ = run(reset(_keys(3)), jnp.zeros((3, 12)), STEPS)
+def test_rf_leg_torque_moves_those_joints_its_way(still):
+    state, _ = still
     q = np.asarray(state.pipeline_state.qpos[:, 7:19])
-    dq = q[2, 0:3] - q[0, 0:3]  # FR leg: disturbed minus nominal
+    dq = q[PD_TORQUE, 0:3] - q[PD_NOMINAL, 0:3]  # FR leg: disturbed minus nominal
     assert np.all(np.sign(dq) == np.sign(D.RF_LEG_TORQUE)), dq
     assert np.abs(dq).min() > 0.02
 
 
-def test_leg_torque_with_an_onset_acts_from_then_on():
+def test_leg_torque_with_an_onset_acts_from_then_on(still):
     """D.leg_torque(onset=0.1): for the first 5 policy steps (0.1 s) the robot moves exactly as
     the undisturbed one, with no applied torque; from the 6th on the torque is applied and the two
     part. Same keys, no randomization, so the two robots are otherwise the same robot."""
-    env = A1Env(controller="pd", **QUIET)
-    dists = D.stack([D.none(), D.leg_torque("FR", onset=0.1)])
-    model, axes = D.batch_model(env.mjx_model, dists)
-    venv = VmapEnv(env, model, axes)
-    state = jax.jit(lambda k: venv.reset(k, dists, command=jnp.zeros(3)))(jnp.stack([_keys(1)[0]] * 2))
-    step = jax.jit(venv.step)
+    _, (_, _, qpos, applied) = still
     for i in range(7):
-        state = step(state, jnp.zeros((2, 12)))
-        q = np.asarray(state.pipeline_state.qpos[:, 7:19])
-        applied = np.asarray(state.pipeline_state.qfrc_applied[1, 6:9])
+        q = np.asarray(qpos[i, :, 7:19])
         if i < 5:
-            np.testing.assert_array_equal(q[1], q[0])
-            np.testing.assert_array_equal(applied, 0.0)
+            np.testing.assert_array_equal(q[ONSET], q[SAME])
+            np.testing.assert_array_equal(np.asarray(applied[i, ONSET]), 0.0)
         else:
-            np.testing.assert_allclose(applied, D.RF_LEG_TORQUE, rtol=1e-6)
-    assert np.abs(q[1, 0:3] - q[0, 0:3]).max() > 1e-3
+            np.testing.assert_allclose(np.asarray(applied[i, ONSET]), D.RF_LEG_TORQUE, rtol=1e-6)
+    assert np.abs(q[ONSET, 0:3] - q[SAME, 0:3]).max() > 1e-3
     with pytest.raises(ValueError, match="onset=-1.0: must be >= 0"):
         D.leg_torque("FR", onset=-1.0)
 
@@ -298,14 +301,20 @@ def test_env_reward_wiring_matches_terms_of_its_own_state():
     assert float(new.reward) == pytest.approx(max(total, 0.0), rel=1e-5)
 
 
-def test_fall_terminates_and_auto_resets_apart_from_truncation():
-    # random_initial_step off: the time-out below counts the episode's steps from 0.
-    env = A1Env(randomize_actuator=False, episode_length=3, random_initial_step=False)
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
+@pytest.fixture(scope="module")
+def single():
+    """One RL2AC robot, no actuator randomization, 3-step episodes from step 0 (random_initial_step
+    off: the time-outs below count the episode's steps from 0): its jitted reset and step."""
+    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=3, random_initial_step=False)
+    return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_fall_terminates_and_auto_resets_apart_from_truncation(single):
+    env, reset, step = single
     state = reset(jax.random.PRNGKey(0))
     # A fall: the trunk put 0.08 m above the ground.
     fallen = state.replace(pipeline_state=state.pipeline_state.replace(qpos=state.pipeline_state.qpos.at[2].set(0.08)))
-    after = step(fallen, jnp.zeros(12))
+    after = step(fallen, jnp.zeros(24))
     assert float(after.done) == 1.0 and float(after.info["truncation"]) == 0.0 and float(after.metrics["fall"]) == 1.0
     assert int(after.info["step"]) == 0  # a new episode
     assert float(after.pipeline_state.qpos[2]) == pytest.approx(c.HOME_HEIGHT, abs=1e-4)
@@ -314,22 +323,29 @@ def test_fall_terminates_and_auto_resets_apart_from_truncation():
     s = state
     dones = []
     for _ in range(3):
-        s = step(s, jnp.zeros(12))
+        s = step(s, jnp.zeros(24))
         dones.append((float(s.done), float(s.info["truncation"])))
     assert dones == [(0.0, 0.0), (0.0, 0.0), (1.0, 1.0)]
+    # A simulation that diverged (a NaN velocity, positions still finite): a fall, reset at once.
+    blown = state.replace(pipeline_state=state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[7].set(jnp.nan)))
+    after = step(blown, jnp.zeros(24))
+    assert float(after.done) == 1.0 and float(after.metrics["fall"]) == 1.0
+    assert float(after.metrics["termination/nonfinite"]) == 1.0 and int(after.info["step"]) == 0
+    for x in jax.tree.leaves((after.pipeline_state.qpos, after.pipeline_state.qvel, after.obs)):
+        assert np.all(np.isfinite(np.asarray(x)))
 
 
-def test_controller_state_resets_with_the_episode():
-    # random_initial_step off: a first episode started at step 1 would end on the first step.
-    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=2, random_initial_step=False)
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    step = jax.jit(env.step)
+def test_controller_state_resets_with_the_episode(single):
+    _, reset, step = single
+    state = reset(jax.random.PRNGKey(0))
     action = jnp.concatenate([jnp.ones(12), jnp.zeros(12)])  # phi = 0.25 rad on every joint
     s1 = step(state, action)
     assert float(jnp.abs(s1.info["ctrl"].k_hat).max()) > 0  # adapting in stance
-    s2 = step(s1, action)  # time-out: new episode
-    assert float(s2.done) == 1.0
-    np.testing.assert_array_equal(np.asarray(s2.info["ctrl"].k_hat), 0.0)
+    s2 = step(s1, action)
+    assert float(s2.done) == 0.0
+    s3 = step(s2, action)  # time-out: new episode
+    assert float(s3.done) == 1.0
+    np.testing.assert_array_equal(np.asarray(s3.info["ctrl"].k_hat), 0.0)
 
 
 # ---- bad input --------------------------------------------------------------------------------

@@ -34,7 +34,7 @@ def all_outputs(tmp_path_factory):
         mp.setattr(experiments, "run_experiment", run_spy)
         mp.setattr(sweeps, "summary_row", row_spy)
         rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant", "mechanism"]), "--checkpoint", "untrained",
-                       "--num-robots", "2", "--seconds", "0.2", "--out", str(out)])
+                       "--num-robots", "2", "--seconds", "0.1", "--max-batch", "32", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -330,3 +330,53 @@ def test_compensators_report_names_each_disturbances_winner_and_margin():
     dumb = next(ln for ln in lines if ln.startswith("| dumbbell_3kg_right |"))
     assert dumb.startswith("| dumbbell_3kg_right | RL2AC | 0.080") and "| PD | 0.085" in dumb and dumb.endswith("| 0.005 | no |")
     assert experiments._law_winners([row("payload_10kg", "baseline", 0.2)]) == []  # one law: nothing to rank
+
+
+def test_group_metrics_of_two_robots_by_hand():
+    """sweeps.group over [T=4, R=2] records, dt 0.5 s, warmup 0.5 s (step 0 skipped); robot 1
+    falls at step 2. Every per-robot metric and the mean traces, worked out by hand."""
+    from eval import rollout as eval_rollout
+
+    T, R = 4, 2
+    z = lambda *s: np.zeros((T, R) + s)  # noqa: E731
+    v = z(3)
+    v[..., 0] = [[9.0, 1.0], [1.0, 2.0], [1.0, 2.0], [1.0, 2.0]]
+    v[..., 1] = 0.1
+    alive = np.array([[1, 1], [1, 1], [1, 0], [1, 0]], float)
+    pos = z(3)
+    pos[:, 0, 1] = [0.0, 0.1, 0.2, 0.3]  # robot 0 moves 0.3 m along world +y, heading 3 rad at the start
+    pos[:, :, 2] = [[0.30, 0.30], [0.35, 0.32], [0.40, 0.10], [0.38, 0.10]]
+    yaw = z()
+    yaw[:, 0] = [3.0, 3.1, -3.1, -3.0]  # across +-pi: unwrapped 3.0 .. 2 pi - 3.0, a drift of 2 pi - 6
+    contact = z(4)
+    contact[:, 0, 0] = [0, 0, 1, 0]  # after the warmup: one touch-down in 3 steps (1.5 s)
+    q = z(12)
+    q[:, 1, 5] = [5.0, 0.2, -0.1, 0.4]  # after the warmup: amplitude 0.5 (step 0's 5.0 skipped)
+    k_hat = z(12)
+    k_hat[:, 1, :] = 2.0
+    rec = eval_rollout.Record(v_body=v, w_z=z(), pos=pos, yaw=yaw, gravity=z(3), com_xy=z(2), q=q, q_ref=z(12),
+                              a=z(12), k_hat=k_hat, tau_comp=z(12), contact=contact, alive=alive)
+    g = sweeps.group(sweeps.Condition("c", None, command=(0.5, 0.0, 0.0)), "proposed", rec, dt=0.5, warmup=0.5)
+    p = g.per_robot
+    np.testing.assert_allclose(p["mean_vx"], [1.0, 2.0 / 3.0])  # robot 1: (2 + 0 + 0) / 3
+    np.testing.assert_allclose(p["mean_vy"], [0.1, 0.1 / 3.0])
+    e0, e1 = np.hypot(0.5, 0.1), np.hypot(1.5, 0.1)  # |v - cmd| alive; |cmd| = 0.5 after the fall
+    np.testing.assert_allclose(p["tracking_error"], [e0, (e1 + 0.5 + 0.5) / 3.0])
+    np.testing.assert_array_equal(p["fell"], [0.0, 1.0])
+    np.testing.assert_allclose(p["time_to_fall"], [np.inf, 1.5])
+    # its start frame's y axis is (-sin 3, cos 3): lateral 0.3 cos 3 (about -0.297)
+    np.testing.assert_allclose(p["lateral_deviation"], [0.3 * np.cos(3.0), 0.0], atol=1e-12)
+    np.testing.assert_allclose(p["yaw_drift"], [2 * np.pi - 6.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(p["height_gain"], [0.08, -0.20], atol=1e-12)  # robot 1: at its fall
+    np.testing.assert_allclose(p["max_height_gain"], [0.10, 0.02], atol=1e-12)
+    np.testing.assert_allclose(p["gait_frequency"][:, 0], [1 / 1.5, 0.0])
+    np.testing.assert_allclose(p["joint_amplitude"][:, 5], [0.0, 0.5])
+    np.testing.assert_array_equal(p["diverged"], [0.0, 0.0])
+    np.testing.assert_allclose(g.mean_trace["vx"], [5.0, 1.5, 1.5, 1.5])
+    np.testing.assert_allclose(g.mean_trace["alive"], [1.0, 1.0, 0.5, 0.5])
+    np.testing.assert_allclose(g.mean_trace["k_hat"][:, 0], 1.0)
+    np.testing.assert_array_equal(g.sample["pos"], pos[:, 0])  # robot 0's
+    row = sweeps.summary_row(g)
+    assert row["mean_vx"] == pytest.approx((1.0 + 2.0 / 3.0) / 2) and row["fall_rate"] == 0.5
+    assert row["time_to_fall"] == pytest.approx(1.5) and row["num_robots"] == 2
+    assert row["yaw_drift"] == pytest.approx((2 * np.pi - 6.0) / 2) and row["climb_rate"] == 0.0

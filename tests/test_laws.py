@@ -4,6 +4,8 @@ stance gating is the law's, the action layout comes from it, and bad choices are
 CPU, one robot held in the air or standing, 2 policy steps per law (MJX compiles dominate).
 """
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -20,21 +22,32 @@ QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0, auto
 OFFSET = 0.1  # rad: q_r - q_default the "policy" sends, so phi = a - q_ref and q_ref - q are nonzero
 
 
-def _run(name, z=None, steps=2):
-    """(env, state after `steps` policy steps) of one robot; z: trunk height (lifted into the air)."""
+@functools.lru_cache(maxsize=None)
+def _program(name, steps=2):
+    """(env, jit((key, z) -> state after `steps` policy steps)): one program per law for reset,
+    lift and steps; z: trunk height (NaN: left standing)."""
     env = A1Env(controller=name, **QUIET)
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    if z is not None:  # lifted once: 2 policy steps (40 ms) are too short to fall back to the floor
-        ps = state.pipeline_state  # forward: the contacts of the lifted pose, not the reset's
-        ps = jax.jit(mjx.forward)(env.mjx_model, ps.replace(qpos=ps.qpos.at[2].set(z)))
-        state = state.replace(pipeline_state=ps)
     action = jnp.zeros(env.action_size)
     if env.action_size == 24:
         action = action.at[12:].set(OFFSET)
-    step = jax.jit(env.step)
-    for _ in range(steps):
-        state = step(state, action)
-    return env, state
+
+    @jax.jit
+    def run(key, z):
+        state = env.reset(key)
+        # lifted once: 2 policy steps (40 ms) are too short to fall back to the floor; forward: the
+        # contacts of the lifted pose, not the reset's
+        ps = state.pipeline_state
+        ps = mjx.forward(env.mjx_model, ps.replace(qpos=ps.qpos.at[2].set(jnp.where(jnp.isnan(z), ps.qpos[2], z))))
+        state = state.replace(pipeline_state=ps)
+        return jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, action), state)
+
+    return env, run
+
+
+def _run(name, z=None, steps=2):
+    """(env, state after `steps` policy steps) of one robot; z: trunk height (lifted into the air)."""
+    env, run = _program(name, steps)
+    return env, run(jax.random.PRNGKey(0), jnp.float32(np.nan if z is None else z))
 
 
 def test_action_layout_and_state_come_from_the_law():

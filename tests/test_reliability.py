@@ -481,6 +481,7 @@ def sweep_run(request):
 
     mp = pytest.MonkeyPatch()
     mp.setattr(programs, "compiled", spy)
+    mp.setattr(sweeps, "MIN_CHUNK", B)  # the batch of `runs` (8 robots), not the other files' 32: its program
     request.addfinalizer(mp.undo)
     cond = sweeps.Condition("rf", SWEEP_DIST, modes=SWEEP_MODES, settings=dict(C.PAPER_SETTINGS["leg_torque"]))
     policy = jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))  # random weights, as --checkpoint untrained

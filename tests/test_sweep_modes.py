@@ -87,9 +87,9 @@ def test_each_law_ran_with_its_settings(swept):
     assert isinstance(finals["dob"].info["ctrl"], dob.State)
     np.testing.assert_array_equal(np.asarray(finals["dob"].info["ctrl_params"].cutoff), 20.0)
     assert np.any(np.asarray(finals["dob"].info["ctrl"].tau_comp) != 0)
-    for law in ("integral", "dob", "rl2ac_ungated"):  # every robot carries the disturbance
-        np.testing.assert_array_equal(np.asarray(finals[law].info["disturbance"].joint_torque)[:, :3],
-                                      np.broadcast_to(np.asarray(cond.disturbance.joint_torque)[:3], (2, 3)))
+    for law in ("integral", "dob", "rl2ac_ungated"):  # every robot (2, and the chunk's padding) carries the disturbance
+        tau = np.asarray(finals[law].info["disturbance"].joint_torque)[:, :3]
+        np.testing.assert_array_equal(tau, np.broadcast_to(np.asarray(cond.disturbance.joint_torque)[:3], tau.shape))
 
 
 def test_unknown_mode_is_a_one_line_error():

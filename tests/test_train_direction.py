@@ -388,3 +388,61 @@ def test_trainer_improves_the_bandit_reward(bandit_run):
     assert final > -1.0, rewards
     # The climb is steady, not a lucky last iteration.
     assert rewards[10:].mean() > rewards[:10].mean() + 0.3, rewards
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. The CENet's targets, the entropy bonus, the value clip and the adaptive learning rate, by hand.
+
+
+def test_make_batch_takes_the_cenet_targets_from_the_right_observation(setup):
+    """v_t from o_t; q_{t+1} (the q_r target) and o_{t+1} from the next observation: the two
+    observations carry different q, velocity and state here."""
+    networks, _, state = setup
+    data = hand_transition()
+    t = jnp.arange(T, dtype=jnp.float32)[:, None, None] * jnp.ones((1, B, 1))
+    obs = {**data.observation, "q": 0.1 + 0.01 * t * jnp.ones(12), "velocity": 0.3 + t * jnp.ones(3),
+           "state": -0.2 * jnp.ones(SIZES["state"]) + 0.0 * t}
+    nxt = {**data.next_observation, "q": 0.7 + 0.01 * t * jnp.ones(12), "velocity": -0.4 + t * jnp.ones(3),
+           "state": 0.5 + t * jnp.ones(SIZES["state"])}
+    batch = update.make_batch(state, data._replace(observation=obs, next_observation=nxt), networks, PPOConfig())
+    np.testing.assert_allclose(batch.targets.q_next, np.asarray(nxt["q"]).reshape(T * B, 12))
+    np.testing.assert_allclose(batch.targets.velocity, np.asarray(obs["velocity"]).reshape(T * B, 3))
+    # the fresh normaliser (mean 0, std 1), |o_{t+1}| < obs_clip 10: o_{t+1} as it is
+    np.testing.assert_allclose(batch.targets.obs_next, np.asarray(nxt["state"]).reshape(T * B, -1),
+                               rtol=1e-6)
+
+
+def test_the_entropy_bonus_lowers_the_loss_and_the_value_loss_is_clipped(setup, samples):
+    """L = ... - c_e H: with only the entropy term weighted, L = -H (< 0 for std 1 Gaussians).
+    Value clip by hand: V_old = V - 1, returns V + 0.5, clip 0.2: unclipped (V - R)^2 = 0.25,
+    clipped (V_old + 0.2 - R)^2 = 1.3^2 = 1.69; rsl_rl takes the larger."""
+    networks, _, state = setup
+    only_entropy = PPOConfig(entropy_coef=1.0, value_loss_coef=0.0, cenet_loss_coef=0.0)
+    total, m = losses.loss(state.params, samples, networks, only_entropy)  # advantage 0: no policy loss
+    assert float(m["loss/entropy"]) > 0
+    np.testing.assert_allclose(float(total), -float(m["loss/entropy"]), rtol=1e-6)
+    v = networks.critic.apply(state.params.critic, samples.state, samples.privileged)
+    batch = samples.replace(value=v - 1.0, returns=v + 0.5)
+    _, m = losses.loss(state.params, batch, networks, PPOConfig(clip_epsilon=0.2))
+    np.testing.assert_allclose(float(m["loss/value"]), 1.69, rtol=1e-5)
+    _, m = losses.loss(state.params, batch, networks, PPOConfig(clip_epsilon=0.2, clip_value_loss=False))
+    np.testing.assert_allclose(float(m["loss/value"]), 0.25, rtol=1e-5)
+
+
+def test_adaptive_learning_rate_by_hand(setup):
+    """rsl_rl: lr / 1.5 when KL > 2 desired_kl, x 1.5 when KL < desired_kl / 2, else kept;
+    within [1e-5, 1e-2]."""
+    _, _, state = setup
+    ppo = PPOConfig(desired_kl=0.01)
+
+    def lr_after(lr, kl):
+        opt = state.opt_state._replace(hyperparams={**state.opt_state.hyperparams, "learning_rate": jnp.float32(lr)})
+        return float(update._adapt_learning_rate(opt, jnp.float32(kl), ppo).hyperparams["learning_rate"])
+
+    np.testing.assert_allclose(lr_after(1e-3, 0.03), 1e-3 / 1.5, rtol=1e-6)  # KL 0.03 > 0.02
+    np.testing.assert_allclose(lr_after(1e-3, 0.001), 1.5e-3, rtol=1e-6)  # KL 0.001 < 0.005
+    np.testing.assert_allclose(lr_after(1e-3, 0.01), 1e-3, rtol=1e-6)  # in between: kept
+    np.testing.assert_allclose(lr_after(1e-3, 0.02), 1e-3, rtol=1e-6)  # the bounds themselves: kept
+    np.testing.assert_allclose(lr_after(1e-3, 0.005), 1e-3, rtol=1e-6)
+    np.testing.assert_allclose(lr_after(1.2e-5, 1.0), 1e-5, rtol=1e-6)  # floor
+    np.testing.assert_allclose(lr_after(9e-3, 0.0), 1e-2, rtol=1e-6)  # ceiling

@@ -331,7 +331,7 @@ def test_grid_points_run_batched_as_they_run_one_by_one(a1):
     env, policy = a1["env"], a1["args"][0]
     cond = sweeps.Condition("payload_19kg", D.payload(19.0), settings=dict(kappa=1.2, lambda0=3.0, k0=20.0))
     model, in_axes, keys, dists, command, adapt = tune._batch(env, cond, 2, 0)
-    params_loss = T.make_params_loss(env, in_axes, 2)
+    params_loss = T.make_params_loss(env, in_axes, STEPS)  # 2 robots x 3 steps: the axes cannot be mistaken
     grid = [(1.2, 3.0, 20.0, 1.0), (0.0, 0.3, 200.0, 196.0), (25.0, 1.0, 5.0, 4.9)]
     best, rows, cost, compile_s = tune.grid_tuning(env, params_loss, policy, cond, 2, grid, 0, robots_per_batch=4)
     one = jax.jit(params_loss)
@@ -340,6 +340,22 @@ def test_grid_points_run_batched_as_they_run_one_by_one(a1):
                         keys, dists, command, adapt)
         assert row["loss"] == pytest.approx(float(loss), rel=1e-4, abs=1e-7)
         assert row["mean_vx"] == pytest.approx(float(np.mean(aux["mean_vx"])), rel=1e-4, abs=1e-6)
+        # with more than one robot: per-robot aux [B], per-step costs [T], the loss the mean of both
+        assert aux["mean_vx"].shape == aux["fell"].shape == aux["robot_loss"].shape == (2,)
+        assert aux["costs"].shape == (STEPS,)
+        np.testing.assert_allclose(float(loss), float(np.mean(aux["robot_loss"])), rtol=1e-5)
+        np.testing.assert_allclose(float(loss), float(np.mean(aux["costs"])), rtol=1e-5)
+    # each robot of the pair scores as it does alone (a1's one-robot loss: the same 19 kg model, robot i's key)
+    loss2, aux2 = one(env.ctrl_params.replace(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0), policy, model, keys, dists,
+                      command, adapt)
+    theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0))
+    _, single_model, _, single_dists, _ = a1["args"]
+    for i in range(2):
+        value, aux1 = a1["loss"](theta, policy, single_model, keys[i:i + 1], single_dists, command[i:i + 1], adapt[i:i + 1])
+        np.testing.assert_allclose(float(value), float(aux2["robot_loss"][i]), rtol=1e-4, atol=1e-7)
+        np.testing.assert_allclose(float(aux1["mean_vx"][0]), float(aux2["mean_vx"][i]), rtol=1e-4, atol=1e-6)
+        assert float(aux1["fell"][0]) == float(aux2["fell"][i])
+    assert float(aux2["robot_loss"][0]) != float(aux2["robot_loss"][1])  # two different robots
     assert best == dict(zip(("kappa", "lambda0", "k0", "gamma0"), min(zip(grid, rows), key=lambda t: t[1]["loss"])[0]))
     assert cost >= 0 and compile_s > 0
 

@@ -113,10 +113,11 @@ class EpisodeStatsWrapper:
         info = dict(state.info)
         stats, prev_done, _ = (info.pop(k) for k in self.KEYS)
         nstate = self.env.step(state.replace(info=info), action)
-        keep = 1.0 - prev_done
         values = {"sum_reward": nstate.reward, "length": jnp.ones_like(nstate.reward),
                   **nstate.metrics}
-        stats = {k: stats[k] * keep + values[k] for k in stats}
+        # where, not a product: a diverged step's NaN (zeroed here) must not outlive its episode
+        values = {k: jnp.where(jnp.isfinite(v), v, 0.0) for k, v in values.items()}
+        stats = {k: jnp.where(prev_done > 0, 0.0, stats[k]) + values[k] for k in stats}
         info = {**nstate.info, "episode_metrics": stats, "episode_done": nstate.done,
                 "steps": stats["length"]}
         return nstate.replace(info=info)

@@ -60,9 +60,35 @@ def collect(
     key: jax.Array,
     unroll_length: int,
 ) -> tuple[envs.State, types.Transition]:
-    """Runs `unroll_length` steps of the batched env; the Transition's leaves are [T, B, ...]."""
-    return acting.generate_unroll(
+    """Runs `unroll_length` steps of the batched env; the Transition's leaves are [T, B, ...].
+
+    A step whose simulation diverged (a NaN or inf anywhere in its transition, e.g. the reward
+    of a robot whose state blew up) is a termination with every non-finite entry set to 0, so
+    the update never sees a NaN; state_extras["diverged"] [T, B] marks it. The env itself ends
+    such an episode (the A1 env's `nonfinite` fall rule) and resets the robot.
+    """
+    env_state, data = acting.generate_unroll(
         env, env_state, policy, key, unroll_length, extra_fields=EXTRA_FIELDS
+    )
+    return env_state, finite_transition(data)
+
+
+def finite_transition(data: types.Transition) -> types.Transition:
+    """data [T, B, ...] with each step that holds a non-finite entry ended (discount 0, no
+    truncation) and its non-finite entries zeroed; state_extras["diverged"] [T, B] is 1 there."""
+    T, B = data.reward.shape[:2]
+    diverged = jnp.zeros((T, B), bool)
+    for x in jax.tree.leaves(data):
+        if jnp.issubdtype(x.dtype, jnp.inexact):
+            diverged |= ~jnp.all(jnp.isfinite(x).reshape(T, B, -1), axis=-1)
+    zeroed = jax.tree.map(
+        lambda x: jnp.where(jnp.isfinite(x), x, 0.0) if jnp.issubdtype(x.dtype, jnp.inexact) else x, data)
+    state_extras = dict(zeroed.extras["state_extras"])
+    state_extras["truncation"] = jnp.where(diverged, 0.0, state_extras["truncation"])
+    state_extras["diverged"] = diverged.astype(data.reward.dtype)
+    return zeroed._replace(
+        discount=jnp.where(diverged, 0.0, zeroed.discount),
+        extras={**zeroed.extras, "state_extras": state_extras},
     )
 
 
@@ -97,6 +123,8 @@ def rollout_metrics(data: types.Transition) -> dict[str, jax.Array]:
         "step/reward": jnp.mean(data.reward),
         "step/reward_positive": jnp.mean((data.reward > 0).astype(jnp.float32)),
     }
+    if "diverged" in extras:  # robots whose simulation blew up in this unroll (reset, not learned from)
+        metrics["step/diverged"] = jnp.sum(extras["diverged"])
     for name, value in episode.items():
         if name.startswith(("reward/", "termination/")):
             metrics[name] = over_finished(value)

@@ -761,7 +761,7 @@ class A1Env(Env):
         if cfg.knee_height > 0:
             knees = a1_model.knee_positions(data, self.ids)
             rules["knee"] = jnp.min(knees[:, 2] - self.ground_height(knees[:, :2])) < cfg.knee_height
-        rules["nonfinite"] = ~jnp.all(jnp.isfinite(qpos))
+        rules["nonfinite"] = ~(jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(data.qvel)))  # diverged: a fall
         return rules
 
     def auto_reset(self, model, out: State, info: dict, k_reset, from_spawn) -> State:
