@@ -345,7 +345,7 @@ def test_group_metrics_of_two_robots_by_hand():
     alive = np.array([[1, 1], [1, 1], [1, 0], [1, 0]], float)
     pos = z(3)
     pos[:, 0, 1] = [0.0, 0.1, 0.2, 0.3]  # robot 0 moves 0.3 m along world +y, heading 3 rad at the start
-    pos[:, :, 2] = [[0.30, 0.30], [0.35, 0.32], [0.40, 0.10], [0.38, 0.10]]
+    pos[:, :, 2] = [[0.30, 0.30], [0.35, 0.32], [0.40, 0.10], [0.38, 0.05]]  # robot 1 sinks on after its fall
     yaw = z()
     yaw[:, 0] = [3.0, 3.1, -3.1, -3.0]  # across +-pi: unwrapped 3.0 .. 2 pi - 3.0, a drift of 2 pi - 6
     contact = z(4)
