@@ -70,7 +70,7 @@ def test_scale_runs_every_snapshot_in_one_program_paired_and_ordered(tmp_path):
 
     out = tmp_path / "out"
     argv = ["--experiment", "scale", "--checkpoints", str(snaps), "--num-robots", "2", "--seconds", "0.1",
-            "--only", "heavy_load,leg_torque", "--out", str(out)]
+            "--conditions", "heavy_load,leg_torque", "--out", str(out)]
     assert cli.main(argv) == 0
     payload = json.loads((out / "scale" / "results.json").read_text())
     rows, pairs = payload["rows"], payload["paired"]
