@@ -66,21 +66,30 @@ def sweep_policy():
     return jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
 
 
-# Seconds each file took on the 2-core CPU, roughly (benchmarks/RESULTS.md, "The test suite on 2
-# CPU cores"): the slowest go to the two xdist workers first, so neither is left with a long file
-# at the end. Files not named here count as quick.
-FILE_SECONDS = {
-    "test_eval.py": 200, "test_env.py": 180, "test_tune.py": 170, "test_env_rules.py": 150,
-    "test_sweep_modes.py": 120, "test_reliability.py": 120, "test_multidevice.py": 110, "test_train.py": 100,
-    "test_train_direction.py": 90, "test_laws.py": 80, "test_numpy_runtime.py": 80, "test_terrain.py": 70,
-    "test_mechanism.py": 60, "test_a1_model.py": 60, "test_video.py": 50, "test_terrain_walk.py": 50,
-    "test_walk_eval.py": 40, "test_ship.py": 40, "test_cenet.py": 40, "test_divergence.py": 40,
+# Seconds of CPU each group of tests took on the 2-core machine, roughly (benchmarks/RESULTS.md,
+# "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
+# worker), or a slow test split off its file so the two workers end together; the slowest groups
+# go first. Groups not named here count as quick.
+SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_end"}
+GROUP_SECONDS = {
+    "test_tune.py": 380, "test_eval.py": 340, "test_tune.py:end_to_end": 260, "test_env_rules.py": 250,
+    "test_reliability.py": 240, "test_train.py": 200, "test_sweep_modes.py": 200, "test_env.py": 190,
+    "test_numpy_runtime.py": 150, "test_multidevice.py": 110, "test_laws.py": 100, "test_terrain.py": 90,
+    "test_train_direction.py": 80, "test_mechanism.py": 70, "test_a1_model.py": 60, "test_video.py": 50,
+    "test_terrain_walk.py": 50, "test_walk_eval.py": 40, "test_ship.py": 40, "test_cenet.py": 40,
+    "test_divergence.py": 40, "test_scale.py": 40,
 }
 
 
-def pytest_collection_modifyitems(session, config, items):
-    """Slowest files first (stable within a file: its fixtures and order stay as written)."""
-    def cost(item):
-        return -FILE_SECONDS.get(item.path.name, 0)
+def _group(item) -> str:
+    test = f"{item.path.name}::{item.originalname}"
+    return SPLIT.get(test, item.path.name)
 
-    items.sort(key=cost)
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(session, config, items):
+    """Each test into its group (xdist --dist loadgroup), the slowest groups first (stable: a
+    file's tests keep their order)."""
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    items.sort(key=lambda item: -GROUP_SECONDS.get(_group(item), 0))
