@@ -66,7 +66,7 @@ def sweep_policy():
     return jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
 
 
-# Seconds of CPU each group of tests took on the 2-core machine, roughly (benchmarks/RESULTS.md,
+# Seconds of CPU each group of tests took on the 2-core machine, roughly (docs/performance.md,
 # "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
 # worker), or a slow test split off its file so the two workers end together; the slowest groups
 # go first. Groups not named here count as quick.
