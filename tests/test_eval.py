@@ -33,7 +33,8 @@ def all_outputs(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(experiments, "run_experiment", run_spy)
         mp.setattr(sweeps, "summary_row", row_spy)
-        rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant", "mechanism"]), "--checkpoint", "untrained",
+        # plant: a custom runner in the same list (the mechanism's own run: tests/test_mechanism.py)
+        rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant"]), "--checkpoint", "untrained",
                        "--num-robots", "2", "--seconds", "0.1", "--max-batch", "32", "--out", str(out)])
     assert rc == 0
     return out
