@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The GPU figures issues 12, 13 and 18 ask for, in one device call, each part cut at its own limit
+# The GPU figures of the env step, the sweeps' loop and the rollout gradient, in one device call, each part cut at its own limit
 # so one slow part leaves the others' JSON (env_step writes after each robots x terrain part):
 #   env_step: PD and RL2AC, flat and rough terrain, 4096 and 16384 robots, PD with feet-only
-#             contacts, and PD with the 10 Newton iterations the stairs need, at 1 ms x 20 and at training's 5 ms x 4 (issue 12)
-#   sweep:    policy + RL2AC in the loop vs raw mjx.step, 4096 robots, shipped policy (issue 13)
-#   tune_grad: memory and time per gradient, 256 robots x 5 s, jax.checkpoint'ed (issue 18)
+#             contacts, and PD with the 10 Newton iterations the stairs need, at 1 ms x 20 and at training's 5 ms x 4
+#   sweep:    policy + RL2AC in the loop vs raw mjx.step, 4096 robots, shipped policy
+#   tune_grad: memory and time per gradient, 256 robots x 5 s, jax.checkpoint'ed
 #
 #   bash benchmarks/gpu_figures.sh    # on the GPU machine, after the wheel install line
 #

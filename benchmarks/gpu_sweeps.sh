@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 13/14's experiments at >= 256 robots and the paper's durations, in one device call, each
+# The experiments at >= 256 robots and the paper's durations, in one device call, each
 # experiment cut at its own limit so a slow one leaves the others' results:
 #
 #   bash benchmarks/gpu_sweeps.sh [EXPERIMENT[@ONLY][#ROBOTS][:LIMIT_S] ...]    # on the GPU machine, after the install line

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 18's tuning runs on the GPU, one or more per device call, each cut at its own limit:
+# The tuning runs (`--experiment tune`) on the GPU, one or more per device call, each cut at its own limit:
 #
 #   bash benchmarks/gpu_tune.sh DISTURBANCE[@CONDITION][:LIMIT_S] ...    # on the GPU machine, after the install line
 #

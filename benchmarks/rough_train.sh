@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 12's rough-terrain training, one link of a chain per device call:
+# The rough-terrain training, one run of a --resume chain per device call:
 #
 #   bash benchmarks/rough_train.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
@@ -13,12 +13,12 @@
 # checkpoint (the CPU chain's iteration 3000) has none, and its robots are drawn anew from
 # [0, $INIT_LEVEL] (default 5). On the stairs columns the commands are forward, vx in $STAIRS_X
 # (default 0.3,1), vy in $STAIRS_Y (default -0.3,0.3): on ±1 everywhere the blind policy learnt
-# to climb backward, not forward (benchmarks/RESULTS.md, fourteenth session). The contact solve
+# to climb backward, not forward (docs/studies/rough_terrain.md). The contact solve
 # takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
-# converged on stairs, and the same policy climbs half as well (RESULTS.md, fifteenth session). Later links
+# converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). Later runs
 # --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then eval.terrain_walk
-# on it (TERRAIN_S seconds at most, default 150; 256 robots; TERRAIN_CONDITIONS, default issue 12's three
+# on it (TERRAIN_S seconds at most, default 150; 256 robots; TERRAIN_CONDITIONS, default the three terrain
 # checks: stairs_up rough flat) into $OUT/terrain_walk.json.
 set -u
 limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift

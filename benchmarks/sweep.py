@@ -1,4 +1,4 @@
-"""Benchmark: sweep throughput (issue 6): the eval rollout with the policy, PD and RL2AC robots in
+"""Benchmark: sweep throughput: the eval rollout with the policy, PD and RL2AC robots in
 one batch, against raw mjx.step of the same batch.
 
     python -m benchmarks.sweep --num-robots 4096 --out benchmarks/out/sweep.json

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Issue 11's time-to-walk: `python -m train` from scratch with its default settings, alone on one
+# Time to walk: `python -m train` from scratch with its default settings, alone on one
 # GPU, with the in-training walk check every EVAL iterations (default 10), then eval.walk on
 # the final checkpoint at the sweeps' 1 ms physics.
 #
 #   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
 # $OUT/log_s: the trainer's console, each line stamped "[Ns]" with the seconds since the script
-# started (compile included: the issue's figure; grep is line-buffered so the stamps are the
+# started (compile included: the figure reported; grep is line-buffered so the stamps are the
 # lines' own); the trainer's own "wall ...s" counts iteration time only. $OUT/s.tgz: the run folder, tarred every 60 s
 # and at the end. WALK_S (default 120; four conditions need about 105 s on an H100) cuts the walk eval; $OUT/walk_s.json its figures.
 set -u

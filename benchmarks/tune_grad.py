@@ -1,4 +1,4 @@
-"""Benchmark (issue 18): time and memory of one gradient of a disturbed rollout in RL2AC's settings.
+"""Benchmark: time and memory of one gradient of a disturbed rollout in RL2AC's settings.
 
     python -m benchmarks.tune_grad --num-robots 256 --seconds 5 --out benchmarks/out/tune_grad.json
 

@@ -1,4 +1,4 @@
-"""Benchmark (issue 18): which Adam iterate a finished tuning run should have kept.
+"""Benchmark: which Adam iterate a finished tuning run should have kept.
 
     python -m benchmarks.tune_selection results_tune/tune_heavy_load/results.json --out benchmarks/out/sel.json
 

@@ -44,7 +44,7 @@ def untrained_policy(key: jax.Array) -> policy_lib.Policy:
 
 def default_checkpoint(terrain: bool) -> tuple[pathlib.Path, str]:
     """(path, note) of the shipped policy an experiment runs without --checkpoint: the flat one,
-    or on terrain the rough one (issue 12) when shipped. note says when terrain falls back."""
+    or on terrain the rough one when shipped. note says when terrain falls back."""
     if terrain and policy_lib.ROUGH_CHECKPOINT.is_dir():
         return policy_lib.ROUGH_CHECKPOINT, ""
     note = (f"note: {policy_lib.ROUGH_CHECKPOINT.name} is not shipped yet: running the flat-ground "

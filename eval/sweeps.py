@@ -14,7 +14,7 @@ observation noise. A difference between two groups' per-robot metrics (`Group.pe
 robot i against robot i) is a paired difference: the disturbance, mode or law is all that
 differs.
 
-Issue 14's modes run the alternatives on the same robots and seeds (`MODE_SPECS`): RL2AC's
+The modes run the alternatives on the same robots and seeds (`MODE_SPECS`): RL2AC's
 ablations "no_composite" (kappa = 0), "no_forgetting" (lambda0 = 0), "ungated" (no stance
 gating), "full" (the 12 x 12 variant), and the other laws "integral" and "dob", with
 "integral_now" and "dob_now" referenced to the CENet's reference for now (rl2ac_jax/laws.py). Robots of the same (law, variant) share one program; the original,
@@ -293,7 +293,7 @@ def group(cond: Condition, mode: str, r, dt: float, warmup: float) -> Group:
 
 
 def summary_row(g: Group) -> dict:
-    """The results.json row of a group (the issue's schema plus extra fields)."""
+    """The results.json row of a group (the results schema plus extra fields)."""
     vx, ci = metrics.mean_ci95(g.per_robot["mean_vx"])
     te, te_ci = metrics.mean_ci95(g.per_robot["tracking_error"])
     ttf = g.per_robot["time_to_fall"]

@@ -1,6 +1,6 @@
 """`python -m eval --experiment tune --disturbance heavy_load`: RL2AC's settings tuned by gradient.
 
-Issue 18. The paper hand-tunes kappa, lambda0 and k0 per experiment (Sections VI-VII); here they
+The paper hand-tunes kappa, lambda0 and k0 per experiment (Sections VI-VII); here they
 and Gamma0 are tuned on one disturbance by Adam on the gradient of a disturbed rollout
 (eval/tune_loss.py), and compared on held-out robots with two other ways of choosing them:
 

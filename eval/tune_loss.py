@@ -1,4 +1,4 @@
-"""A differentiable loss of a disturbed rollout in RL2AC's settings (issue 18).
+"""A differentiable loss of a disturbed rollout in RL2AC's settings.
 
 The settings Section VI-VII tune by hand, kappa (Eq. 12), lambda0 and k0 (Eq. 14) and Gamma0
 (Eq. 13's initial gain), are log-parametrised, theta = log(kappa, lambda0, k0, gamma0) [4], so

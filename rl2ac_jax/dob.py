@@ -1,4 +1,4 @@
-"""A joint-space disturbance observer (DOB), the classical alternative to RL2AC (issue 14).
+"""A joint-space disturbance observer (DOB), the classical alternative to RL2AC.
 
 One call of :func:`step` is one 1 kHz substep for one robot, with the controller's API
 (`rl2ac_jax.controller.step`'s arguments and return). Per joint, with a nominal inertia J_n:

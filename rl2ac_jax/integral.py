@@ -1,4 +1,4 @@
-"""Integral action: the textbook alternative to RL2AC's adaptive compensation (issue 14).
+"""Integral action: the textbook alternative to RL2AC's adaptive compensation.
 
 One call of :func:`step` is one 1 kHz substep for one robot, with the controller's API
 (`rl2ac_jax.controller.step`'s arguments and return):

@@ -1,4 +1,4 @@
-"""The 1 kHz laws as objects (issue 14): what the env runs between the policy and the motors.
+"""The 1 kHz laws as objects: what the env runs between the policy and the motors.
 
 A `Law` bundles a module's Params / init / step (all with `rl2ac_jax.controller.step`'s API:
 step(params, state, a, q_ref, q, qd, tau_measured, stance) -> (state, tau)) with the two facts

@@ -28,7 +28,7 @@ from rl2ac_jax.networks import Actor, ActorCriticConfig, make_actor
 
 # The shipped, trained policy (checkpoints/ holds it).
 DEFAULT_CHECKPOINT = pathlib.Path(__file__).resolve().parent.parent / "checkpoints" / "rl2ac_a1"
-# the rough-terrain policy (issue 12), the default of the experiments on terrain once shipped
+# the rough-terrain policy, the default of the experiments on terrain once shipped
 ROUGH_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl2ac_a1_rough")
 
 # Observation entries the policy reads; the normaliser's statistics are kept for these.

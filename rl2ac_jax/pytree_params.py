@@ -1,4 +1,4 @@
-"""Settings dataclasses as pytrees that validate where a user builds them (issue 16).
+"""Settings dataclasses as pytrees that validate where a user builds them.
 
 `register` makes a frozen dataclass a pytree whose numeric fields are leaves and whose string
 fields are static aux data, and gives it `.replace(**updates)` (a validated copy); its unflatten

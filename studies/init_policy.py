@@ -1,4 +1,4 @@
-"""Benchmark (issue 11): the reward the trainer's own freshly initialised policy sees.
+"""Benchmark: the reward the trainer's own freshly initialised policy sees.
 
     python -m studies.init_policy --out benchmarks/results/init_policy_cpu.json
 

@@ -1,4 +1,4 @@
-"""Benchmark (issue 11): the reward a freshly initialised policy sees, by its action noise.
+"""Benchmark: the reward a freshly initialised policy sees, by its action noise.
 
     python -m studies.reward_at_init --kp 30 20 --stds 0 0.25 0.5 1 --out benchmarks/out/reward_at_init.json
 

@@ -1,4 +1,4 @@
-"""Benchmark (issue 11): what standing still earns of the tracking reward, by command range.
+"""Benchmark: what standing still earns of the tracking reward, by command range.
 
     python -m studies.standing_reward --out benchmarks/results/training_setup/standing_reward_cpu_2026-12-15.json
 

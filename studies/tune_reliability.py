@@ -1,4 +1,4 @@
-"""Benchmark (issue 18): where contact makes the rollout gradient unreliable.
+"""Benchmark: where contact makes the rollout gradient unreliable.
 
     python -m studies.tune_reliability --horizons 5 10 20 --num-robots 2 --out benchmarks/out/tune_reliability.json
 

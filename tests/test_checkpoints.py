@@ -60,7 +60,7 @@ def test_the_gpu_saved_full_train_state_restores_here():
     assert meta["config"]["num_timesteps"] == 576_000_000  # the paper's budget
 
 
-# every shipped policy: flat (CPU, H100) and rough terrain (CPU chain, H100); rough ones add issue 12's checks
+# every shipped policy: flat (CPU, H100) and rough terrain (CPU chain, H100); rough ones add the terrain checks
 SHIPPED_ALL = ("rl2ac_a1", "rl2ac_a1_h100", "rl2ac_a1_rough", "rl2ac_a1_rough_h100")
 
 

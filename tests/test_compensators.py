@@ -1,4 +1,4 @@
-"""The alternative 1 kHz laws (issue 14): integral action and a disturbance observer, with the
+"""The alternative 1 kHz laws: integral action and a disturbance observer, with the
 controller's API. One step by hand; on the toy plant (eval/plant.py) each removes a constant
 disturbance the policy never saw; jit = eager; vmap over a gain grid = a loop; one-line errors.
 """

@@ -1,4 +1,4 @@
-"""The env's 1 kHz law as an object (issue 14, rl2ac_jax/laws.py): every law runs in the env,
+"""The env's 1 kHz law as an object (rl2ac_jax/laws.py): every law runs in the env,
 stance gating is the law's, the action layout comes from it, and bad choices are one-line errors.
 
 CPU, one robot held in the air or standing, 2 policy steps per law (MJX compiles dominate).

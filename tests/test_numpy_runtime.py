@@ -1,4 +1,4 @@
-"""The deployment path without JAX (issue 15): rl2ac_jax/numpy_runtime.py against the JAX code,
+"""The deployment path without JAX: rl2ac_jax/numpy_runtime.py against the JAX code,
 eval/export.py's file and its errors, and the native MuJoCo loop (eval/native_a1.py, run by
 eval/sim2sim.py) against the MJX env.
 

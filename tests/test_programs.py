@@ -1,4 +1,4 @@
-"""Tests of eval/batch.py (rows -> one batch) and eval/programs.py (program cache, issue 17):
+"""Tests of eval/batch.py (rows -> one batch) and eval/programs.py (program cache):
 the batch's arrays row by row, its one-line errors, and a cache keyed by everything that changes
 the program (in_axes, law axes, env config, shapes, steps, record). Nothing here compiles: a
 Program's jitted functions are built, not called."""
@@ -55,7 +55,7 @@ def test_build_one_line_errors(env):
 
 
 def test_reset_keys_come_from_seed_and_robot_index_alone(env):
-    """Paired robots (issue 14): a row's key is fold_in(PRNGKey(seed), robot), whatever its group,
+    """Paired robots: a row's key is fold_in(PRNGKey(seed), robot), whatever its group,
     its place in the batch or its neighbours."""
     fold = lambda seed, i: np.asarray(jax.random.fold_in(jax.random.PRNGKey(seed), i))  # noqa: E731
     same = np.asarray(batch_lib.build(env, [dataclasses.replace(r, robot=1) for r in _rows()], seed=5).keys)

@@ -1,4 +1,4 @@
-"""Pytrees that survive any batching (issue 16): Params validates where a user builds it, not
+"""Pytrees that survive any batching: Params validates where a user builds it, not
 where JAX rebuilds it from leaves (jit, vmap, pmap-of-vmap give [D, N, ...] leaves)."""
 
 import jax

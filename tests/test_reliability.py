@@ -1,4 +1,4 @@
-"""Tests that catch what the other tests miss (issue 16, part 2): each one fails under a small
+"""Tests that catch what the other tests miss: each one fails under a small
 deliberate change of the source that passed every other test.
 
 - the body-frame rotation: obs["velocity"] is the velocimeter's reading for a yawed, pitched,

@@ -1,4 +1,4 @@
-"""Issue 14's sweep modes (eval/sweeps.py MODE_SPECS): RL2AC's ablations and the other laws on
+"""The sweep modes (eval/sweeps.py MODE_SPECS): RL2AC's ablations and the other laws on
 the same robots and seeds, each (law, variant) in its own program, rows back in order (the
 program cache itself: tests/test_programs.py).
 
@@ -137,7 +137,7 @@ def test_cli_only_keeps_the_named_conditions_and_their_grid_points(tmp_path, cap
     assert "\n" not in err
 
 
-# ---- paired robots (issue 14): robot i of every group is the same robot -------------------------
+# ---- paired robots: robot i of every group is the same robot -------------------------
 
 
 def _start(state, i):
@@ -150,7 +150,7 @@ def _start(state, i):
 def test_robot_i_starts_the_same_in_every_group_and_program(swept):
     """The RL2AC program's rows: baseline 0-1, proposed 2-3, no_composite 4-5 (6-7 pad); the
     ungated, integral and dob programs hold robots 0-1 each. Robot i starts alike in all of them
-    (before issue 14 the keys went by position in the chunk); robots 0 and 1 differ."""
+    (keys once went by position in the chunk); robots 0 and 1 differ."""
     _, _, _, resets = swept
     rl2ac = resets["rl2ac"][0]
     for i in (0, 1):

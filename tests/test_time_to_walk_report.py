@@ -1,4 +1,4 @@
-"""benchmarks.time_to_walk_report: the first in-training check that meets issue 11's nominal
+"""benchmarks.time_to_walk_report: the first in-training check that meets the nominal
 criteria, with seconds from metrics.jsonl's elapsed_s or from the TensorBoard events."""
 
 import datetime

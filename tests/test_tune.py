@@ -1,4 +1,4 @@
-"""Issue 18: gradients of a disturbed rollout with respect to RL2AC's settings (eval/tune_loss.py)."""
+"""Gradients of a disturbed rollout with respect to RL2AC's settings (eval/tune_loss.py)."""
 
 import jax
 import jax.numpy as jnp

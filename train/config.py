@@ -117,7 +117,7 @@ class TrainConfig:
     resume: bool = False  # continue from the newest checkpoint in output_dir
     # Warm start: the newest checkpoint under this run folder (or checkpoint) gives the initial
     # parameters, normaliser, Adam state and action std; iterations and env steps count from 0
-    # (e.g. a rough-terrain run from the flat policy, issue 12). Same networks required.
+    # (e.g. a rough-terrain run from the flat policy). Same networks required.
     init_from: str = ""
     # Stop after the iteration that passes this many seconds of this run's wall time (from the
     # start of training: compile, evals and checkpoint writes included), writing a checkpoint

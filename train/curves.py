@@ -24,7 +24,7 @@ PANELS = (
     ("cenet/kl_per_dim", "CENet KL / latent dim (nats)"),
     ("cenet/velocity_r2", "v̂ explained variance"),
 )
-# plotted too when the run logged it (terrain runs with the curriculum, issue 12)
+# plotted too when the run logged it (terrain runs with the curriculum)
 TERRAIN_PANEL = ("terrain/level", "terrain curriculum: mean level")
 
 

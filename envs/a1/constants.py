@@ -83,7 +83,7 @@ def xml_path() -> Path:
     return XML_PATH
 
 
-# The alternative 1 kHz laws' settings on the A1 (issue 14; rl2ac_jax/integral.py, dob.py): the
+# The alternative 1 kHz laws' settings on the A1 (rl2ac_jax/integral.py, dob.py): the
 # starting points of the compensators experiment's gain grids, not tuned values.
 INTEGRAL_KI = 100.0  # Nm / (rad s): integral time Kp / Ki = 0.3 s at Kp 30
 INTEGRAL_TAU_MAX = 10.0  # Nm: anti-windup bound of the integral term

@@ -336,7 +336,7 @@ class A1Env(Env):
         )
 
     def _law_defaults(self) -> dict:
-        """The A1's settings of the alternative laws (issue 14's grids tune them): DOB's nominal
+        """The A1's settings of the alternative laws (the compensators experiment's grids tune them): DOB's nominal
         inertia J_n is the joint-space mass matrix diagonal at the home pose."""
         step = {"dt": self.config.sim_dt} if "dt" in {f.name for f in dataclasses.fields(self.law.params)} else {}
         if self.law.params in (dob_lib.Params, integral_lib.Params):
