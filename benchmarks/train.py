@@ -38,7 +38,7 @@ from mujoco import mjx
 
 from benchmarks._common import device_info, write_json
 from train import checkpoint, evaluate, loop, rollout
-from train.config import PPOConfig, TrainConfig
+from train.config import EnvKwargValue, PPOConfig, TrainConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,27 +47,12 @@ class Args:
     iterations: int = 5  # timed calls per program, after the compiling one
     unroll_length: int = 24
     num_minibatches: int = 4
-    env_kwargs: tuple[str, ...] = ()  # KEY VALUE pairs, as `python -m train --env-kwargs`
+    env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # as `python -m train --env-kwargs`
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
     seed: int = 0
     out: str = "benchmarks/out/train.json"
-
-
-def _pairs(items: tuple[str, ...]) -> dict:
-    if len(items) % 2:
-        raise SystemExit("error: --env-kwargs takes KEY VALUE pairs")
-    out = {}
-    for key, value in zip(items[::2], items[1::2]):
-        for cast in (int, float):
-            try:
-                value = cast(value)
-                break
-            except ValueError:
-                continue
-        out[key] = {"True": True, "False": False}.get(value, value) if isinstance(value, str) else value
-    return out
 
 
 def _timed(fn, *args, repeats: int):
@@ -85,7 +70,7 @@ def _timed(fn, *args, repeats: int):
 
 def bench(num_envs: int, args: Args) -> dict:
     config = TrainConfig(
-        num_envs=num_envs, seed=args.seed, env_kwargs=_pairs(args.env_kwargs),
+        num_envs=num_envs, seed=args.seed, env_kwargs=dict(args.env_kwargs),
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
         ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=args.num_minibatches),
     )

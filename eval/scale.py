@@ -146,7 +146,6 @@ def run(args) -> dict:
     try:
         snaps = find_snapshots(folder)
         policies = [policy_lib.load_policy(s.path) for s in snaps]
-        policy_lib.stack(policies)  # snapshots of other networks: one line, before any rollout
     except (CheckpointError, ValueError) as e:
         raise ValueError(str(e).splitlines()[0]) from None
     conds = conditions()
