@@ -13,7 +13,7 @@ from eval import policies, scale
 from rl2ac_jax import policy as policy_lib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-FLAT = ROOT / "checkpoints" / "rl2ac_a1"
+FLAT = ROOT / "checkpoints" / "rl2ac_a1_cpu12m"
 FLAT_H100 = ROOT / "checkpoints" / "rl2ac_a1_h100"
 
 

@@ -169,3 +169,28 @@ def test_terrain_jsons_run_apart_are_merged(run_dir, tmp_path):
         ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=_walk_json(tmp_path, WALKING),
                             terrain_json=(rest, _terrain_json(tmp_path, "f.json", {"flat": {"mean_vx": 0.5}}, {}))))
     assert not (tmp_path / "o").exists()
+
+
+def test_walk_jsons_from_two_machines_merge_and_disagreeing_ones_are_refused(run_dir, tmp_path):
+    """--walk-json a.json b.json: the nominal commands from one machine and the randomized one
+    from another go into one record with every criterion checked; outputs at different robot
+    counts, or repeating a condition, are a one-line error."""
+    nominal = {k: v for k, v in WALKING.items() if k != "vx05_randomized"}
+    def walk_json(name, results, num_robots=256):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps({"benchmark": "walk", "device": {"device_kind": name}, "results": results,
+                                    "args": {"num_robots": num_robots, "seconds": 10.0, "seed": 0}}))
+        return str(path)
+
+    a = walk_json("a", nominal)
+    b = walk_json("b", {"vx05_randomized": WALKING["vx05_randomized"]})
+    out = tmp_path / "merged"
+    ship.ship(ship.Args(run_dir=str(run_dir), out=str(out), walk_json=(a, b)))
+    record = json.loads((out / "policy.json").read_text())
+    assert set(record["walk"]["results"]) == set(WALKING)
+    assert record["walk"]["merged_from"] == [a, b] and not record["criteria_missing"] and record["walks"]
+    with pytest.raises(SystemExit, match="repeats vx02, vx05, yaw05"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=(a, a)))
+    c = walk_json("c", {"vx05_randomized": WALKING["vx05_randomized"]}, num_robots=8)
+    with pytest.raises(SystemExit, match="num_robots 8"):
+        ship.ship(ship.Args(run_dir=str(run_dir), out=str(tmp_path / "o"), walk_json=(a, c)))

@@ -13,8 +13,9 @@ Train and ship in one step, from a `python -m train` output folder (a chain of
   robots at (0.5, 0, 0), (0.2, 0, 0), (0, 0, 0.5), and Table II-randomized at (0.5, 0, 0)) with
   the walking criteria (eval.walk.CRITERIA) checked one by one.
 
-The walking figures come from `--walk-json` (an eval.walk output measured on the GPU) or,
-without it, from running eval.walk here with `--num-robots` / `--seconds`. A rough-terrain
+The walking figures come from `--walk-json`, one or more eval.walk outputs of the policy at one
+robot count, duration and seed (e.g. the nominal commands measured on the GPU and the randomized
+one on the CPU), merged, or, without it, from running eval.walk here with `--num-robots` / `--seconds`. A rough-terrain
 policy (`--out checkpoints/rl2ac_a1_rough`) adds `--terrain-json`, one or more
 eval.terrain_walk outputs of the same checkpoint (on the CPU the stairs, the rough tile and
 flat ground are run apart); their figures and checks, merged, go into policy.json too, with the
@@ -30,8 +31,6 @@ import json
 import pathlib
 import shutil
 import sys
-from typing import Optional
-
 import tyro
 
 from rl2ac_jax import checkpoint_io
@@ -45,7 +44,9 @@ from train.config import COMMANDS_FILE, TRAIN_PHYSICS
 class Args:
     run_dir: tyro.conf.Positional[str]  # a `python -m train` output folder
     out: str = str(DEFAULT_CHECKPOINT)
-    walk_json: Optional[str] = None  # an eval.walk JSON of this run's policy; None: measure here
+    # eval.walk JSONs of this run's policy, one per condition or several in one (e.g. the nominal
+    # commands from a GPU run and the randomized one from a CPU run): merged; none: measure here
+    walk_json: tuple[str, ...] = ()
     # eval.terrain_walk JSONs of this run's policy (rough-terrain policies), one
     # per condition or several in one: merged into policy.json as "terrain_walk" / "terrain_checks"
     terrain_json: tuple[str, ...] = ()
@@ -73,30 +74,47 @@ def read_walk(path: str | pathlib.Path, benchmark: str = "walk", flag: str = "--
     return payload
 
 
-def read_terrain(paths: tuple[str, ...] | list[str]) -> dict:
-    """eval.terrain_walk outputs of one checkpoint under one physics and command, merged:
-    {"benchmark", "merged_from", "args": [each], "device", "physics", "results", "checks"}; a
-    one-line error when they disagree or a condition appears twice."""
-    payloads = [read_walk(p, "terrain_walk", "--terrain-json") for p in paths]
+def merge(paths: tuple[str, ...] | list[str] | str, benchmark: str, flag: str, same: tuple[str, ...]) -> dict:
+    """eval.<benchmark> outputs of one policy and one setting, merged: {"benchmark", "merged_from",
+    "args": [each], "device", "devices", "physics", "results", "checks"}; a one-line error when
+    their `same` args disagree or a condition appears twice. One path: that output as it is."""
+    paths = (paths,) if isinstance(paths, (str, pathlib.Path)) else tuple(paths)
+    payloads = [read_walk(p, benchmark, flag) for p in paths]
     if len(payloads) == 1:
         return payloads[0]
     first = payloads[0]
     results, checks = {}, {}
     for path, payload in zip(paths, payloads):
-        for key in ("checkpoint", "command", "physics", "num_robots", "level"):
+        for key in same:
             mine, theirs = (payload.get("args") or {}).get(key), (first.get("args") or {}).get(key)
             if mine != theirs:
-                raise SystemExit(f"error: --terrain-json {path} has {key} {mine!r}, {paths[0]} has "
+                raise SystemExit(f"error: {flag} {path} has {key} {mine!r}, {paths[0]} has "
                                  f"{theirs!r}; pass outputs of one checkpoint and one setting")
         twice = sorted(set(results) & set(payload["results"]))
         if twice:
-            raise SystemExit(f"error: --terrain-json {path} repeats {', '.join(twice)}; pass each "
+            raise SystemExit(f"error: {flag} {path} repeats {', '.join(twice)}; pass each "
                              "condition once")
         results.update(payload["results"])
         checks.update(payload.get("checks", {}))
-    return {"benchmark": "terrain_walk", "merged_from": [str(p) for p in paths],
+    return {"benchmark": benchmark, "merged_from": [str(p) for p in paths],
             "args": [p.get("args") for p in payloads], "device": first.get("device"),
+            "devices": [p.get("device") for p in payloads],
             "physics": first.get("physics"), "results": results, "checks": checks}
+
+
+def read_terrain(paths: tuple[str, ...] | list[str]) -> dict:
+    """eval.terrain_walk outputs of one checkpoint under one physics and command, merged (`merge`)."""
+    return merge(paths, "terrain_walk", "--terrain-json", ("checkpoint", "command", "physics", "num_robots", "level"))
+
+
+# the walk figures may come from several machines, each with its own path to the one policy:
+# what must agree is the measurement, not the folder name
+WALK_SAME = ("num_robots", "seconds", "settle_s", "seed")
+
+
+def read_walks(paths: tuple[str, ...] | list[str] | str) -> dict:
+    """eval.walk outputs of one policy at one robot count, duration and seed, merged (`merge`)."""
+    return merge(paths, "walk", "--walk-json", WALK_SAME)
 
 
 def missing_terrain_checks(results: dict) -> list[str]:
@@ -148,7 +166,7 @@ def _ship(args: Args, tmp: pathlib.Path) -> pathlib.Path:
     meta = checkpoint_io.read_meta(step_dir)
     if out.exists() and not args.force:
         raise SystemExit(f"error: {out} exists; pass --force to replace it")
-    walk_payload = read_walk(args.walk_json) if args.walk_json else None
+    walk_payload = read_walks(args.walk_json) if args.walk_json else None
     terrain_payload = read_terrain(args.terrain_json) if args.terrain_json else None
 
     shutil.rmtree(tmp, ignore_errors=True)
