@@ -35,11 +35,24 @@ _PROGRAMS: dict = {}
 TERRAIN_SOLVER_ITERATIONS = 10
 
 
+# The evaluation's fall rule: a robot is down when a trunk corner touches the ground or the trunk
+# tilts past tilt_limit (legged_gym's A1 ends an episode on base contact alone). Training also
+# ends an episode when the trunk origin sinks below EnvConfig.fall_height (0.12 m); in evaluation
+# that rule is off, because it ends robots that walk on: under 19 kg at the paper's settings on
+# the paper-scale policy (256 robots x 10 s, studies/fall_anatomy.py) 21 of the 59 Baseline
+# robots it ended and 4 of the 9 Proposed ones walked on (trunk origin at 0.12-0.17 and
+# 0.17-0.25 m, 5th-95th percentile; at 0.16 and 0.48 m/s), as the paper's loaded Baseline does
+# ("the CoM severely lowered"). fall_height=... in `overrides` puts the training rule back.
+EVAL_FALL_HEIGHT = 0.0  # m; 0: the env has no height rule
+
+
 def eval_config(law: str = "rl2ac", variant: str = "diagonal", terrain: str = "flat", **overrides) -> EnvConfig:
-    """The evaluation env: one episode per robot (no auto-reset, no time limit), the law to test;
-    on a terrain grid with TERRAIN_SOLVER_ITERATIONS unless `overrides` sets solver_iterations."""
+    """The evaluation env: one episode per robot (no auto-reset, no time limit), the law to test,
+    the evaluation's fall rule (EVAL_FALL_HEIGHT: trunk contact or tilt); on a terrain grid with
+    TERRAIN_SOLVER_ITERATIONS unless `overrides` sets solver_iterations."""
     if terrain != "flat":
         overrides.setdefault("solver_iterations", TERRAIN_SOLVER_ITERATIONS)
+    overrides.setdefault("fall_height", EVAL_FALL_HEIGHT)
     return EnvConfig(controller=law, variant=variant, terrain=terrain, auto_reset=False, episode_length=10**9,
                      **overrides)
 

@@ -3,11 +3,12 @@
     python -m studies.fall_anatomy --checkpoint checkpoints/rl2ac_a1 --num-robots 256 --seconds 10 \
         --out benchmarks/out/fall_anatomy.json [--physics legged_gym]
 
-The sweeps count a robot as fallen from the first step any of the env's fall rules fires
-(envs/a1/env.py `termination`: the trunk origin below fall_height 0.12 m, the trunk tilted past
-tilt_limit 1 rad, a trunk-box corner within 5 mm of the ground; legged_gym ends an episode on
-base contact alone) and as 0 m/s from then on. Their robots are simulated on after a fall. This
-study runs the conditions of the paper's experiments (heavy_load's 19 kg, leg_torque as written,
+Training ends an episode at the first step any of the env's fall rules fires (envs/a1/env.py
+`termination`: the trunk origin below fall_height 0.12 m, the trunk tilted past tilt_limit 1 rad,
+a trunk-box corner within 5 mm of the ground; legged_gym ends an episode on base contact alone).
+This study runs under those rules, simulates every robot on after its fall, and measures which
+rule ended whom; its measurement chose the sweeps' rule (eval.programs.EVAL_FALL_HEIGHT: the
+height rule off, a robot down on trunk contact or tilt, 0 m/s from then on). It runs the conditions of the paper's experiments (heavy_load's 19 kg, leg_torque as written,
 slow_motion at 0.2 m/s, payload_sweep's 15 kg, nominal) for Baseline (PD) and Proposed (RL2AC, the paper's settings) and, per group, reports:
 
 - `first_rule`: how many fallen robots each rule ended (several on the same step count for each);
@@ -35,6 +36,7 @@ import tyro
 
 from envs.a1 import constants as a1_constants
 from envs.a1 import disturbance
+from envs.a1.env import EnvConfig
 from eval import batch as batch_lib
 from eval import io, policies, programs, sweeps
 
@@ -136,7 +138,9 @@ def main(args: Args) -> dict:
     policy, label = policies.resolve_or_exit(args.checkpoint)
     conds = _conditions(args.experiments)
     groups, rows = sweeps.rows(conds, args.num_robots)
-    config = programs.eval_config("rl2ac", "diagonal", "flat", **PHYSICS[args.physics])
+    # the training env's rules, the height rule included: this study asks which of them ends whom
+    config = programs.eval_config("rl2ac", "diagonal", "flat", fall_height=EnvConfig().fall_height,
+                                  **PHYSICS[args.physics])
     env = programs.env(config)
     steps = int(round(args.seconds / env.dt))
     chunk = sweeps.chunk_size(len(rows), args.max_batch)

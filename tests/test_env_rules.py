@@ -143,6 +143,23 @@ def test_rule_sets(envs, rules_of):
     assert set(r) == set(DEFAULT_RULES) and set(rk) == set(ALL_RULES)  # the keys of termination()
 
 
+def test_the_evaluation_counts_a_low_robot_as_up_and_a_robot_on_its_trunk_as_down(envs, rules_of):
+    """eval.programs.eval_config (the sweeps' env): the height rule is off (EVAL_FALL_HEIGHT), so
+    a trunk at 0.10 m ends a training episode but not an evaluated robot; trunk contact and tilt
+    still end both; fall_height=0.12 in the overrides restores the training rule."""
+    from eval import programs
+
+    config = programs.eval_config("pd")
+    assert config.fall_height == programs.EVAL_FALL_HEIGHT == 0.0 and config.tilt_limit == envs["env"].config.tilt_limit
+    assert programs.eval_config("pd", fall_height=0.12).fall_height == 0.12
+    eval_env = A1Env(config)
+    assert eval_env.termination_rules() == tuple(r for r in DEFAULT_RULES if r != "height")
+    for name, down_in_eval in (("height", False), ("tilt", True), ("trunk_contact", True)):
+        trained, _, data = rules_of(ALONE[name])
+        rules = {k: bool(v) for k, v in eval_env.termination(data).items()}
+        assert trained[name] and any(rules.values()) == down_in_eval, (name, rules)
+
+
 def test_standing_robot_trips_no_rule(rules_of):
     r, rk, _ = rules_of(HOME)
     assert not any(r.values()) and not any(rk.values()), (r, rk)

@@ -150,7 +150,7 @@ class EnvConfig:
     init_joint_noise: float = 0.1  # rad, uniform around the default pose at reset
     base_height_target: float = 0.30  # m, h^des of Table I (the A1 stands at about 0.30 m)
     foot_clearance_target: float = 0.08  # m, p^des_f,z of Table I
-    fall_height: float = 0.12  # m, trunk origin above the ground
+    fall_height: float = 0.12  # m, trunk origin above the ground; 0: no height rule (the sweeps')
     knee_height: float = 0.0  # m, knee joint above the ground; 0: no knee rule (legged_gym)
     tilt_limit: float = 1.0  # rad from upright
     knee_collision: bool = True  # the knee spheres collide with the floor (False: feet only)
@@ -192,10 +192,11 @@ class EnvConfig:
         for f in ("episode_length", "n_substeps", "command_resample_steps", "solver_iterations", "ls_iterations"):
             if int(getattr(self, f)) <= 0:
                 bad(f, "must be a positive integer")
-        for f in ("action_clip", "fall_height", "tilt_limit", "kp", "kd", "impratio", "sim_dt"):
+        for f in ("action_clip", "tilt_limit", "kp", "kd", "impratio", "sim_dt"):
             if not getattr(self, f) > 0:
                 bad(f, "must be > 0")
-        for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height"):
+        for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height",
+                  "fall_height"):
             if getattr(self, f) < 0:
                 bad(f, "must be >= 0")
         if self.command_mode not in COMMAND_MODES:
@@ -741,7 +742,8 @@ class A1Env(Env):
 
     def termination_rules(self) -> tuple[str, ...]:
         """Names of the active fall rules (EnvConfig)."""
-        rules = ("height", "tilt") + (("trunk_contact",) if self.config.trunk_contact else ())
+        rules = (("height",) if self.config.fall_height > 0 else ()) + ("tilt",)
+        rules += ("trunk_contact",) if self.config.trunk_contact else ()
         return rules + (("knee",) if self.config.knee_height > 0 else ()) + ("nonfinite",)
 
     def termination(self, data, height=None) -> dict:
@@ -751,10 +753,10 @@ class A1Env(Env):
         cfg = self.config
         qpos = data.qpos
         gravity = a1_model.quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
-        rules = {
-            "height": (self.base_height(qpos) if height is None else height) < cfg.fall_height,
-            "tilt": gravity[2] > -jnp.cos(cfg.tilt_limit),
-        }
+        rules = {}
+        if cfg.fall_height > 0:  # 0: off (the evaluation's rule, eval.programs.EVAL_FALL_HEIGHT)
+            rules["height"] = (self.base_height(qpos) if height is None else height) < cfg.fall_height
+        rules["tilt"] = gravity[2] > -jnp.cos(cfg.tilt_limit)
         if cfg.trunk_contact:
             corners = a1_model.trunk_corners(data, self.ids)  # [8, 3]
             rules["trunk_contact"] = jnp.min(corners[:, 2] - self.ground_height(corners[:, :2])) < cfg.trunk_contact_height
