@@ -61,6 +61,10 @@ class Args:
     --experiment tune: the experiment's condition to tune on; scale: the experiments to run."""
     only: Optional[str] = None
     """Deprecated: the old name of --conditions."""
+    fall_height: Optional[float] = None
+    """The height rule of the fall test, m: a robot whose trunk origin sinks below it counts as
+    fallen. Default off (eval.programs.EVAL_FALL_HEIGHT): a robot falls when its trunk touches the
+    ground or tilts past 1 rad. 0.12 is the training env's rule. Sweeps only."""
     rl2ac_settings: Optional[str] = None
     """RL2AC's settings for every condition instead of the experiment's (the paper's), e.g.
     'kappa=4.5,lambda0=1,k0=5' (fields kappa, lambda0, k0, gamma0; and, not in the paper, k_hat_max,
@@ -135,6 +139,8 @@ def main(argv=None) -> int:
         return _error(f"--num-robots must be >= 1 (got {args.num_robots})")
     if args.max_batch < 1:
         return _error(f"--max-batch must be >= 1 (got {args.max_batch})")
+    if args.fall_height is not None and not args.fall_height >= 0:
+        return _error(f"--fall-height must be >= 0 m (got {args.fall_height}); 0.12 is the training env's rule")
     if args.variant not in ("diagonal", "full"):
         return _error(f"--variant must be 'diagonal' or 'full' (got {args.variant!r})")
     if args.modes is not None:
@@ -189,6 +195,10 @@ def main(argv=None) -> int:
             if wanted - set(have) or not wanted:
                 bad = sorted(wanted - set(have))[0] if wanted - set(have) else args.only
                 return _error(f"{name} has no condition {bad!r}; choose from: {', '.join(have)}")
+    if args.fall_height is not None:
+        own = [n for n in todo if reg[n].run is not None]
+        if own:
+            return _error(f"--fall-height applies to the sweeps; {own[0]!r} runs its own rollouts (drop --fall-height)")
     gpu = jax.default_backend() != "cpu"
     args = dataclasses.replace(args, num_robots=args.num_robots or (256 if gpu else 8))
     sweeps = [n for n in todo if reg[n].run is None]

@@ -12,7 +12,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from eval import batch, io, sweeps
+from eval import batch, io, programs, sweeps
 from eval.conditions import ROBUST_SETTINGS, base_name
 from eval.tables import table
 
@@ -96,14 +96,17 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
         conditions = [c for c in conditions if base_name(c.name) in wanted]
     if getattr(args, "keep_modes", None):  # --keep-modes: only these modes (and their grid points)
         conditions = keep_modes(conditions, [m.strip() for m in args.keep_modes.split(",") if m.strip()])
+    fall_height = getattr(args, "fall_height", None)
     groups = sweeps.run(conditions, policy, num_robots=args.num_robots, seconds=seconds,
                         seed=args.seed, variant=args.variant, warmup=min(1.0, seconds / 4),
-                        max_batch=getattr(args, "max_batch", 8192))
+                        max_batch=getattr(args, "max_batch", 8192),
+                        env_overrides=None if fall_height is None else {"fall_height": fall_height})
     rows = [sweeps.summary_row(g) for g in groups]
     wall = time.perf_counter() - t0
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
                 "only": getattr(args, "only", None), "keep_modes": getattr(args, "keep_modes", None),
                 "rl2ac_settings": getattr(args, "rl2ac_settings", None),
+                "fall_height": programs.EVAL_FALL_HEIGHT if fall_height is None else fall_height,
                 "policy": policy_label, "wall_s": round(wall, 2), "paper": exp.paper, "device": io.device_info()}
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)  # before the report: a report's error loses no rollout

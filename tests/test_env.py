@@ -278,6 +278,30 @@ def test_reward_terms_by_hand():
     assert float(rewards.action_smoothness(a, a1, a2)) == pytest.approx(48.0)  # (1 - 0 + 1)^2 * 12
 
 
+def test_reward_terms_are_found_by_their_weights_name_and_zero_weights_are_not_computed():
+    """rewards.terms: one function per RewardConfig weight, called with the step quantities its
+    arguments name; a term whose weight is 0 reads 0 even where its function would not (or would
+    fail: its quantities need not be there)."""
+    import inspect
+
+    step = {"v_xy": jnp.array([0.4, 0.1]), "cmd_xy": jnp.array([0.5, 0.0]), "w_z": 0.3, "cmd_w_z": 0.0,
+            "sigma": 0.25, "v_z": 0.5, "w_xy": jnp.array([1.0, 2.0]), "gravity_xy": jnp.array([0.1, -0.2]),
+            "qdd": jnp.full(12, 10.0), "tau": jnp.arange(12.0) - 5.0, "qd": jnp.ones(12) * 2.0, "h": 0.25,
+            "h_des": 0.30, "foot_z": jnp.zeros(4), "foot_v_xy": jnp.ones((4, 2)), "clearance_target": 0.08,
+            "a": jnp.ones(12), "a_prev": jnp.zeros(12), "a_prev2": jnp.ones(12), "air_time": jnp.full(4, 0.7),
+            "first_contact": jnp.ones(4), "knee_contact": jnp.array([1.0, 0.0, 0.0, 1.0]), "q": jnp.zeros(12),
+            "lower": -jnp.ones(12), "upper": jnp.ones(12)}
+    got = rewards.terms(rewards.RewardConfig(), step)
+    assert tuple(got) == rewards.TERMS == tuple(rewards.WEIGHTS) + tuple(rewards.EXTRA_WEIGHTS)
+    for name in rewards.TERMS:
+        fn = getattr(rewards, name)
+        assert float(got[name]) == pytest.approx(float(fn(**{k: step[k] for k in inspect.signature(fn).parameters})))
+    assert float(got["lin_vel_z"]) == pytest.approx(0.25) and float(got["collision"]) == 2.0
+    off = rewards.terms(rewards.RewardConfig(lin_vel_z=0.0, collision=0.0), {k: v for k, v in step.items() if k != "knee_contact"})
+    assert float(off["lin_vel_z"]) == 0.0 and float(off["collision"]) == 0.0
+    assert float(off["tracking_lin_vel"]) == pytest.approx(float(got["tracking_lin_vel"]))
+
+
 def test_env_reward_wiring_matches_terms_of_its_own_state():
     env = A1Env(**QUIET)
     state = jax.jit(env.reset_with)(jax.random.PRNGKey(0), command=jnp.array([0.5, 0.0, 0.2]))

@@ -105,15 +105,50 @@ def test_cli_modes_run_every_law_on_one_experiment(tmp_path, capsys):
     argv = ["--experiment", "heavy_load", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.1",
             "--modes", "baseline,proposed,integral,dob", "--out", str(tmp_path)]
     assert cli.main(argv) == 0
-    rows = json.loads((tmp_path / "heavy_load" / "results.json").read_text())["rows"]
+    payload = json.loads((tmp_path / "heavy_load" / "results.json").read_text())
+    rows = payload["rows"]
     assert [r["mode"] for r in rows if r["condition"] in ("nominal", "payload_19kg")] == [
         "original", "baseline", "proposed", "integral", "dob"]
+    assert payload["settings"]["fall_height"] == 0.0  # the sweeps' fall rule: trunk contact or tilt
     assert all(r["num_robots"] == 2 for r in rows)
     assert list((tmp_path / "heavy_load").glob("*.png"))
     capsys.readouterr()
     assert cli.main(argv[:-4] + ["--modes", "baseline,pid", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown mode 'pid'") and "\n" not in err
+
+
+def test_cli_fall_height_reaches_every_program_and_bad_ones_are_one_line_errors(tmp_path, monkeypatch, capsys):
+    """--fall-height 0.12 (the training env's height rule) goes to sweeps.run as an env override
+    and into results.json; a negative one, or one for an experiment with its own rollouts, is a
+    one-line error."""
+    import json
+
+    import dataclasses
+
+    from eval import __main__ as cli
+    from eval import runner
+    from eval.registry import REGISTRY
+
+    seen = {}
+
+    def fake_run(conditions, policy, **kw):  # the runner's call, not a rollout
+        seen.update(kw)
+        return []
+
+    monkeypatch.setattr(runner.sweeps, "run", fake_run)
+    exp = dataclasses.replace(REGISTRY["heavy_load"], report=lambda groups, rows, out: [])
+    args = dataclasses.make_dataclass("A", [("out", str), ("num_robots", int), ("seconds", float), ("seed", int),
+                                            ("variant", str), ("fall_height", float)])(
+        str(tmp_path), 2, 0.1, 0, "diagonal", 0.12)
+    payload = runner.run_experiment(exp, None, "untrained", args)
+    assert seen["env_overrides"] == {"fall_height": 0.12} and payload["settings"]["fall_height"] == 0.12
+    assert json.loads((tmp_path / "heavy_load" / "results.json").read_text())["settings"]["fall_height"] == 0.12
+    for argv, message in ((["--experiment", "heavy_load", "--fall-height", "-1"], "--fall-height must be >= 0"),
+                          (["--experiment", "mechanism", "--fall-height", "0.12"], "--fall-height applies to the sweeps")):
+        assert cli.main(argv + ["--checkpoint", "untrained"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"error: {message}") and "\n" not in err
 
 
 def test_cli_only_keeps_the_named_conditions_and_their_grid_points(tmp_path, capsys):

@@ -4,7 +4,8 @@
                                                                  ▼   jax.lax.scan, 20 x 1 ms
                                law.step (rl2ac_jax/laws.py) ─► actuator ─► mjx.step
 
-A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`), registered as "rl2ac_a1":
+A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`, envs/a1/wrappers.py), registered
+as "rl2ac_a1"; its settings are `EnvConfig` (envs/a1/config.py), its commands envs/a1/commands.py:
 `brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. `State.pipeline_state` is the
 `mjx.Data` (so `pipeline_state.qpos[2]` is the trunk height).
 
@@ -69,7 +70,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, Optional
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
@@ -79,13 +80,15 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from envs.a1 import actuator
+from envs.a1 import commands
 from envs.a1 import constants as c
 from envs.a1 import disturbance as dist_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
 from envs.a1 import rewards
-from envs.a1.rewards import RewardConfig
 from envs.a1 import terrain as terrain_lib
+from envs.a1.config import COMMAND_MODES, HEADING_GAIN, EnvConfig, apply_overrides, default_config  # noqa: F401
+from envs.a1.wrappers import VmapEnv, training_env  # noqa: F401  (importable from here, as before)
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import dob as dob_lib
 from rl2ac_jax import integral as integral_lib
@@ -108,159 +111,6 @@ NUM_SCAN = SCAN_X.size * SCAN_Y.size
 PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
 
 
-COMMAND_MODES = ("auto", "yaw_rate", "heading")
-HEADING_GAIN = 0.5  # legged_gym: yaw-rate command = 0.5 wrap(heading - yaw), then clipped
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvConfig:
-    """Env settings; defaults are legged_gym's A1 and the paper's."""
-
-    controller: str = "pd"  # rl2ac_jax/laws.py: "pd" (Eq. 2, training), "rl2ac" (Eq. 9-15), "integral", "dob", ...
-    kp: float = c.KP  # Nm/rad, PD stiffness (constants.py says why 30, not legged_gym's 20)
-    kd: float = c.KD  # Nm s/rad; alpha = kp / kd = 40 as legged_gym's
-    variant: str = "diagonal"  # rl2ac_jax.controller variant
-    episode_length: int = 1000  # policy steps (20 s), legged_gym
-    n_substeps: int = c.N_SUBSTEPS  # 1 kHz substeps per 50 Hz policy step
-    # Physics (and 1 kHz law) step, s: the paper's 1 ms. legged_gym trains its A1 at 5 ms with 4
-    # substeps (200 Hz PD): `--env-kwargs sim_dt 0.005 n_substeps 4 solver_iterations 5` trains a
-    # PD policy that way, 4x the policy steps/s on the CPU (5 ms steps need 5 Newton iterations to
-    # converge in a gait, benchmarks/RESULTS.md). The sweeps and RL2AC run at 1 ms.
-    sim_dt: float = c.SIM_DT
-    action_clip: float = 10.0
-    # Command ranges, sampled per episode: legged_gym's +-1 on every axis. Narrower ranges (the
-    # paper's experiments walk forward at 0.1-0.5 m/s) make standing still earn 57% of what perfect
-    # tracking earns, against 28% here (studies/standing_reward.py): a trap for PPO.
-    command_x: tuple[float, float] = (-1.0, 1.0)  # m/s
-    command_y: tuple[float, float] = (-1.0, 1.0)  # m/s
-    command_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
-    # On stairs tiles (the grid's "stairs*" columns) vx and vy come from these ranges instead; ()
-    # means command_x / command_y. A blind policy trained on +-1 everywhere climbs backward
-    # (0.106 m steps: 81% reach the top at -0.5 m/s, 6% at +0.5; benchmarks/RESULTS.md): a forward
-    # range there, e.g. --env-kwargs stairs_command_x 0.3,1 stairs_command_y -0.3,0.3, asks the
-    # climb the paper's stairs experiment needs.
-    stairs_command_x: tuple = ()  # m/s
-    stairs_command_y: tuple = ()  # m/s
-    command_resample_steps: int = 500  # resample mid-episode every 10 s (legged_gym)
-    command_mode: str = "auto"  # "yaw_rate" | "heading" (legged_gym) | "auto": heading with the curriculum
-    randomize_actuator: bool = True  # Table II Kp / Kd / motor strength factors per episode
-    obs_noise: float = 1.0  # legged_gym noise_level
-    push_force_max: float = 0.0  # N, uniform per episode on x, y (d_t); 0: no pushes
-    init_base_vel: float = 0.0  # m/s, rad/s: base twist uniform in +-this at reset (legged_gym 0.5)
-    init_joint_noise: float = 0.1  # rad, uniform around the default pose at reset
-    base_height_target: float = 0.30  # m, h^des of Table I (the A1 stands at about 0.30 m)
-    foot_clearance_target: float = 0.08  # m, p^des_f,z of Table I
-    fall_height: float = 0.12  # m, trunk origin above the ground; 0: no height rule (the sweeps')
-    knee_height: float = 0.0  # m, knee joint above the ground; 0: no knee rule (legged_gym)
-    tilt_limit: float = 1.0  # rad from upright
-    knee_collision: bool = True  # the knee spheres collide with the floor (False: feet only)
-    trunk_contact: bool = True  # a trunk-box corner within trunk_contact_height of the ground ends it
-    trunk_contact_height: float = 0.005  # m
-    random_initial_step: bool = True  # legged_gym init_at_random_ep_len (only with auto_reset)
-    reward: RewardConfig = RewardConfig()  # weights and clipping (rewards.py)
-    measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
-    auto_reset: bool = True
-    # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
-    # mjx.Data per substep and recompute the step's internals (eval/tune.py); no effect forward.
-    remat_substeps: bool = False
-    # Contact solver: Newton, 3 iterations / 5 line-search steps (the XML's). With impratio 100, one
-    # iteration is not converged in a gait: a scripted trot in MJX then walks at 0.07 m/s instead
-    # of 0.19 and earns half its reward (in MuJoCo C it walks the wrong way round); 3 iterations
-    # match 10 within 0.01 m/s (studies/solver_convergence.py).
-    solver_iterations: int = 3
-    ls_iterations: int = 5
-    # Friction-cone impedance ratio (the XML's 100, as Menagerie's A1: PD-standing feet hold). With
-    # 1 the solve converges in one iteration in a gait, but standing feet creep ~3 cm in 5 s.
-    impratio: float = 100.0
-    # Terrain (envs/a1/terrain.py): "flat" (plane) or a tile-grid kind of terrain.KINDS.
-    terrain: str = "flat"  # "flat" | "rough" | "stairs" | "slope" | "mixed" | "mixed_stairs" | "fig22"
-    terrain_levels: int = terrain_lib.LEVELS  # difficulty rows (legged_gym num_rows)
-    terrain_tile_size: float = terrain_lib.TILE_SIZE  # m (legged_gym terrain_length)
-    terrain_scale: float = terrain_lib.SCALE  # m per hfield cell
-    terrain_seed: int = 0  # noise of the rough tiles
-    curriculum: bool = False  # legged_gym terrain curriculum (needs a terrain other than flat)
-    curriculum_init_level: int = 5  # first levels drawn from [0, this] (legged_gym max_init_terrain_level)
-
-    def __post_init__(self):
-        def bad(field, rule):
-            raise ValueError(f"EnvConfig.{field}={getattr(self, field)!r}: {rule}")
-
-        if self.controller not in laws.NAMES:
-            bad("controller", f"must be one of {laws.NAMES}")
-        if self.variant not in ctrl_lib.VARIANTS:
-            bad("variant", f"must be one of {ctrl_lib.VARIANTS}")
-        for f in ("episode_length", "n_substeps", "command_resample_steps", "solver_iterations", "ls_iterations"):
-            if int(getattr(self, f)) <= 0:
-                bad(f, "must be a positive integer")
-        for f in ("action_clip", "tilt_limit", "kp", "kd", "impratio", "sim_dt"):
-            if not getattr(self, f) > 0:
-                bad(f, "must be > 0")
-        for f in ("obs_noise", "push_force_max", "init_joint_noise", "init_base_vel", "knee_height", "trunk_contact_height",
-                  "fall_height"):
-            if getattr(self, f) < 0:
-                bad(f, "must be >= 0")
-        if self.command_mode not in COMMAND_MODES:
-            bad("command_mode", f"must be one of {COMMAND_MODES}")
-        for f in ("command_x", "command_y", "command_yaw", "stairs_command_x", "stairs_command_y"):
-            rng = getattr(self, f)
-            if f.startswith("stairs") and len(rng) == 0:
-                continue
-            if len(rng) != 2 or rng[0] > rng[1]:
-                bad(f, "must be (low, high) with low <= high" + (" or () for the plain range" if f.startswith("stairs") else ""))
-        if self.terrain != "flat" and self.terrain not in terrain_lib.KINDS:
-            bad("terrain", f"must be 'flat' or one of {tuple(terrain_lib.KINDS)}")
-        if (self.stairs_command_x or self.stairs_command_y) and not (
-                self.terrain != "flat" and any(t.startswith("stairs") for t in terrain_lib.KINDS[self.terrain])):
-            bad("stairs_command_x" if self.stairs_command_x else "stairs_command_y",
-                "needs a terrain with stairs columns (e.g. terrain='mixed_stairs')")
-        if int(self.terrain_levels) <= 0:
-            bad("terrain_levels", "must be a positive integer")
-        for f in ("terrain_tile_size", "terrain_scale"):
-            if not getattr(self, f) > 0:
-                bad(f, "must be > 0")
-        cells = self.terrain_tile_size / self.terrain_scale
-        if abs(cells - round(cells)) > 1e-6:
-            bad("terrain_scale", f"must divide terrain_tile_size={self.terrain_tile_size}")
-        if self.curriculum and self.terrain == "flat":
-            bad("curriculum", "needs a terrain other than 'flat'")
-        if self.curriculum_init_level < 0:
-            bad("curriculum_init_level", "must be >= 0")
-
-
-    @property
-    def heading_command(self) -> bool:
-        """Whether the yaw-rate command follows a sampled heading (see the module docstring)."""
-        return self.command_mode == "heading" or (self.command_mode == "auto" and self.curriculum)
-
-
-def default_config() -> EnvConfig:
-    return EnvConfig()
-
-
-def _apply_overrides(config: EnvConfig, overrides: dict) -> EnvConfig:
-    """EnvConfig with field=value overrides; reward_<term>=w sets EnvConfig.reward's fields."""
-    fields = {f.name for f in dataclasses.fields(EnvConfig)}
-    reward_fields = {f.name for f in dataclasses.fields(RewardConfig)}
-    top, reward = {}, {}
-    for k, v in overrides.items():
-        v = tuple(v) if isinstance(v, list) else v
-        if k in fields and isinstance(getattr(config, k), tuple) and isinstance(v, str):
-            try:  # a range from the command line: --env-kwargs command_x -1,1 (or "-1 1")
-                v = tuple(float(x) for x in v.replace(",", " ").split())
-            except ValueError:
-                raise ValueError(f"rl2ac_a1: {k}={v!r} must be numbers like '-1,1'") from None
-        if k.startswith("reward_") and k[len("reward_"):] in reward_fields:
-            reward[k[len("reward_"):]] = v
-        elif k in fields:
-            top[k] = v
-        else:
-            raise ValueError(f"rl2ac_a1: unknown config field {k!r}; valid: {sorted(fields)} and "
-                             f"reward_<{'|'.join(sorted(reward_fields))}>")
-    if reward:
-        top["reward"] = dataclasses.replace(top.get("reward", config.reward), **reward)
-    return dataclasses.replace(config, **top)
-
-
 @jax.jit
 def _forward_at_qpos0(mjx_model: mjx.Model) -> mjx.Data:
     """mjx.forward of a fresh Data: the template every reset starts from. Module-level, so every
@@ -275,7 +125,7 @@ class A1Env(Env):
     def __init__(self, config: Optional[EnvConfig] = None, ctrl_params: Optional[ctrl_lib.Params] = None, **overrides):
         config = config or EnvConfig()
         if overrides:
-            config = _apply_overrides(config, overrides)
+            config = apply_overrides(config, overrides)
         self.config = config
         # Flat keeps the plane (4 sphere-plane contacts); a terrain puts its tile grid in an hfield.
         self.terrain = None if config.terrain == "flat" else terrain_lib.make_grid(
@@ -377,25 +227,20 @@ class A1Env(Env):
         return self.terrain.tile(type_name, level)
 
     # ---- reset ----------------------------------------------------------------------------
-    def reset(self, rng: jax.Array) -> State:
-        return self.reset_with_model(self.mjx_model, rng)
-
-    def reset_with(self, rng, disturbance=None, ctrl_params=None, command=None, tile=None) -> State:
-        return self.reset_with_model(self.mjx_model, rng, disturbance, ctrl_params, command, tile=tile)
-
-    def reset_with_model(
+    def reset(
         self,
-        model: mjx.Model,
         rng: jax.Array,
+        *,
+        model: Optional[mjx.Model] = None,
         disturbance: Optional[dist_lib.Disturbance] = None,
         ctrl_params: Optional[ctrl_lib.Params] = None,
         command: Optional[jax.Array] = None,
         adapt: Optional[jax.Array] = None,
         tile: Optional[jax.Array] = None,
     ) -> State:
-        """A new episode. `model` may carry this robot's payload / Table II fields.
+        """A new episode (brax's `reset(rng)`, with every part of it a keyword).
 
-        disturbance: step-level disturbance of this robot (default: none); its payload must
+        model: this robot's mjx.Model (its payload / Table II fields; default the env's). disturbance: step-level disturbance of this robot (default: none); its payload must
           already be in `model` (disturbance.batch_model). ctrl_params: RL2AC settings (default:
           the env's). command: a fixed [3] (vx, vy, yaw rate) command, else sampled per episode
           from the config ranges (and resampled every command_resample_steps). adapt: 1 (default)
@@ -404,6 +249,7 @@ class A1Env(Env):
           (level, column) int32 [2] on the terrain grid (`A1Env.tile`), else drawn at random
           (levels [0, curriculum_init_level] with the curriculum); ignored on flat ground.
         """
+        model = self.mjx_model if model is None else model
         disturbance = dist_lib.none() if disturbance is None else disturbance
         ctrl_params = self.ctrl_params if ctrl_params is None else ctrl_params
         fixed = jnp.float32(0.0) if command is None else jnp.float32(1.0)
@@ -425,6 +271,16 @@ class A1Env(Env):
             step = jax.random.randint(jax.random.fold_in(rng, 2), (), 0, self.config.episode_length)
             state = state.replace(info={**state.info, "step": step.astype(jnp.int32)})
         return state
+
+    def reset_with(self, rng, disturbance=None, ctrl_params=None, command=None, tile=None) -> State:
+        """`reset` with the env's model (the older spelling)."""
+        return self.reset(rng, disturbance=disturbance, ctrl_params=ctrl_params, command=command, tile=tile)
+
+    def reset_with_model(self, model, rng, disturbance=None, ctrl_params=None, command=None, adapt=None,
+                         tile=None) -> State:
+        """`reset` with this robot's model (the older spelling; VmapEnv's)."""
+        return self.reset(rng, model=model, disturbance=disturbance, ctrl_params=ctrl_params, command=command,
+                          adapt=adapt, tile=tile)
 
     def _new_episode(self, model, rng, keep: dict) -> State:
         cfg = self.config
@@ -502,32 +358,19 @@ class A1Env(Env):
         return out
 
     def _sample_command(self, key, tile=None):
-        """A (vx, vy, yaw rate) command [3], uniform in the config's ranges; on a stairs column
-        of the grid (tile [2]: level, column) vx, vy from stairs_command_x / _y where given."""
+        """A command [3] (commands.sample_command); on a stairs column of the grid (tile [2]:
+        level, column) vx, vy from stairs_command_x / _y where given."""
         cfg = self.config
-        lo = jnp.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
-        hi = jnp.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
+        stairs = None
         if tile is not None and self.terrain is not None and (cfg.stairs_command_x or cfg.stairs_command_y):
-            x = cfg.stairs_command_x or cfg.command_x
-            y = cfg.stairs_command_y or cfg.command_y
             stairs = jnp.array([t.startswith("stairs") for t in self.terrain.types])[tile[1]]
-            lo = jnp.where(stairs, jnp.array([x[0], y[0], cfg.command_yaw[0]]), lo)
-            hi = jnp.where(stairs, jnp.array([x[1], y[1], cfg.command_yaw[1]]), hi)
-        return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+        return commands.sample_command(cfg, key, stairs)
 
     def _sample_heading(self, key) -> jax.Array:
-        """A target heading [] (rad) in [-pi, pi); 0 when command_mode does not use one."""
-        if not self.config.heading_command:
-            return jnp.float32(0.0)
-        return jax.random.uniform(jax.random.fold_in(key, 1), (), minval=-np.pi, maxval=np.pi)
+        return commands.sample_heading(self.config, key)
 
     def _follow_heading(self, command, heading, yaw):
-        """command [3] with its yaw rate clip(0.5 wrap(heading - yaw)) in heading mode, else as is."""
-        if not self.config.heading_command:
-            return command
-        error = jnp.arctan2(jnp.sin(heading - yaw), jnp.cos(heading - yaw))
-        lo, hi = self.config.command_yaw
-        return command.at[2].set(jnp.clip(HEADING_GAIN * error, lo, hi))
+        return commands.follow_heading(self.config, command, heading, yaw)
 
     def _spawn_position(self, tile, yaw):
         """Base position [3] at the tile's centre, lowest foot on the highest ground under a foot."""
@@ -721,24 +564,18 @@ class A1Env(Env):
         foot_z = feet[:, 2] - c.FOOT_RADIUS - self.ground_height(feet[:, :2])
         foot_v = (feet[:, :2] - info["foot_xy"]) / self.dt
         cmd = info["command"]
-        return {
-            "tracking_lin_vel": rewards.tracking_lin_vel(v_body[:2], cmd[:2], cfg.reward.tracking_sigma),
-            "tracking_ang_vel": rewards.tracking_ang_vel(w_body[2], cmd[2], cfg.reward.tracking_sigma),
-            "lin_vel_z": rewards.lin_vel_z(v_body[2]),
-            "ang_vel_xy": rewards.ang_vel_xy(w_body[:2]),
-            "orientation": rewards.orientation(gravity[:2]),
-            "dof_acc": rewards.dof_acc((qd - info["last_qd"]) / self.dt),
-            "joint_power": rewards.joint_power(tau, qd),
-            "base_height": rewards.base_height(self.base_height(qpos) if height is None else height,
-                                               cfg.base_height_target),
-            "foot_clearance": rewards.foot_clearance(foot_z, foot_v, cfg.foot_clearance_target),
-            "action_rate": rewards.action_rate(raw, info["last_act"]),
-            "action_smoothness": rewards.action_smoothness(raw, info["last_act"], info["last_last_act"]),
-            "power_distribution": rewards.power_distribution(tau, qd),
-            "feet_air_time": rewards.feet_air_time(air_time, first_contact, cmd[:2]),
-            "collision": rewards.collision(a1_model.knee_contact(data, ids=self.ids)),
-            "dof_pos_limits": rewards.dof_pos_limits(qpos[7:19], *self._soft_limits),
+        step = {  # the quantities the terms' arguments name (rewards.py), once per step
+            "v_xy": v_body[:2], "cmd_xy": cmd[:2], "w_z": w_body[2], "cmd_w_z": cmd[2],
+            "sigma": cfg.reward.tracking_sigma, "v_z": v_body[2], "w_xy": w_body[:2], "gravity_xy": gravity[:2],
+            "qdd": (qd - info["last_qd"]) / self.dt, "tau": tau, "qd": qd,
+            "h": self.base_height(qpos) if height is None else height, "h_des": cfg.base_height_target,
+            "foot_z": foot_z, "foot_v_xy": foot_v, "clearance_target": cfg.foot_clearance_target,
+            "a": raw, "a_prev": info["last_act"], "a_prev2": info["last_last_act"],
+            "air_time": air_time, "first_contact": first_contact,
+            "knee_contact": a1_model.knee_contact(data, ids=self.ids),
+            "q": qpos[7:19], "lower": self._soft_limits[0], "upper": self._soft_limits[1],
         }
+        return rewards.terms(cfg.reward, step)
 
     def termination_rules(self) -> tuple[str, ...]:
         """Names of the active fall rules (EnvConfig)."""
@@ -791,63 +628,3 @@ class A1Env(Env):
             jax.tree_util.tree_map(pick, fresh_info, out.info),
         )
 
-
-class VmapEnv:
-    """A batch of robots with per-robot model fields: `jax.vmap(step, in_axes=(in_axes, 0, 0))`.
-
-    model/in_axes: a batched mjx.Model and its in_axes (randomize.randomize_model,
-    disturbance.batch_model); None: the env's nominal model for every robot.
-    """
-
-    def __init__(self, env: A1Env, model=None, in_axes=None):
-        self.env = env
-        self.model = env.mjx_model if model is None else model
-        self.in_axes = None if model is None else in_axes
-        self._step = jax.vmap(env.step_with_model, in_axes=(self.in_axes, 0, 0))
-
-    @property
-    def unwrapped(self):
-        return self.env
-
-    @property
-    def action_size(self):
-        return self.env.action_size
-
-    @property
-    def observation_size(self):
-        return self.env.observation_size
-
-    def reset(self, rng, disturbance=None, ctrl_params=None, ctrl_axes=None, command=None, adapt=None,
-              tile=None) -> State:
-        """A batch of new episodes.
-
-        rng [B, 2]; disturbance: None or batched [B] (disturbance.stack; its payloads must be in
-        this VmapEnv's model); ctrl_params: RL2AC settings, shared by every robot unless
-        ctrl_axes (controller.vmap_axes) marks fields batched [B]; command: a fixed [3] for all
-        robots, [B, 3] per robot, or None (sampled per episode); adapt: None or [B] 0/1
-        (0: RL2AC's compensation off for that robot); tile: None (random per robot), a (level,
-        column) [2] for all robots or [B, 2] per robot (`A1Env.tile`), kept across auto-resets.
-        """
-        B = rng.shape[0]
-        ctrl_params = self.env.ctrl_params if ctrl_params is None else ctrl_params
-        dist_axes = None if disturbance is None else 0
-        fixed = command is not None
-        cmd = jnp.broadcast_to(jnp.asarray(command if fixed else jnp.zeros(3), jnp.float32), (B, 3))
-        adapt = jnp.ones(B) if adapt is None else jnp.asarray(adapt, jnp.float32)
-        has_tile = tile is not None
-        tile = jnp.broadcast_to(jnp.asarray(tile if has_tile else jnp.zeros(2), jnp.int32), (B, 2))
-        reset = jax.vmap(
-            lambda m, k, d, p, c, g, t: self.env.reset_with_model(
-                m, k, d, p, c if fixed else None, g, t if has_tile else None),
-            in_axes=(self.in_axes, 0, dist_axes, ctrl_axes, 0, 0, 0),
-        )
-        return reset(self.model, rng, disturbance, ctrl_params, cmd, adapt, tile)
-
-    def step(self, state: State, action: jax.Array) -> State:
-        return self._step(self.model, state, action)
-
-
-def training_env(env: A1Env, num_envs: int, rng: jax.Array) -> VmapEnv:
-    """`num_envs` robots with Table II model randomization, fixed per env slot (legged_gym)."""
-    model, in_axes = randomize.randomize_model(env.mjx_model, jax.random.split(rng, num_envs))
-    return VmapEnv(env, model, in_axes)

@@ -1,7 +1,9 @@
 """The reward of Table I, term by term (paper Section V-A; DreamWaQ's terms), plus legged_gym's.
 
-Each term is a small function of the state; `WEIGHTS` holds Table I's weights. The env logs
-every weighted term as `reward/<name>` and sums them. As legged_gym does, every weight is
+Each term is a small function of the step's quantities, named like its weight in
+`RewardConfig` (Table I's weights and legged_gym's additions); `terms` finds each by that name and
+calls it with the quantities its arguments name, which the env computes once per step. The env
+logs every weighted term as `reward/<name>` and sums them. As legged_gym does, every weight is
 multiplied by the policy step dt = 0.02 s, so a term's contribution per second of walking is its
 weight times its value (`reward = dt * sum_i w_i r_i`).
 
@@ -19,69 +21,46 @@ Readings of Table I where it is terse (documented choices):
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import jax.numpy as jnp
-
-# Table I weights.
-WEIGHTS = {
-    "tracking_lin_vel": 1.0,
-    "tracking_ang_vel": 0.5,
-    "lin_vel_z": -2.0,
-    "ang_vel_xy": -0.05,
-    "orientation": -0.2,
-    "dof_acc": -2.5e-7,
-    "joint_power": -2e-5,
-    "base_height": -1.0,
-    "foot_clearance": -0.01,
-    "action_rate": -0.01,
-    "action_smoothness": -0.01,
-    "power_distribution": -1e-5,
-}
-TRACKING_SIGMA = 0.25  # Table I: exp(-|err|^2 / 0.25)
-
-# What legged_gym (on which DreamWaQ and the paper build) has by default and Table I is silent on
-# (legged_gym/envs/base/legged_robot_config.py and a1/a1_config.py `rewards.scales`):
-EXTRA_WEIGHTS = {
-    "feet_air_time": 1.0,  # reward a step: sum (t_air - 0.5 s) at touch-down, if |cmd_xy| > 0.1
-    "collision": -1.0,  # knees touching the ground (legged_gym: thigh / calf contacts)
-    "dof_pos_limits": -10.0,  # joint angle beyond the soft limits (90 % of the URDF range)
-}
-FEET_AIR_TIME_TARGET = 0.5  # s, legged_gym
-SOFT_DOF_POS_LIMIT = 0.9  # legged_gym rewards.soft_dof_pos_limit
-TERMS = tuple(WEIGHTS) + tuple(EXTRA_WEIGHTS)
 
 
 @dataclasses.dataclass(frozen=True)
 class RewardConfig:
     """Weights of every term (Table I's and legged_gym's additions) and the total's clipping.
 
-    A weight of 0 switches a term off; `tracking_sigma` is the tracking kernels' width.
-    `only_positive` is legged_gym's only_positive_rewards: the per-step total is clipped at 0, so
-    ending an episode early can never pay (with Table I alone the total is negative at the start
-    of training, about -1.5 per second, and a fall then earns more than standing). A1Env takes
-    `reward_<term>=w` / `reward_only_positive=b` / `reward_tracking_sigma=s`.
+    Each weight field names its term: the function of that name below, whose arguments are
+    quantities of the step (`terms`). A weight of 0 switches a term off; `tracking_sigma` is the
+    tracking kernels' width. `only_positive` is legged_gym's only_positive_rewards: the per-step
+    total is clipped at 0, so ending an episode early can never pay (with Table I alone the total
+    is negative at the start of training, about -1.5 per second, and a fall then earns more than
+    standing). A1Env takes `reward_<term>=w` / `reward_only_positive=b` / `reward_tracking_sigma=s`.
     """
 
-    tracking_lin_vel: float = WEIGHTS["tracking_lin_vel"]
-    tracking_ang_vel: float = WEIGHTS["tracking_ang_vel"]
-    lin_vel_z: float = WEIGHTS["lin_vel_z"]
-    ang_vel_xy: float = WEIGHTS["ang_vel_xy"]
-    orientation: float = WEIGHTS["orientation"]
-    dof_acc: float = WEIGHTS["dof_acc"]
-    joint_power: float = WEIGHTS["joint_power"]
-    base_height: float = WEIGHTS["base_height"]
-    foot_clearance: float = WEIGHTS["foot_clearance"]
-    action_rate: float = WEIGHTS["action_rate"]
-    action_smoothness: float = WEIGHTS["action_smoothness"]
-    power_distribution: float = WEIGHTS["power_distribution"]
-    feet_air_time: float = EXTRA_WEIGHTS["feet_air_time"]
-    collision: float = EXTRA_WEIGHTS["collision"]
-    dof_pos_limits: float = EXTRA_WEIGHTS["dof_pos_limits"]
+    # Table I
+    tracking_lin_vel: float = 1.0
+    tracking_ang_vel: float = 0.5
+    lin_vel_z: float = -2.0
+    ang_vel_xy: float = -0.05
+    orientation: float = -0.2
+    dof_acc: float = -2.5e-7
+    joint_power: float = -2e-5
+    base_height: float = -1.0
+    foot_clearance: float = -0.01
+    action_rate: float = -0.01
+    action_smoothness: float = -0.01
+    power_distribution: float = -1e-5
+    # What legged_gym (on which DreamWaQ and the paper build) has by default and Table I is silent
+    # on (legged_gym/envs/base/legged_robot_config.py and a1/a1_config.py `rewards.scales`):
+    feet_air_time: float = 1.0  # reward a step: sum (t_air - 0.5 s) at touch-down, if |cmd_xy| > 0.1
+    collision: float = -1.0  # knees touching the ground (legged_gym: thigh / calf contacts)
+    dof_pos_limits: float = -10.0  # joint angle beyond the soft limits (90 % of the URDF range)
     only_positive: bool = True
     # sigma of both tracking kernels exp(-|err|^2 / sigma), (m/s)^2 and (rad/s)^2; Table I's 0.25.
     # A smaller sigma pays more for the last few cm/s: at 0.25 a robot at 0.10 m/s under a 0.2
     # command keeps 96% of the tracking reward, at 0.05 only 82%.
-    tracking_sigma: float = TRACKING_SIGMA
+    tracking_sigma: float = 0.25
 
     def __post_init__(self):
         if not self.tracking_sigma > 0:
@@ -94,6 +73,30 @@ class RewardConfig:
     def table_i() -> "RewardConfig":
         """The paper's Table I alone: legged_gym's additions off, no clipping."""
         return RewardConfig(**{k: 0.0 for k in EXTRA_WEIGHTS}, only_positive=False)
+
+
+EXTRA_TERMS = ("feet_air_time", "collision", "dof_pos_limits")  # legged_gym's, not Table I's
+TERMS = tuple(f.name for f in dataclasses.fields(RewardConfig) if f.type in ("float", float)
+              and f.name != "tracking_sigma")
+WEIGHTS = {k: getattr(RewardConfig, k) for k in TERMS if k not in EXTRA_TERMS}  # Table I's
+EXTRA_WEIGHTS = {k: getattr(RewardConfig, k) for k in EXTRA_TERMS}
+TRACKING_SIGMA = RewardConfig.tracking_sigma  # Table I: exp(-|err|^2 / 0.25)
+FEET_AIR_TIME_TARGET = 0.5  # s, legged_gym
+SOFT_DOF_POS_LIMIT = 0.9  # legged_gym rewards.soft_dof_pos_limit
+
+
+def terms(config: RewardConfig, step: dict) -> dict:
+    """Every term by name (TERMS order), unweighted: the function named like the weight, called
+    with the quantities of `step` its arguments name (computed once per step by the env). A term
+    whose weight is 0 is not computed; it reads 0."""
+    out = {}
+    for name in TERMS:
+        if getattr(config, name) == 0:
+            out[name] = jnp.float32(0.0)
+            continue
+        fn = globals()[name]
+        out[name] = fn(**{arg: step[arg] for arg in inspect.signature(fn).parameters})
+    return out
 
 
 def total(weighted: dict, only_positive: bool):
@@ -134,9 +137,9 @@ def base_height(h, h_des):
     return jnp.square(h - h_des)
 
 
-def foot_clearance(foot_z, foot_v_xy, target):
+def foot_clearance(foot_z, foot_v_xy, clearance_target):
     """foot_z [4] height above ground, foot_v_xy [4, 2]."""
-    return jnp.sum(jnp.square(target - foot_z) * jnp.linalg.norm(foot_v_xy, axis=-1))
+    return jnp.sum(jnp.square(clearance_target - foot_z) * jnp.linalg.norm(foot_v_xy, axis=-1))
 
 
 def action_rate(a, a_prev):
