@@ -5,8 +5,8 @@
                                law.step (rl2ac_jax/laws.py) ─► actuator ─► mjx.step
 
 A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`, envs/a1/wrappers.py), registered
-as "rl2ac_a1"; its settings are `EnvConfig` (envs/a1/config.py), its commands envs/a1/commands.py:
-`brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. `State.pipeline_state` is the
+as "rl2ac_a1": `brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. Its settings are
+`EnvConfig` (envs/a1/config.py), its velocity commands envs/a1/commands.py. `State.pipeline_state` is the
 `mjx.Data` (so `pipeline_state.qpos[2]` is the trunk height).
 
 Action layout (documented side input for q_ref):
