@@ -213,6 +213,22 @@ def test_cli_rejects_bad_tuning_settings(argv, message, capsys):
     assert message in capsys.readouterr().err
 
 
+def test_tune_config_names_the_flag_of_each_bad_setting():
+    """eval.tune.TuneConfig: the one record of a tuning run's settings; each bad field is a
+    ValueError that names its --tune-* flag, and run() takes nothing else."""
+    import inspect
+
+    from eval import tune
+
+    for field, bad, flag in (("steps", 0, "--tune-steps"), ("steps", tune.VALIDATION_SEED_OFFSET, "--tune-steps"),
+                             ("lr", 0.0, "--tune-lr"), ("window", -1, "--tune-window"),
+                             ("start", "best", "--tune-from")):
+        with pytest.raises(ValueError, match=f"tune: {flag}="):
+            tune.TuneConfig(**{field: bad})
+    assert list(inspect.signature(tune.run).parameters) == [
+        "policy", "policy_label", "cond", "disturbance", "out", "config", "grid"]
+
+
 def test_cli_rejects_an_unknown_disturbance():
     from eval.__main__ import main
 

@@ -65,7 +65,7 @@ class EnvConfig:
     measured_torque_includes_external: bool = False  # see envs/a1/actuator.py
     auto_reset: bool = True
     # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
-    # mjx.Data per substep and recompute the step's internals (eval/tune.py); no effect forward.
+    # mjx.Data per substep and recompute the step's internals (eval/tune/); no effect forward.
     remat_substeps: bool = False
     # Contact solver: Newton, 3 iterations / 5 line-search steps (the XML's). With impratio 100, one
     # iteration is not converged in a gait: a scripted trot in MJX then walks at 0.07 m/s instead

@@ -1,0 +1,218 @@
+"""A differentiable loss of a disturbed rollout in RL2AC's settings.
+
+The settings Section VI-VII tune by hand, kappa (Eq. 12), lambda0 and k0 (Eq. 14) and Gamma0
+(Eq. 13's initial gain), are log-parametrised, theta = log(kappa, lambda0, k0, gamma0) [4], so
+every step of a gradient method keeps them positive. Two bounds the controller needs are kept
+by construction: lambda0 <= 1 / dt (the forgetting factor 1 - dt lambda of Eq. 13 stays >= 0) and
+gamma0 <= GAMMA0_MARGIN k0 (Eq. 14 bounds |Gamma| by k0 only when |Gamma0| < k0).
+
+The loss of one batched rollout (policy + CENet at 50 Hz, the controller and mjx.step at 1 kHz,
+every robot with the same settings) is the mean over robots and policy steps of
+
+    alive * (|v_xy - v_cmd,xy|^2 + w_tilt |g_xy|^2) + (1 - alive) * fall_cost
+
+with v the true body velocity, g the projected gravity (its xy part grows as the trunk tilts
+towards a fall) and alive 1 until the robot first falls. alive is a step function of the state:
+its gradient is zero, so a fall enters the gradient only through the tilt and the velocity error
+before it (the differentiable part of "falling"); fall_cost makes the loss count it.
+
+Memory: with `remat` the policy step is a `jax.checkpoint` (its 20 substeps are recomputed in the
+backward pass) and so is each substep (EnvConfig.remat_substeps): the backward pass stores one
+env state per policy step and one mjx.Data per substep of the step it is in, not every
+intermediate of every `mjx.step`. Contact makes long-horizon gradients unreliable (a foot
+touching down a millisecond earlier is a jump in the force, and over a longer horizon a jump in
+the loss): `window` cuts the horizon into truncated windows (the state's gradient is stopped
+between them; the settings' is not), and `es_gradient` estimates the gradient of the loss
+smoothed over theta (antithetic Gaussian perturbations, forward rollouts only), which sees the
+jumps that a pathwise gradient misses (studies/tune_reliability.py measures both).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs.a1 import model as a1_model
+from envs.a1.env import A1Env, VmapEnv
+from rl2ac_jax import controller as ctrl_lib
+from rl2ac_jax import policy as policy_lib
+
+TUNED = ("kappa", "lambda0", "k0", "gamma0")  # theta's order
+GAMMA0_MARGIN = 0.99  # gamma0 <= 0.99 k0: above the grid's fast start (0.98 k0), so Adam starts on it unclipped
+
+
+def encode(settings: dict) -> jax.Array:
+    """theta [4] = log of (kappa, lambda0, k0, gamma0); a missing one is the Params default."""
+    values = [float(settings.get(k, getattr(ctrl_lib.Params, k))) for k in TUNED]
+    bad = [k for k, v in zip(TUNED, values) if not v > 0]
+    if bad:
+        raise ValueError(f"tune: {bad[0]}={settings.get(bad[0])!r} must be > 0 to be log-parametrised "
+                         "(kappa = 0 turns the composite term off; tune from a small positive value)")
+    return jnp.log(jnp.asarray(values, jnp.float32))
+
+
+def decode(theta: jax.Array, dt: float, variant: str = "diagonal", num_joints: int = 12) -> dict:
+    """The settings of theta [4] (jnp scalars), with lambda0 <= 1 / dt and |Gamma0| <= margin k0
+    (gamma0 <= margin k0 per joint for "diagonal"; |gamma0 I|_F = sqrt(n) gamma0 for "full")."""
+    kappa, lambda0, k0, gamma0 = (jnp.exp(theta[i]) for i in range(4))
+    norm_of_one = 1.0 if variant == "diagonal" else float(np.sqrt(num_joints))
+    return {"kappa": kappa, "lambda0": jnp.minimum(lambda0, 1.0 / dt), "k0": k0,
+            "gamma0": jnp.minimum(gamma0, GAMMA0_MARGIN * k0 / norm_of_one)}
+
+
+def settings_of(theta, dt: float, variant: str = "diagonal") -> dict:
+    """decode as plain floats (for reports and sweeps.Condition.settings)."""
+    return {k: float(v) for k, v in decode(jnp.asarray(theta), dt, variant).items()}
+
+
+def with_theta(base: ctrl_lib.Params, theta: jax.Array) -> ctrl_lib.Params:
+    return base.replace(**decode(theta, float(base.dt), base.variant))
+
+
+@dataclasses.dataclass(frozen=True)
+class LossConfig:
+    w_tilt: float = 1.0  # weight of |g_xy|^2 (1 - cos of the tilt, squared-ish; a fall's precursor)
+    fall_cost: float = 1.0  # per policy step after a fall ((m/s)^2: twice a 0.7 m/s error)
+    window: int = 0  # policy steps per truncated window (0: the whole horizon)
+    remat: bool = True  # jax.checkpoint over the policy steps (and the env's substeps)
+
+    def __post_init__(self):
+        for f in ("w_tilt", "fall_cost"):
+            if not getattr(self, f) >= 0:
+                raise ValueError(f"LossConfig.{f}={getattr(self, f)!r}: must be >= 0")
+        if int(self.window) < 0:
+            raise ValueError(f"LossConfig.window={self.window!r}: must be >= 0 (0: no truncation)")
+
+
+# MJX's Newton solve is a lax.while_loop (reverse-mode autodiff fails) unless it runs exactly one
+# iteration, which it then unrolls. Gradients are therefore taken through the one-iteration
+# contact solve. The grid and ES score the same loss in the same env, so the three ways of tuning
+# minimise one objective; all three are then checked on held-out robots in the sweeps' default
+# env (3 iterations).
+GRADIENT_SOLVER_ITERATIONS = 1
+
+
+def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
+    """The sweeps' env (RL2AC, no auto-reset, no time limit) with checkpointed substeps and the
+    one-iteration contact solve that reverse mode can go through."""
+    return A1Env(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
+                 remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS)
+
+
+def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
+    """(theta, policy, model, keys, dists, command, adapt) -> (loss, aux), differentiable in theta.
+
+    See make_params_loss; theta [4] sets kappa, lambda0, k0, gamma0 of env.ctrl_params."""
+    loss_of_params = make_params_loss(env, in_axes, num_steps, cfg)
+
+    def loss(theta, *args):
+        return loss_of_params(with_theta(env.ctrl_params, theta), *args)
+
+    return loss
+
+
+def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
+    """(params, policy, model, keys, dists, command, adapt) -> (loss, aux): every robot runs the
+    controller Params `params` (shared; a grid point, or with_theta's).
+
+    model/in_axes: disturbance.batch_model of the robots' disturbances; keys [B, 2]; dists the
+    stacked disturbances [B]; command [B, 3]; adapt [B] (0: PD only, the gradient is zero there).
+    aux: mean_vx [B] (time mean), fell [B] (0/1), costs [T] (mean over robots per step),
+    robot_loss [B] (each robot's mean cost over time; loss is their mean).
+    """
+    if num_steps < 1:
+        raise ValueError(f"make_loss: num_steps={num_steps} must be >= 1")
+    window = int(cfg.window) or num_steps
+    if num_steps % window:
+        raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={window}")
+
+    def loss(params: ctrl_lib.Params, policy: policy_lib.Policy, model, keys, dists, command, adapt):
+        venv = VmapEnv(env, model, in_axes)
+        state = venv.reset(keys, dists, params, None, command, adapt)
+
+        def policy_step(carry, _):
+            state, alive = carry
+            # A fallen robot costs fall_cost whatever theta is; it is simulated on (no reset) and
+            # its state may go non-finite, so its gradient is cut here: `where` selects the
+            # cotangent, and no 0 * NaN of its dynamics' VJP reaches the shared settings.
+            state = jax.tree_util.tree_map(
+                lambda x: jnp.where(alive.reshape((-1,) + (1,) * (x.ndim - 1)) > 0, x, jax.lax.stop_gradient(x)),
+                state)
+            out = policy_lib.act(policy, state.obs)
+            state = venv.step(state, jnp.concatenate([out.action, out.q_r], axis=-1))
+            v_xy = state.obs["velocity"][:, :2]  # [B, 2] true body velocity
+            g_xy = jax.vmap(a1_model.projected_gravity)(state.pipeline_state.qpos[:, 3:7])[:, :2]
+            alive = alive * (1.0 - jax.lax.stop_gradient(state.metrics["fall"]))
+            tracking = jnp.sum((v_xy - command[:, :2]) ** 2, -1) + cfg.w_tilt * jnp.sum(g_xy ** 2, -1)
+            cost = jnp.where(alive > 0, tracking, cfg.fall_cost)  # [B]
+            return (state, alive), (cost, v_xy[:, 0] * alive, alive)
+
+        body = jax.checkpoint(policy_step) if cfg.remat else policy_step
+
+        def run_window(carry, i):
+            state, alive = carry
+            if window < num_steps:  # truncate after the first window: the state's gradient stops, the settings' not
+                cut = _stop_state_gradient(state, params)
+                state = jax.tree_util.tree_map(lambda a, b: jnp.where(i > 0, a, b), cut, state)
+            return jax.lax.scan(body, (state, alive), None, window)
+
+        carry = (state, jnp.ones(keys.shape[0]))
+        (_, alive), ys = jax.lax.scan(run_window, carry, jnp.arange(num_steps // window))
+        costs, vx, alive_t = (y.reshape(num_steps, -1) for y in ys)  # [T, B]
+        aux = {"mean_vx": vx.sum(0) / jnp.maximum(alive_t.sum(0), 1.0), "fell": 1.0 - alive,
+               "costs": costs.mean(1), "robot_loss": costs.mean(0)}
+        return costs.mean(), aux
+
+    return loss
+
+
+def _stop_state_gradient(state, params: ctrl_lib.Params):
+    """The state with its gradient stopped, except the settings it carries (info['ctrl_params'])."""
+    state = jax.lax.stop_gradient(state)
+    carried = state.info["ctrl_params"]
+    live = jax.tree_util.tree_map(lambda p, x: jnp.broadcast_to(p, x.shape), params, carried)
+    return state.replace(info={**state.info, "ctrl_params": live})
+
+
+def finite_difference(loss_fn, theta, i: int, h: float, *args) -> float:
+    """Central difference of loss_fn(theta, *args)[0] in theta[i] (for checks)."""
+    e = np.zeros(np.shape(theta), np.float32)
+    e[i] = h
+    up, down = loss_fn(theta + e, *args)[0], loss_fn(theta - e, *args)[0]
+    return float((up - down) / (2 * h))
+
+
+def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args, batched=None):
+    """Antithetic Gaussian-smoothing estimate of d/dtheta E[loss(theta + sigma eps)] ([4]).
+
+    sum_i (L(theta + sigma eps_i) - L(theta - sigma eps_i)) eps_i / (2 sigma pairs), eps_i ~ N(0, I):
+    the gradient of the loss smoothed at scale sigma (in log-settings), from 2 pairs forward
+    rollouts; unbiased for that smoothed loss, whatever jumps contact puts into the loss itself.
+    loss_fn: a jitted (theta, *args) -> (loss, aux), run 2 pairs times one after the other; or
+    batched (es_batched(loss_fn), jitted once by the caller): the 2 pairs rollouts as one vmapped
+    program, the same numbers (on a GPU 2 pairs x 256 robots use the card better than 256 at a
+    time; not timed there yet).
+    Returns (estimate, mean loss of the pairs)."""
+    if not sigma > 0 or pairs < 1:
+        raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
+    eps = jax.random.normal(key, (pairs,) + np.shape(theta))
+    if batched is not None:  # [2 pairs, 4]: the + perturbations, then the - ones
+        losses = batched(jnp.concatenate([theta + sigma * eps, theta - sigma * eps]), *args)[0]
+        up, down = losses[:pairs], losses[pairs:]
+        grad = jnp.sum((up - down)[:, None] * eps, axis=0) / (2.0 * sigma * pairs)
+        return grad, float(jnp.mean(losses))
+    grad, total = jnp.zeros(np.shape(theta)), 0.0
+    for e in eps:
+        up, down = loss_fn(theta + sigma * e, *args)[0], loss_fn(theta - sigma * e, *args)[0]
+        grad = grad + (up - down) * e / (2.0 * sigma * pairs)
+        total += float(up + down)
+    return grad, total / (2 * pairs)
+
+
+def es_batched(loss_fn):
+    """loss_fn (theta [4], *args) -> (loss, aux) vmapped over thetas [P, 4], the args shared: for
+    es_gradient(batched=jax.jit(es_batched(loss_fn)))."""
+    return lambda thetas, *args: jax.vmap(lambda th: loss_fn(th, *args))(thetas)
