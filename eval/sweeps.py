@@ -156,12 +156,7 @@ def run(
         raise ValueError(f"seconds={seconds}: must be > 0")
     kind = _terrain_kind(conditions)
     groups, rs = rows(conditions, num_robots)
-    # robots of one (law, variant) share a program; each program's robots run in chunks
-    by_program: dict = {}
-    for i, r in enumerate(rs):
-        spec = MODE_SPECS[groups[r.group][1]]
-        by_program.setdefault(programs.eval_config(spec.law, spec.variant or variant, kind, **(env_overrides or {})),
-                              []).append(i)
+    by_program = programs_of(groups, rs, variant, kind, env_overrides)  # each program's robots run in chunks
     dt = programs.env(next(iter(by_program))).dt  # an env the sweep builds anyway
     steps = int(round(seconds / dt))
     order, records = [], []
@@ -175,6 +170,16 @@ def run(
     gidx = np.array([r.group for r in rs])
     return [group(cond, mode, jax.tree_util.tree_map(lambda x: x[:, gidx == gi], rec), dt, warmup)
             for gi, (cond, mode) in enumerate(groups)]
+
+
+def programs_of(groups, rs, variant: str = "diagonal", kind: str = "flat", env_overrides: Optional[dict] = None) -> dict:
+    """{eval env config: [indices into rs]}: robots of one (law, variant) share one program."""
+    out: dict = {}
+    for i, r in enumerate(rs):
+        spec = MODE_SPECS[groups[r.group][1]]
+        out.setdefault(programs.eval_config(spec.law, spec.variant or variant, kind, **(env_overrides or {})),
+                       []).append(i)
+    return out
 
 
 CHUNK_QUANTUM = 256  # above this many robots a chunk is a multiple of it, below a power of two

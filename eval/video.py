@@ -167,12 +167,9 @@ def simulate(cond, modes: Sequence[str], policy, seconds: float, seed: int = 0, 
     cond = dataclasses.replace(cond, modes=tuple(modes))
     groups, rows = sweeps.rows([cond], 1)
     rows = [dataclasses.replace(r, robot=robot) for r in rows]
-    by_program: dict = {}
-    for r in rows:
-        spec = sweeps.MODE_SPECS[groups[r.group][1]]
-        by_program.setdefault(programs.eval_config(spec.law, spec.variant or variant), []).append(r)
     out = {}
-    for config, members in by_program.items():
+    for config, indices in sweeps.programs_of(groups, rows, variant).items():
+        members = [rows[i] for i in indices]
         env = programs.env(config)
         steps = max(1, int(round(seconds / env.dt)))
         b = batch_lib.build(env, members, seed)
@@ -239,9 +236,8 @@ def render_model(dist: Optional[disturbance_lib.Disturbance] = None, width: int 
 
 
 def heading(qpos: np.ndarray) -> float:
-    """The yaw (rad) of a qpos [19] (its base quaternion)."""
-    w, x, y, z = np.asarray(qpos[3:7], np.float64)
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    """The yaw (rad) of a qpos [19] (its base quaternion; envs/a1/model.py `yaw`)."""
+    return float(a1_model.yaw(np.asarray(qpos[3:7], np.float32)))
 
 
 def render_trajectory(model: mujoco.MjModel, qpos: np.ndarray, width: int = 320, height: int = 240,
