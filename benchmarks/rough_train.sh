@@ -5,7 +5,7 @@
 #
 # The first link (no runs/rough/checkpoints) continues a chain whose run folder is $FROM (copied
 # to runs/rough, then --resume), or, with FROM=none (the default), warm-starts from the flat
-# run's full state ($INIT, default checkpoints/train_state/rl2ac_a1); both with the legged_gym curriculum on the
+# run's full state ($INIT, default checkpoints/train_state/rl2ac_a1_paper, the paper-scale run); both with the legged_gym curriculum on the
 # $TERRAIN grid (default mixed_stairs: "mixed" with two columns each of stairs up and down, 57%
 # stairs as legged_gym's A1 mix; the CPU chain ran on "mixed" and stalled on the stairs). The
 # robots' tiles (level, column) are in each checkpoint since 2026-12-18 (train/curriculum_state.py):
@@ -23,7 +23,7 @@
 set -u
 limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
-init=${INIT:-checkpoints/train_state/rl2ac_a1}
+init=${INIT:-checkpoints/train_state/rl2ac_a1_paper}
 from=${FROM:-none}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
 if [ ! -d runs/rough/checkpoints ] && [ "$from" != none ]; then rm -rf runs/rough; mkdir -p runs; cp -r "$from" runs/rough; fi

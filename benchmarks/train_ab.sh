@@ -10,7 +10,7 @@
 # end (a machine taken back mid-run still returns the last tarball). Resume a run with
 # `python -m train --output-dir runs/a --resume ...` after untarring it.
 #
-# FROM=checkpoints/train_state/rl2ac_a1 makes runs/a a copy of that run folder and
+# FROM=checkpoints/train_state/rl2ac_a1_paper makes runs/a a copy of that run folder and
 # resumes it (a warm start against the fresh oracle run b).
 #
 # A_ARGS="--env-kwargs reward_tracking_sigma 0.1" adds flags to run a only.
