@@ -31,20 +31,65 @@ def _modules(package: str) -> list[str]:
 MODULES = _modules("eval") + _modules("envs")
 
 
+# Run in one fresh interpreter: the third-party libraries are imported once, then every project
+# module is imported first in a forked child of that interpreter (no module of eval/, envs/ or
+# rl2ac_jax/ loaded before it), so a module that works only after another fails on its own.
+_FORK_IMPORTS = r"""
+import importlib, os, sys
+for lib in ("numpy", "scipy", "jax", "jax.numpy", "mujoco", "mujoco.mjx", "brax", "brax.envs", "flax", "optax",
+            "orbax.checkpoint", "matplotlib", "matplotlib.pyplot", "PIL", "tyro", "tqdm"):
+    try:
+        importlib.import_module(lib)
+    except ImportError:
+        pass
+assert not [m for m in sys.modules if m.split(".")[0] in ("eval", "envs", "rl2ac_jax", "train")]
+failed = {}
+for name in sys.argv[1:]:
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            importlib.import_module(name)
+            code, msg = 0, b""
+        except BaseException as e:
+            code, msg = 1, f"{type(e).__name__}: {e}".splitlines()[0].encode()
+        os.write(write, msg)
+        os._exit(code)
+    os.close(write)
+    msg = os.read(read, 4096).decode()
+    os.close(read)
+    if os.waitpid(pid, 0)[1] != 0:
+        failed[name] = msg or "died"
+print(repr(failed))
+"""
+
+
 def test_each_eval_and_envs_module_imports_first_in_a_fresh_interpreter():
-    """Every module of eval/ and envs/ as the first import of its own interpreter: a module that
-    works only because another was imported first (a late import papering over a circle) fails."""
+    """Every module of eval/ and envs/ as the first project import of its own (forked) interpreter:
+    a module that works only because another was imported first (a late import papering over a
+    circle) fails."""
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    failed = {}
-    for i in range(0, len(MODULES), 4):  # four interpreters at a time
-        procs = {m: subprocess.Popen([sys.executable, "-c", f"import {m}"], cwd=ROOT, env=env,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-                 for m in MODULES[i:i + 4]}
-        for m, p in procs.items():
-            _, err = p.communicate(timeout=300)
-            if p.returncode != 0:
-                failed[m] = err.strip().splitlines()[-1] if err.strip() else f"rc {p.returncode}"
+    out = subprocess.run([sys.executable, "-c", _FORK_IMPORTS, *MODULES], cwd=ROOT, env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr.strip().splitlines()[-3:]
+    failed = eval(out.stdout.strip().splitlines()[-1])
     assert not failed, failed
+
+
+def test_the_fork_check_catches_a_module_that_needs_another_imported_first(tmp_path):
+    """The check above, on two throwaway modules: `late` uses `first.X` without importing it, so it
+    imports only after `first`; alone in its child it fails, `first` passes."""
+    (tmp_path / "pkgx").mkdir()
+    (tmp_path / "pkgx" / "__init__.py").write_text("")
+    (tmp_path / "pkgx" / "first.py").write_text("import sys\nX = 1\n")
+    (tmp_path / "pkgx" / "late.py").write_text("import sys\nY = sys.modules['pkgx.first'].X\n")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": str(tmp_path)}
+    script = _FORK_IMPORTS.replace("import importlib, os, sys\n", "import importlib, os, sys\nimportlib.invalidate_caches()\n")
+    out = subprocess.run([sys.executable, "-c", script, "pkgx.first", "pkgx.late"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)
+    failed = eval(out.stdout.strip().splitlines()[-1])
+    assert list(failed) == ["pkgx.late"] and "KeyError" in failed["pkgx.late"], failed
 
 
 def _top_level_imports(path: pathlib.Path) -> set[str]:
@@ -60,9 +105,15 @@ def _top_level_imports(path: pathlib.Path) -> set[str]:
 
 
 def _eval_graph() -> dict[str, set[str]]:
-    names = {p.stem for p in (ROOT / "eval").glob("*.py")}
-    return {p.stem: {m.split(".")[1] for m in _top_level_imports(p) if m.startswith("eval.") and m.split(".")[1] in names}
-            for p in (ROOT / "eval").glob("*.py")}
+    """eval's modules and subpackages (eval/tune/ is one node, "tune") -> those they import at top level."""
+    node = lambda path: path.relative_to(ROOT / "eval").parts[0].removesuffix(".py")  # noqa: E731
+    files = sorted((ROOT / "eval").rglob("*.py"))
+    names = {node(p) for p in files}
+    graph: dict[str, set[str]] = {}
+    for p in files:
+        deps = {m.split(".")[1] for m in _top_level_imports(p) if m.startswith("eval.") and m.split(".")[1] in names}
+        graph.setdefault(node(p), set()).update(deps - {node(p)})
+    return graph
 
 
 def test_eval_has_no_import_circle_and_conditions_imports_only_envs_and_rl2ac_jax():
