@@ -10,7 +10,9 @@ SCRIPT = pathlib.Path(__file__).parent / "multidevice" / "check_two_devices.py"
 
 
 def test_two_devices_match_one_and_really_shard():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    # two devices, and the rest of the suite's XLA flags (conftest.py: LLVM at -O1)
+    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "device_count" not in f)
+    env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count=2".strip(), JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, str(SCRIPT)], env=env, capture_output=True, text=True, timeout=900,
                           cwd=pathlib.Path(__file__).parent.parent)
     assert proc.returncode == 0, proc.stderr[-3000:]
