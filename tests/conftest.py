@@ -9,10 +9,12 @@ import os
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# LLVM at -O1 instead of -O2: a fifth less XLA compile time for an MJX rollout on the CPU, the same
-# run time and the same numbers (measured on a 4-robot, 5-step RL2AC scan: 18.6 s vs 23.3 s of CPU).
+# LLVM at -O0 instead of XLA's -O2: the tests' programs run a few policy steps, so compile time is
+# what counts. A 4-robot, 5-step RL2AC sweep, 2 cores, compile cache off (benchmarks/compile_flags.py,
+# benchmarks/results/env_step/compile_flags_cpu_2026-12-23.json): first call 28.8 s at -O2 and -O1,
+# 23.2 s at -O0 (26% less CPU), the run itself 0.05 s against 0.19 s, mean v_x equal to 1e-6.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1").strip()
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 import jax  # noqa: E402
 

@@ -1,0 +1,64 @@
+"""What XLA's CPU optimisation level costs the tests: one small sweep's first call (trace and
+compile) and second call (the run alone) at each level, each in a fresh process with the
+compilation cache off.
+
+    python -m benchmarks.compile_flags --out benchmarks/out/compile_flags.json
+
+The sweep is the tests' kind: 4 robots, RL2AC under a 5 kg payload, 0.1 s (5 policy steps of 20
+substeps), the untrained policy. tests/conftest.py picks the level from this.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import tyro
+
+from benchmarks._common import device_info, write_json
+
+PROBE = r"""
+import json, time
+import jax
+jax.config.update("jax_enable_compilation_cache", False)
+from envs.a1 import disturbance as D
+from eval import policies, sweeps
+policy = policies.untrained_policy(jax.random.PRNGKey(0))
+conditions = [sweeps.Condition("payload_5kg", D.payload(5.0), modes=("proposed",))]
+times = []
+for _ in range(2):
+    t0 = time.perf_counter()
+    groups = sweeps.run(conditions, policy, num_robots=4, seconds=0.1, warmup=0.02, progress=False)
+    times.append(time.perf_counter() - t0)
+print(json.dumps({"first_s": times[0], "second_s": times[1], "cpu_s": time.process_time(),
+                  "mean_vx": float(sweeps.summary_row(groups[0])["mean_vx"])}))
+"""
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    levels: tuple[int, ...] = (2, 1, 0)  # --xla_backend_optimization_level values (2: XLA's default)
+    out: str = "benchmarks/out/compile_flags.json"
+
+
+def main(args: Args) -> dict:
+    rows = []
+    for level in args.levels:
+        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": f"--xla_backend_optimization_level={level}",
+               "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
+        proc = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=900)
+        if proc.returncode != 0:
+            raise SystemExit(f"error: the probe failed at level {level}: {proc.stderr.strip().splitlines()[-1]}")
+        row = {"level": level, **json.loads(proc.stdout.strip().splitlines()[-1])}
+        print(row, flush=True)
+        rows.append(row)
+    payload = {"benchmark": "compile_flags", "args": dataclasses.asdict(args), "device": device_info(), "rows": rows}
+    write_json(args.out, payload)
+    return payload
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
