@@ -308,7 +308,9 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert len(progress["gradient"]["curve"]) == 2 and progress["grid"]["rows"] == payload["grid"]
     first = payload["curve"][0]
     progress["gradient"]["curve"] = progress["gradient"]["curve"][:1]
-    progress["gradient"]["theta"] = [float(np.log(first["settings"][k])) for k in ("kappa", "lambda0", "k0", "gamma0")]
+    # theta after step 0: the settings step 1 was taken at (curve[1]), which the resumed step 1 must use
+    after_first = payload["curve"][1]["settings"]
+    progress["gradient"]["theta"] = [float(np.log(after_first[k])) for k in ("kappa", "lambda0", "k0", "gamma0")]
     (out / "progress.json").write_text(json.dumps(progress))
     (out / "results.json").unlink()
     assert main(argv) == 0
@@ -316,6 +318,7 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert again["grid"] == payload["grid"] and again["curve"][0] == first  # neither rerun
     assert len(again["curve"]) == 2 and "compile_s" in again["curve"][1]  # step 1 ran in this process
     assert again["curve"][1]["loss"] == pytest.approx(payload["curve"][1]["loss"], rel=1e-4, abs=1e-6)
+    assert again["curve"][1]["settings"] == pytest.approx(after_first, rel=1e-5)  # it resumed from that theta
     # other settings: progress.json is not theirs, the run starts over
     assert main(argv[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
     fresh = json.loads((out / "results.json").read_text())
