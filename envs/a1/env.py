@@ -240,7 +240,8 @@ class A1Env(Env):
     ) -> State:
         """A new episode (brax's `reset(rng)`, with every part of it a keyword).
 
-        model: this robot's mjx.Model (its payload / Table II fields; default the env's). disturbance: step-level disturbance of this robot (default: none); its payload must
+        model: this robot's mjx.Model (its payload / Table II fields; default the env's).
+          disturbance: step-level disturbance of this robot (default: none); its payload must
           already be in `model` (disturbance.batch_model). ctrl_params: RL2AC settings (default:
           the env's). command: a fixed [3] (vx, vy, yaw rate) command, else sampled per episode
           from the config ranges (and resampled every command_resample_steps). adapt: 1 (default)

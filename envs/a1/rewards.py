@@ -94,8 +94,8 @@ def terms(config: RewardConfig, step: dict) -> dict:
         if getattr(config, name) == 0:
             out[name] = jnp.float32(0.0)
             continue
-        fn = globals()[name]
-        out[name] = fn(**{arg: step[arg] for arg in inspect.signature(fn).parameters})
+        fn, args = _TERM_ARGS[name]
+        out[name] = fn(**{arg: step[arg] for arg in args})
     return out
 
 
@@ -176,3 +176,7 @@ def soft_limits(lower, upper, fraction=SOFT_DOF_POS_LIMIT):
     """legged_gym's soft joint limits: the middle `fraction` of [lower, upper]."""
     mid, half = (lower + upper) / 2, (upper - lower) / 2 * fraction
     return mid - half, mid + half
+
+
+# each term's function and the step quantities its arguments name, looked up once
+_TERM_ARGS = {name: (globals()[name], tuple(inspect.signature(globals()[name]).parameters)) for name in TERMS}
