@@ -3,9 +3,12 @@
 #
 #   bash benchmarks/rough_train.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
-# The first link (no runs/rough/checkpoints) continues a chain whose run folder is $FROM (copied
-# to runs/rough, then --resume), or, with FROM=none (the default), warm-starts from the flat
-# run's full state ($INIT, default checkpoints/train_state/rl2ac_a1_paper, the paper-scale run); both with the legged_gym curriculum on the
+# The chain's one full train state is $FROM (default checkpoints/train_state/rl2ac_a1_rough): a
+# link on a machine without runs/rough/checkpoints copies it to runs/rough and resumes; a warm
+# machine's own runs/rough is resumed first. With FROM=none, or no checkpoint in $FROM, the link
+# warm-starts from the flat run's full state ($INIT, default checkpoints/train_state/rl2ac_a1_paper,
+# the paper-scale run). After each link, unpack $OUT/rough.tgz and move runs/rough (without
+# tensorboard/) over $FROM. Both with the legged_gym curriculum on the
 # $TERRAIN grid (default mixed_stairs: "mixed" with two columns each of stairs up and down, 57%
 # stairs as legged_gym's A1 mix; the CPU chain ran on "mixed" and stalled on the stairs). The
 # robots' tiles (level, column) are in each checkpoint since 2026-12-18 (train/curriculum_state.py):
@@ -16,7 +19,7 @@
 # to climb backward, not forward (docs/studies/rough_terrain.md). The contact solve
 # takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
 # converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). Later runs
-# --resume runs/rough (carry it: unpack the last $OUT/rough.tgz here first). $OUT/log_rough: the trainer's console stamped "[Ns]" since the
+# --resume runs/rough. $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then eval.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150; 256 robots; TERRAIN_CONDITIONS, default the three terrain
 # checks: stairs_up rough flat) into $OUT/terrain_walk.json.
@@ -24,9 +27,9 @@ set -u
 limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 init=${INIT:-checkpoints/train_state/rl2ac_a1_paper}
-from=${FROM:-none}
+from=${FROM:-checkpoints/train_state/rl2ac_a1_rough}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
-if [ ! -d runs/rough/checkpoints ] && [ "$from" != none ]; then rm -rf runs/rough; mkdir -p runs; cp -r "$from" runs/rough; fi
+if [ ! -d runs/rough/checkpoints ] && [ -d "$from/checkpoints" ]; then rm -rf runs/rough; mkdir -p runs; cp -r "$from" runs/rough; fi
 if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/rough; start_from=(--init-from "$init"); fi
 (while sleep 60; do tar czf /tmp/rough.tgz runs/rough 2>/dev/null && cp /tmp/rough.tgz "$out/rough.tgz"; done) & t=$!
 start=$(date +%s)

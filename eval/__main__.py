@@ -196,7 +196,7 @@ def main(argv=None) -> int:
                 bad = sorted(wanted - set(have))[0] if wanted - set(have) else args.only
                 return _error(f"{name} has no condition {bad!r}; choose from: {', '.join(have)}")
     if args.fall_height is not None:
-        own = [n for n in todo if reg[n].run is not None]
+        own = [n for n in todo if reg[n].run is not None and n != "scale"]  # scale passes it to its rollouts
         if own:
             return _error(f"--fall-height applies to the sweeps; {own[0]!r} runs its own rollouts (drop --fall-height)")
     gpu = jax.default_backend() != "cpu"

@@ -86,14 +86,15 @@ def find_snapshots(folder: str | pathlib.Path) -> list[Snapshot]:
 
 def rollouts(conds: Sequence[sweeps.Condition], policies: Sequence[policy_lib.Policy], num_robots: int,
              seconds: float, seed: int = 0, variant: str = "diagonal", max_batch: int = 8192,
-             warmup: float = 1.0, shard: bool = True) -> list[list[sweeps.Group]]:
+             warmup: float = 1.0, shard: bool = True, fall_height: float | None = None) -> list[list[sweeps.Group]]:
     """Groups [snapshot][group] of every (condition, mode) under every policy, in one program.
 
     Each chunk holds the same m rows once per policy, policy-major (block p: policy p), so a
-    chunk is P m robots with P m <= max_batch (at least one row per policy)."""
+    chunk is P m robots with P m <= max_batch (at least one row per policy). fall_height: the
+    trunk-height fall rule in m (None: the evaluation's, programs.EVAL_FALL_HEIGHT)."""
     stacked, P = policy_lib.stack(list(policies)), len(policies)
     groups, rs = sweeps.rows(conds, num_robots)
-    config = programs.eval_config("rl2ac", variant, "flat")
+    config = programs.eval_config("rl2ac", variant, "flat", **({} if fall_height is None else {"fall_height": fall_height}))
     env = programs.env(config)
     dt, steps = env.dt, int(round(seconds / env.dt))
     devices = jax.device_count() if shard else 1
@@ -157,7 +158,8 @@ def run(args) -> dict:
                              f"{', '.join(f'{e}/{c}' for e, c in PICKS)} (or an experiment name)")
     t0 = time.perf_counter()
     per = rollouts(conds, policies, args.num_robots, seconds, seed=args.seed, variant=args.variant,
-                   max_batch=getattr(args, "max_batch", 8192), warmup=min(1.0, seconds / 4))
+                   max_batch=getattr(args, "max_batch", 8192), warmup=min(1.0, seconds / 4),
+                   fall_height=getattr(args, "fall_height", None))
     rows, pairs = [], []
     for snap, groups in zip(snaps, per):
         extra = {"snapshot": str(snap.path), "env_steps": snap.env_steps, "iteration": snap.iteration}
@@ -165,6 +167,7 @@ def run(args) -> dict:
         pairs += [{**p, **extra} for p in paired(groups)]
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
                 "checkpoints": str(folder), "snapshots": [str(s.path) for s in snaps],
+                "fall_height": programs.EVAL_FALL_HEIGHT if getattr(args, "fall_height", None) is None else args.fall_height,
                 "wall_s": round(time.perf_counter() - t0, 2), "device": io.device_info(),
                 "paper": "not in the paper: the paper's settings on snapshots of one training run"}
     payload = {"experiment": "scale", "rows": rows, "paired": pairs, "settings": settings}

@@ -18,8 +18,10 @@ def csv_traces(groups, path, key):
 
 def csv_rows(rows, path, extra=()):
     """A CSV of the results rows: condition, mode, value, robots, v_x and its CI, falls, tracking error, extra."""
-    keys = ["condition", "mode", "value", "num_robots", "mean_vx", "vx_ci95", "fall_rate", "tracking_error"] + list(extra)
-    io.write_csv(path, keys, [[r[k] for k in keys] for r in rows])
+    keys = ["condition", "mode", "value", "num_robots", "mean_vx", "fall_rate", "tracking_error"] + list(extra)
+    header = keys[:5] + ["vx_lo", "vx_hi"] + keys[5:]
+    io.write_csv(path, header, [[r[k] for k in keys[:5]] + [float(x) for x in r["vx_ci95"]] + [r[k] for k in keys[5:]]
+                                for r in rows])
 
 
 def fmt(x, digits=3):

@@ -1,6 +1,7 @@
 """Tests of eval/: every named sweep runs (2 robots x 0.2 s) and writes well-formed outputs;
 metrics against hand-computed values; bad CLI input gives a one-line error."""
 
+import csv
 import json
 
 import numpy as np
@@ -165,7 +166,7 @@ def _made_up_rows(conds, seed):
         for mode in c.modes:
             err = float(rng.uniform(0.1, 0.5))
             rows.append(dict(condition=c.name, mode=mode, value=None, num_robots=4, mean_vx=0.5 - err,
-                             vx_ci95=[0.4 - err, 0.6 - err], fall_rate=0.0, tracking_error=err,
+                             vx_ci95=[np.float64(0.4 - err), np.float64(0.6 - err)], fall_rate=0.0, tracking_error=err,
                              settings=sweeps.mode_settings(c, mode) if sweeps.MODE_SPECS[mode].adapt else None))
     return rows
 
@@ -260,6 +261,10 @@ def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
         b = min(mine, key=lambda r: r["tracking_error"])["settings"]
         assert f"| {name} |" in text and f"{b['kappa']:g}, {b['lambda0']:g}, {b['k0']:g}, {b['gamma0']:g}" in text
     assert (tmp_path / "tracking_error_k0_200_fast.png").exists()
+    with open(tmp_path / "gain_sweep.csv") as f:  # the CI as two numbers, not a list's repr
+        rec = list(csv.DictReader(f))
+    assert len(rec) == len(out)
+    assert all(float(r["vx_lo"]) <= float(r["mean_vx"]) <= float(r["vx_hi"]) for r in rec)
 
 
 def test_leakage_sweep_grids_sigma_and_its_report_picks_the_best_point(tmp_path):

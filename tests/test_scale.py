@@ -14,7 +14,7 @@ from rl2ac_jax import policy as policy_lib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 FLAT = ROOT / "checkpoints" / "rl2ac_a1_cpu12m"
-FLAT_H100 = ROOT / "checkpoints" / "rl2ac_a1_h100"
+SNAP_25M = ROOT / "checkpoints" / "scale" / "0025067520"  # the paper-scale run at 25.1M env steps
 
 
 def _obs(batch: int, key) -> dict:
@@ -56,13 +56,13 @@ def test_missing_or_empty_snapshot_folders_are_one_line_errors(tmp_path, capsys)
 
 
 def test_scale_runs_every_snapshot_in_one_program_paired_and_ordered(tmp_path):
-    """Two shipped policies as snapshots (12.3M and 78.6M env steps), linked in reverse name order:
+    """Two shipped policies as snapshots (12.3M and 25.1M env steps), linked in reverse name order:
     rows come back ordered by env steps, one per (snapshot, condition, mode), with the paired
     difference; and the stacked run gives snapshot A the same numbers as a run that stacks A twice
     (each block runs its own policy on the same robots)."""
     snaps = tmp_path / "snaps"
     snaps.mkdir()
-    (snaps / "a").symlink_to(FLAT_H100)
+    (snaps / "a").symlink_to(SNAP_25M)
     (snaps / "b").symlink_to(FLAT)
     found = scale.find_snapshots(snaps)
     assert [s.path.name for s in found] == ["b", "a"]  # by env steps, not by name
@@ -87,6 +87,7 @@ def test_scale_runs_every_snapshot_in_one_program_paired_and_ordered(tmp_path):
     for f in ("scale.csv", "table.md", "scale.png"):
         assert (out / "scale" / f).stat().st_size > 0
     assert payload["settings"]["device"]["platform"] == "cpu"
+    assert payload["settings"]["fall_height"] == 0.0  # the evaluation's rule: trunk contact or tilt
 
     # Each block runs its own policy: stacking one snapshot twice reproduces the mixed run's rows
     # of that snapshot in its own block (same program, same robots, same batch positions; a robot
