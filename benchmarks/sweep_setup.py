@@ -2,9 +2,9 @@
 
     python -m benchmarks.sweep_setup --rows 5376 --out benchmarks/out/sweep_setup.json
 
-Env: A1Env for PD, then for RL2AC, on the flat model (a sweep builds one per law). Each needs the
-forward template of envs/a1/env.py `_forward_at_qpos0`, compiled once per model layout; the
-reference is the same forward jitted afresh, as every A1Env did before 2026-12-21.
+Env: A1Env for PD, then for RL2AC, on the flat model (a sweep builds one per law), with the reset
+template of envs/a1/env.py `_reset_template` (mjx.make_data, nothing compiled); the reference is
+mjx.forward of it jitted afresh, as every A1Env did before 2026-12-21.
 
 Batch: the rows are payload_sweep's at 256 robots (41 groups, 10496 rows), the first N of them,
 in the RL2AC program. Timed in one run: `build` as it is (disturbance.stack gathers the distinct

@@ -37,7 +37,7 @@ def _keys(seed=0):
 def _place(env, state, i, xy):
     """Robot i at world xy, yaw 0, lowest foot on the highest ground under its feet."""
     qpos = state.pipeline_state.qpos
-    z = float(env._home_qpos[2] + jnp.max(env.ground_height(jnp.asarray(xy) + env._home_feet)))
+    z = float(env._home_qpos[2] + jnp.max(env.ground_height(jnp.asarray(xy) + env.ground.home_feet)))
     qpos = qpos.at[i, 0:3].set(jnp.array([xy[0], xy[1], z])).at[i, 3:7].set(jnp.array([1.0, 0, 0, 0]))
     return state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos))
 
@@ -104,7 +104,7 @@ def test_fig22_series_names_roughness_and_friction_in_order():
 
 
 def test_env_samples_the_hfields_own_heights_and_flat_keeps_the_plane(mixed):
-    env, _, _ = mixed
+    env, reset, _ = mixed
     m = env.mj_model
     floor = env.ids.floor_geom
     assert m.nhfield == 1 and m.geom_type[floor] == 1 and m.geom_margin[floor] == 0  # mjGEOM_HFIELD, no margin
@@ -115,10 +115,32 @@ def test_env_samples_the_hfields_own_heights_and_flat_keeps_the_plane(mixed):
     np.testing.assert_allclose(np.asarray(env.heights), env.terrain.heights, atol=1e-5)
     # Only the feet and the knees collide, with the floor: 4 MJX hfield contacts per sphere.
     assert env._data0._impl.contact.dist.shape == (32,)
-    assert set(np.asarray(env._data0._impl.contact.geom).ravel()) == {floor, *env.ids.foot_geoms, *env.ids.knee_geoms}
+    contact = reset(_keys(), jnp.zeros((B, 2), jnp.int32), jnp.zeros((B, 3))).pipeline_state._impl.contact  # reset's collision
+    assert set(np.asarray(contact.geom).ravel()) == {floor, *env.ids.foot_geoms, *env.ids.knee_geoms}
     flat = A1Env()
     assert flat.mj_model.nhfield == 0 and flat._data0._impl.contact.dist.shape == (8,)
     assert float(jnp.abs(flat.height_scan(flat._home_qpos)).max()) == 0.0
+
+
+def test_flat_and_tiled_ground_answer_the_same_questions(mixed):
+    """envs/a1/ground.py: the env asks Flat and Tiled the same methods (so it has no flat-ground
+    branches), and Flat answers with the plane: height 0, tile (0, 0), nothing to leave."""
+    from envs.a1 import ground
+
+    methods = lambda cls: {n for n, v in vars(cls).items() if callable(v) and not n.startswith("_")}  # noqa: E731
+    assert methods(ground.Flat) == methods(ground.Tiled)
+    env, _, _ = mixed
+    assert isinstance(env.ground, ground.Tiled) and env.terrain is env.ground.grid
+    flat = A1Env()
+    assert isinstance(flat.ground, ground.Flat) and flat.terrain is None and flat.heights is None
+    xy = jnp.ones((5, 3, 2))
+    assert flat.ground_height(xy).shape == (5, 3) and float(jnp.abs(flat.ground_height(xy)).max()) == 0.0
+    assert flat.ground.sample_tile(jax.random.PRNGKey(0), None).tolist() == [0, 0]
+    off, from_spawn = flat.ground.left_tile(flat._home_qpos.at[0].set(100.0), jnp.zeros(2, jnp.int32), jnp.bool_(False))
+    assert not bool(off) and from_spawn is None
+    assert flat.ground.spawn(flat._home_qpos, jnp.zeros(2, jnp.int32), jnp.float32(1.0)) is flat._home_qpos
+    with pytest.raises(ValueError, match="has no tiles"):
+        flat.tile("stairs_up")
 
 
 def test_sampled_height_is_the_simulated_surface(mixed):

@@ -53,7 +53,9 @@ Reward (`reward_terms`, envs/a1/rewards.py): Table I's twelve terms plus legged_
 time, knee collision and joint-limit terms, weights in EnvConfig.reward (rewards.RewardConfig),
 the total clipped at 0 (legged_gym's only_positive_rewards) unless reward.only_positive=False.
 
-Terrain (envs/a1/terrain.py; EnvConfig.terrain): "flat" keeps MuJoCo's plane. Any other kind
+Terrain (envs/a1/terrain.py; EnvConfig.terrain): the env asks its ground (envs/a1/ground.py:
+`Flat` or `Tiled`, one interface) for heights, tiles, spawn points, friction and whether a robot
+left its tile. "flat" keeps MuJoCo's plane. Any other kind
 builds one heightfield of legged_gym-style tiles (rows = difficulty levels, columns = types) for
 the whole batch; each robot is on one tile, `info["tile"]` = (level, column) int32 [2], chosen at
 reset (random, from [0, curriculum_init_level] with the curriculum, or passed as `tile=` to
@@ -74,7 +76,6 @@ from typing import Optional
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
@@ -83,6 +84,7 @@ from envs.a1 import actuator
 from envs.a1 import commands
 from envs.a1 import constants as c
 from envs.a1 import disturbance as dist_lib
+from envs.a1 import ground as ground_lib
 from envs.a1 import model as a1_model
 from envs.a1 import randomize
 from envs.a1 import rewards
@@ -111,12 +113,13 @@ NUM_SCAN = SCAN_X.size * SCAN_Y.size
 PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
 
 
-@jax.jit
-def _forward_at_qpos0(mjx_model: mjx.Model) -> mjx.Data:
-    """mjx.forward of a fresh Data: the template every reset starts from. Module-level, so every
-    A1Env of the same model layout (PD, RL2AC, integral, DOB on one terrain) reuses one compiled
-    program, where each env jitting its own took 7-10 s on a 2-core CPU (benchmarks/sweep_setup.py)."""
-    return mjx.forward(mjx_model, mjx.make_data(mjx_model))
+def _reset_template(mjx_model: mjx.Model) -> mjx.Data:
+    """A fresh mjx.Data: the template every reset fills in (qpos, qvel, the applied forces), then
+    runs kinematics and collision on. The fields that only mjx.forward derives (qacc, sensordata,
+    the mass matrix, efc_*) stay zero in the reset state; every step's mjx.step computes them
+    first, and a rollout from this template is bit-identical to one from mjx.forward at qpos0's
+    (which took one 3-5 s compile per model layout on a 2-core CPU and tracing per env)."""
+    return mjx.make_data(mjx_model)
 
 
 class A1Env(Env):
@@ -128,9 +131,10 @@ class A1Env(Env):
             config = apply_overrides(config, overrides)
         self.config = config
         # Flat keeps the plane (4 sphere-plane contacts); a terrain puts its tile grid in an hfield.
-        self.terrain = None if config.terrain == "flat" else terrain_lib.make_grid(
-            config.terrain, config.terrain_levels, config.terrain_tile_size, config.terrain_scale, config.terrain_seed)
-        self.mj_model = a1_model.load_mj_model() if self.terrain is None else terrain_lib.mj_model(self.terrain)
+        self.ground = ground_lib.make(config.terrain, config.terrain_levels, config.terrain_tile_size,
+                                      config.terrain_scale, config.terrain_seed)
+        self.terrain = self.ground.grid  # the terrain_lib.Grid (None on flat ground)
+        self.mj_model = self.ground.mj_model()
         self.ids = a1_model.model_ids(self.mj_model)
         self.mj_model.opt.timestep = config.sim_dt
         self.mj_model.opt.iterations = config.solver_iterations
@@ -140,16 +144,6 @@ class A1Env(Env):
             self.mj_model.geom_contype[self.ids.knee_geoms] = 0
             self.mj_model.geom_conaffinity[self.ids.knee_geoms] = 0
         self.mjx_model = a1_model.load_mjx_model(self.mj_model)
-        if self.terrain is not None:
-            # The heights the env samples are the hfield's own numbers: physics and h_t agree.
-            self.heights = terrain_lib.heights_of(self.mjx_model, self.ids.floor_geom)  # [ny, nx]
-            self._tile_centres = jnp.asarray(self.terrain.centres(), jnp.float32)  # [levels, cols, 2]
-            fric = self.terrain.friction
-            self._tile_friction = jnp.asarray(fric) if np.any(fric > 0) else None  # [levels, cols]
-            home = mujoco.MjData(self.mj_model)
-            mujoco.mj_resetDataKeyframe(self.mj_model, home, self.mj_model.key(c.HOME_KEYFRAME).id)
-            mujoco.mj_kinematics(self.mj_model, home)
-            self._home_feet = jnp.asarray(home.geom_xpos[self.ids.foot_geoms, :2] - home.qpos[:2], jnp.float32)  # [4, 2]
         self.law = laws.get(config.controller)
         self.ctrl_params = ctrl_params or self.law.make_params(
             config.kp, config.kd, c.TORQUE_LIMIT, config.variant, **self._law_defaults()
@@ -173,7 +167,9 @@ class A1Env(Env):
         jnt = self.mj_model.jnt_range[1:]  # [12, 2], the free joint first
         self._soft_limits = tuple(jnp.asarray(x, jnp.float32) for x in rewards.soft_limits(jnt[:, 0], jnt[:, 1]))
         self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
-        self._data0 = _forward_at_qpos0(self.mjx_model)  # compiled once per model layout, not per env
+        self.ground.bind(self.mj_model, self.mjx_model, self.ids, self._home_qpos)
+        self.heights = getattr(self.ground, "heights", None)  # [ny, nx] the hfield's heights (terrain only)
+        self._data0 = _reset_template(self.mjx_model)
         self._data0 = self._data0.replace(qpos=self._home_qpos)
         self._noise = jnp.concatenate(
             [
@@ -222,9 +218,7 @@ class A1Env(Env):
         E.g. Fig. 9's 0.15 m stairs: A1Env(terrain="stairs").tile("stairs_up", -1); stack rows of
         these into [B, 2] for `VmapEnv.reset(..., tile=...)`.
         """
-        if self.terrain is None:
-            raise ValueError("EnvConfig.terrain='flat' has no tiles")
-        return self.terrain.tile(type_name, level)
+        return self.ground.tile(type_name, level)
 
     # ---- reset ----------------------------------------------------------------------------
     def reset(
@@ -263,10 +257,10 @@ class A1Env(Env):
             "adapt": jnp.float32(1.0) if adapt is None else jnp.asarray(adapt, jnp.float32),
             "tile": jnp.zeros(2, jnp.int32) if tile is None else jnp.asarray(tile, jnp.int32),
         }
-        if self.terrain is not None and tile is None:
+        if tile is None:
             cfg = self.config
             top = cfg.curriculum_init_level if cfg.curriculum else None
-            info["tile"] = terrain_lib.sample_tile(jax.random.fold_in(rng, 1), self.terrain.levels, self.terrain.cols, top)
+            info["tile"] = self.ground.sample_tile(jax.random.fold_in(rng, 1), top)
         state = self._new_episode(model, rng, info)
         if self.config.auto_reset and self.config.random_initial_step:
             step = jax.random.randint(jax.random.fold_in(rng, 2), (), 0, self.config.episode_length)
@@ -290,8 +284,7 @@ class A1Env(Env):
         yaw = jax.random.uniform(k_yaw, (), minval=-np.pi, maxval=np.pi)
         qpos = self._home_qpos.at[3:7].set(jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]))
         qpos = qpos.at[7:19].set(q)
-        if self.terrain is not None:
-            qpos = qpos.at[0:3].set(self._spawn_position(keep["tile"], yaw))
+        qpos = self.ground.spawn(qpos, keep["tile"], yaw)
         qvel = jnp.zeros(self.mj_model.nv, jnp.float32)
         if cfg.init_base_vel > 0:  # free joint: world linear, body angular velocity
             twist = jax.random.uniform(jax.random.fold_in(rng, 7), (6,), minval=-1.0, maxval=1.0)
@@ -352,7 +345,7 @@ class A1Env(Env):
         turns them into the curriculum's mean level overall and per type."""
         level = tile[0].astype(jnp.float32)
         out = {"terrain_level": level}
-        types = self.terrain.types if self.terrain is not None else ()
+        types = self.ground.types
         for name in dict.fromkeys(types):  # a type's columns together (mixed_stairs repeats some)
             on = jnp.any(tile[1] == jnp.array([j for j, t in enumerate(types) if t == name])).astype(jnp.float32)
             out[f"terrain_on/{name}"], out[f"terrain_level/{name}"] = on, on * level
@@ -363,8 +356,8 @@ class A1Env(Env):
         level, column) vx, vy from stairs_command_x / _y where given."""
         cfg = self.config
         stairs = None
-        if tile is not None and self.terrain is not None and (cfg.stairs_command_x or cfg.stairs_command_y):
-            stairs = jnp.array([t.startswith("stairs") for t in self.terrain.types])[tile[1]]
+        if tile is not None and (cfg.stairs_command_x or cfg.stairs_command_y):
+            stairs = self.ground.stairs(tile)
         return commands.sample_command(cfg, key, stairs)
 
     def _sample_heading(self, key) -> jax.Array:
@@ -372,13 +365,6 @@ class A1Env(Env):
 
     def _follow_heading(self, command, heading, yaw):
         return commands.follow_heading(self.config, command, heading, yaw)
-
-    def _spawn_position(self, tile, yaw):
-        """Base position [3] at the tile's centre, lowest foot on the highest ground under a foot."""
-        xy = self._tile_centres[tile[0], tile[1]]
-        cos, sin = jnp.cos(yaw), jnp.sin(yaw)
-        feet = xy + self._home_feet @ jnp.array([[cos, -sin], [sin, cos]]).T  # [4, 2]
-        return jnp.concatenate([xy, (self._home_qpos[2] + jnp.max(self.ground_height(feet)))[None]])
 
     # ---- observations ---------------------------------------------------------------------
     def _policy_obs(self, qpos, qvel, command, last_act):
@@ -414,25 +400,17 @@ class A1Env(Env):
         SCAN_Y[k % 11])), sampled from the hfield's heights on its own triangles (MJX has no ray
         cast against hfields; terrain.sample), minus the ground height under the base origin.
         """
-        if self.terrain is None:
-            return jnp.zeros(NUM_SCAN)
-        points = terrain_lib.scan_points(qpos[:2], a1_model.yaw(qpos[3:7]), SCAN_X, SCAN_Y)  # [187, 2]
-        return self.ground_height(points) - self.ground_height(qpos[:2])
+        return self.ground.height_scan(qpos, SCAN_X, SCAN_Y)
 
     def base_height(self, qpos):
         """Trunk origin above the terrain []: on a terrain, legged_gym's root z minus the mean of
         the 187 scanned heights (smooth across stair risers, where the point under the base
         jumps by a step height); on flat ground, qpos z."""
-        height = qpos[2] - self.ground_height(qpos[:2])
-        if self.terrain is None:
-            return height
-        return height - jnp.mean(self.height_scan(qpos))
+        return self.ground.base_height(qpos, SCAN_X, SCAN_Y)
 
     def ground_height(self, xy):
         """Terrain height at world points xy [..., 2] -> [...] (flat: 0; else the hfield surface)."""
-        if self.terrain is None:
-            return jnp.zeros(xy.shape[:-1])
-        return terrain_lib.sample(self.heights, self.terrain.scale, xy)
+        return self.ground.height(xy)
 
     # ---- step -----------------------------------------------------------------------------
     def step(self, state: State, action: jax.Array) -> State:
@@ -445,8 +423,7 @@ class A1Env(Env):
         a = self.q_default + c.ACTION_SCALE * raw
         q_ref = self.q_default + action[12:24] if self.law.uses_q_ref else a
         tile = info["tile"]
-        if self.terrain is not None and self._tile_friction is not None:
-            model = terrain_lib.with_friction(model, self._tile_friction[tile[0], tile[1]])  # Fig. 22 tiles
+        model = self.ground.with_friction(model, tile)  # Fig. 22 tiles
         # the disturbance as it acts in this step: its step-level parts switch on in the first
         # policy step that starts at dist.onset (to the nearest step; the half step absorbs the
         # float32 rounding of step * dt)
@@ -473,11 +450,7 @@ class A1Env(Env):
         fell = functools.reduce(jnp.logical_or, rules.values())
 
         step_count = info["step"] + 1
-        if self.terrain is None:
-            off_tile, from_spawn = jnp.bool_(False), None
-        else:  # left its tile's square: a truncation, respawned on its tile by the auto-reset
-            from_spawn = qpos[:2] - self._tile_centres[tile[0], tile[1]]
-            off_tile = jnp.any(jnp.abs(from_spawn) > self.terrain.tile_size / 2) & ~fell
+        off_tile, from_spawn = self.ground.left_tile(qpos, tile, fell)  # a truncation, respawned on its tile
         truncated = ((step_count >= cfg.episode_length) | off_tile) & ~fell
         done = (fell | truncated).astype(jnp.float32)
 

@@ -9,6 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from eval import sweeps
+from eval.conditions import GridPoint
 from eval.tune import loss as tune_loss
 from eval.tune.config import SELECT_ALPHA, _finite_or_none
 from eval.tune.grid import score_points
@@ -64,9 +65,13 @@ def validate_iterates(env, params_loss, policy, cond, num_robots, iterates: Sequ
 
 def held_out(cond, candidates: dict, policy, num_robots, seconds, seed, variant):
     """One sweep: PD and each candidate's settings on held-out robots; summary rows by name."""
-    conds = [sweeps.Condition(f"{cond.name}|pd", cond.disturbance, command=cond.command, modes=("baseline",))]
-    conds += [sweeps.Condition(f"{cond.name}|{name}", cond.disturbance, command=cond.command, settings=s,
+    def named(name):  # the condition's name in results: "<disturbance>|<candidate>"
+        return GridPoint(cond.name, (("tag", name),)).name
+
+    conds = [sweeps.Condition(named("pd"), cond.disturbance, command=cond.command, modes=("baseline",))]
+    conds += [sweeps.Condition(named(name), cond.disturbance, command=cond.command, settings=s,
                                modes=("proposed",)) for name, s in candidates.items()]
+    candidate = {c.name: name for c, name in zip(conds, ["pd", *candidates])}
     groups = sweeps.run(conds, policy, num_robots=num_robots, seconds=seconds, seed=seed, variant=variant,
                         warmup=min(1.0, seconds / 4), progress=False)
-    return {g.condition.name.split("|", 1)[1]: sweeps.summary_row(g) for g in groups}
+    return {candidate[g.condition.name]: sweeps.summary_row(g) for g in groups}
