@@ -212,7 +212,7 @@ def plot(payload: dict, path) -> None:
     plt = plots.plt
     rows, pairs = payload["rows"], payload["paired"]
     names = list(dict.fromkeys(p["condition"] for p in pairs))
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
     cmap = plt.get_cmap("tab10")
     for i, name in enumerate(names):
         col = cmap(i % 10)
@@ -230,14 +230,15 @@ def plot(payload: dict, path) -> None:
     ticks = sorted({r["env_steps"] / 1e6 for r in rows})
     for ax in axes:
         ax.set_xscale("log")
-        ax.set_xticks(ticks, [f"{t:.0f}M" for t in ticks])
+        ax.set_xticks(ticks, [f"{t:.0f}M" for t in ticks], rotation=45)
         ax.minorticks_off()
         ax.set_xlabel("env steps of the snapshot")
     axes[0].set(ylabel="mean v_x (m/s), a fallen robot counts 0", title="v_x: Proposed solid, Baseline dashed")
     axes[1].set(ylabel="fall rate", title="falls: Proposed solid, Baseline dashed")
     axes[2].axhline(0.0, color="k", lw=0.8)
     axes[2].set(ylabel="Δ v_x, Proposed - Baseline (m/s)", title="paired difference, 95% CI")
-    axes[2].legend(fontsize=6, title="one colour per condition", title_fontsize=6)
-    fig.tight_layout()
+    handles, labels = axes[2].get_legend_handles_labels()  # below the panels, clear of the lines
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.03 + 0.04 * ((len(labels) + 3) // 4), 1, 1))
     io.save_figure(fig, path)
     plt.close(fig)

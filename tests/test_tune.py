@@ -319,11 +319,12 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert len(again["curve"]) == 2 and "compile_s" in again["curve"][1]  # step 1 ran in this process
     assert again["curve"][1]["loss"] == pytest.approx(payload["curve"][1]["loss"], rel=1e-4, abs=1e-6)
     assert again["curve"][1]["settings"] == pytest.approx(after_first, rel=1e-5)  # it resumed from that theta
-    # other settings: progress.json is not theirs, the run starts over
+    # another start (a gradient setting): the grid's scores are kept, the gradient starts over
     one_step = [("1" if prev == "--tune-steps" else a) for prev, a in zip([None] + argv, argv)]  # 1 step shows the start
     assert main(one_step[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
     fresh = json.loads((out / "results.json").read_text())
     assert fresh["curve"][0]["settings"] == pytest.approx(fresh["paper"], rel=1e-5)
+    assert fresh["grid"] == payload["grid"] and "compile_s" in fresh["curve"][0]  # grid kept, step 0 ran here
     (out / "progress.json").write_text("{not json")
     assert main(argv) == 2  # a corrupt progress file: a one-line error, the file left for the user
     assert (out / "progress.json").read_text() == "{not json"
@@ -340,6 +341,11 @@ def test_tune_progress_file_errors_in_one_line(tmp_path):
     assert tune._load_progress(path, {"a": 1}) == {"key": {"a": 1}, "grid": None, "gradient": None}
     path.write_text('{"key": {"a": 1}, "grid": {"best": 1}, "gradient": null}')
     assert tune._load_progress(path, {"a": 1})["grid"] == {"best": 1}
+    # only a gradient setting differs: the grid is kept, the gradient dropped; another setting: neither
+    path.write_text('{"key": {"a": 1, "lr": 0.1}, "grid": {"best": 1}, "gradient": {"theta": [0]}}')
+    assert tune._load_progress(path, {"a": 1, "lr": 0.2}) == {"key": {"a": 1, "lr": 0.2}, "grid": {"best": 1}, "gradient": None}
+    assert tune._load_progress(path, {"a": 1, "lr": 0.1})["gradient"] == {"theta": [0]}
+    assert tune._load_progress(path, {"a": 2, "lr": 0.1})["grid"] is None
 
 
 def test_grid_points_run_batched_as_they_run_one_by_one(a1):

@@ -106,9 +106,16 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     return payload
 
 
+# The settings only the gradient's steps depend on: a rerun that changes no other setting keeps
+# the grid's scores (the same robots, points and loss; a truncation window changes the gradient,
+# not the loss) and starts the gradient over.
+GRADIENT_SETTINGS = ("lr", "window", "method", "sigma", "pairs", "start")
+
+
 def _load_progress(path: Path, key: dict) -> dict:
-    """progress.json's content if it was written for these settings, else a fresh one; a corrupt file
-    is a one-line error (it is written atomically, so only a hand edit breaks it)."""
+    """progress.json's content if it was written for these settings; its grid alone if only
+    GRADIENT_SETTINGS differ; else a fresh one. A corrupt file is a one-line error (it is written
+    atomically, so only a hand edit breaks it)."""
     import json
 
     fresh = {"key": key, "grid": None, "gradient": None}
@@ -118,10 +125,16 @@ def _load_progress(path: Path, key: dict) -> dict:
         old = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise ValueError(f"tune: {path} is not readable JSON ({e}); delete it to start over") from None
-    if old.get("key") != json.loads(json.dumps(key)):
-        print(f"tune: {path} was written for other settings; starting over", flush=True)
-        return fresh
-    return {"key": key, "grid": old.get("grid"), "gradient": old.get("gradient")}
+    old_key, new_key = old.get("key") or {}, json.loads(json.dumps(key))
+    if old_key == new_key:
+        return {"key": key, "grid": old.get("grid"), "gradient": old.get("gradient")}
+    grid_part = lambda k: {n: v for n, v in k.items() if n not in GRADIENT_SETTINGS}  # noqa: E731
+    if old.get("grid") is not None and grid_part(old_key) == grid_part(new_key):
+        print(f"tune: {path} was written for other gradient settings; the grid's scores are kept, "
+              "the gradient starts over", flush=True)
+        return {"key": key, "grid": old["grid"], "gradient": None}
+    print(f"tune: {path} was written for other settings; starting over", flush=True)
+    return fresh
 
 
 def main(args) -> dict:
