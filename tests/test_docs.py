@@ -14,7 +14,7 @@ PATH = re.compile(r"(?<![\w/.(-])((?:benchmarks|docs|studies|checkpoints|eval|en
 LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)]*)?\)")
 HISTORY = re.compile(r"\b(?:(?:twenty|thirty)-\w+|[a-z]+th|first|second|third)\s+session\b|\bsessions?\b|\bowed\b"
                      r"|\bissues? #?\d+|\bissue-\d+|\bthe issue\b|\bissue's\b|could not be (?:started|had)"
-                     r"|no GPU could|\bnext link\b", re.I)
+                     r"|no GPU could|\bnext link\b|\bdevice calls?\b|\bthe call allowed\b|\btime ran out\b", re.I)
 NOT_IN_REPO = ("benchmarks/out/",)  # written by the commands the docs show; ignored by git
 
 
