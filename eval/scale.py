@@ -156,10 +156,10 @@ def run(args) -> dict:
         if not conds:
             raise ValueError(f"scale has no condition among {args.only!r}; choose from: "
                              f"{', '.join(f'{e}/{c}' for e, c in PICKS)} (or an experiment name)")
+    fall_height = getattr(args, "fall_height", None)  # None: the evaluation's rule
     t0 = time.perf_counter()
     per = rollouts(conds, policies, args.num_robots, seconds, seed=args.seed, variant=args.variant,
-                   max_batch=getattr(args, "max_batch", 8192), warmup=min(1.0, seconds / 4),
-                   fall_height=getattr(args, "fall_height", None))
+                   max_batch=getattr(args, "max_batch", 8192), warmup=min(1.0, seconds / 4), fall_height=fall_height)
     rows, pairs = [], []
     for snap, groups in zip(snaps, per):
         extra = {"snapshot": str(snap.path), "env_steps": snap.env_steps, "iteration": snap.iteration}
@@ -167,7 +167,7 @@ def run(args) -> dict:
         pairs += [{**p, **extra} for p in paired(groups)]
     settings = {"seconds": seconds, "num_robots": args.num_robots, "seed": args.seed, "variant": args.variant,
                 "checkpoints": str(folder), "snapshots": [str(s.path) for s in snaps],
-                "fall_height": programs.EVAL_FALL_HEIGHT if getattr(args, "fall_height", None) is None else args.fall_height,
+                "fall_height": programs.EVAL_FALL_HEIGHT if fall_height is None else fall_height,
                 "wall_s": round(time.perf_counter() - t0, 2), "device": io.device_info(),
                 "paper": "not in the paper: the paper's settings on snapshots of one training run"}
     payload = {"experiment": "scale", "rows": rows, "paired": pairs, "settings": settings}

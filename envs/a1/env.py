@@ -168,7 +168,7 @@ class A1Env(Env):
         self._soft_limits = tuple(jnp.asarray(x, jnp.float32) for x in rewards.soft_limits(jnt[:, 0], jnt[:, 1]))
         self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
         self.ground.bind(self.mj_model, self.mjx_model, self.ids, self._home_qpos)
-        self.heights = getattr(self.ground, "heights", None)  # [ny, nx] the hfield's heights (terrain only)
+        self.heights = self.ground.heights  # [ny, nx] the hfield's heights (None on flat ground)
         self._data0 = _reset_template(self.mjx_model)
         self._data0 = self._data0.replace(qpos=self._home_qpos)
         self._noise = jnp.concatenate(

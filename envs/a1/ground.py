@@ -32,6 +32,7 @@ class Flat:
     """The plane: 4 sphere-plane contacts, height 0 everywhere, no tiles."""
 
     grid = None  # no terrain_lib.Grid
+    heights = None  # no hfield
     types: tuple = ()  # no tile columns
 
     def mj_model(self) -> mujoco.MjModel:
