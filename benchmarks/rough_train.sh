@@ -21,7 +21,7 @@
 # converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). Later runs
 # --resume runs/rough. $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then eval.terrain_walk
-# on it (TERRAIN_S seconds at most, default 150; 256 robots; TERRAIN_CONDITIONS, default the three terrain
+# on it (TERRAIN_S seconds at most, default 150, 0 skips it; 256 robots; TERRAIN_CONDITIONS, default the three terrain
 # checks: stairs_up rough flat) into $OUT/terrain_walk.json.
 set -u
 limit=${1:?usage: rough_train.sh TIME_LIMIT_S [extra train args]}; shift
@@ -41,8 +41,9 @@ timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough
+grep "^\[" "$out/log_rough" | grep -E " it |time limit|error" | tail -n 12
+[ "${TERRAIN_S:-150}" = 0 ] && exit 0
 # shellcheck disable=SC2086 # TERRAIN_CONDITIONS is a list
 timeout "${TERRAIN_S:-150}" python -m eval.terrain_walk --checkpoint runs/rough --num-robots 256 \
   --conditions ${TERRAIN_CONDITIONS:-stairs_up rough flat} --out "$out/terrain_walk.json" 2>&1 | grep -v -i warp > "$out/log_terrain_walk"
-grep "^\[" "$out/log_rough" | grep -E " it |time limit|error" | tail -n 12
 grep -E "^(stairs|rough|flat|slope)" "$out/log_terrain_walk"

@@ -75,8 +75,13 @@ def a1():
             jnp.array([[0.5, 0.0, 0.0]]))
     # a large Gamma0 and k0: K_hat moves within 60 ms, so the settings change the loss
     theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=50.0, gamma0=20.0))
-    return dict(env=env, in_axes=in_axes, loss=jax.jit(loss), grad=jax.jit(jax.value_and_grad(loss, has_aux=True)),
-                args=args, theta=theta)
+    # the truncation window as a traced argument: one gradient program for every window
+    value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+
+    def grad(theta, *args, window=0):
+        return value_and_grad(theta, *args, window=jnp.int32(window))
+
+    return dict(env=env, in_axes=in_axes, loss=jax.jit(loss), grad=grad, args=args, theta=theta)
 
 
 def test_a1_gradient_is_finite_and_agrees_in_sign_with_differences(a1):
@@ -98,8 +103,7 @@ def test_a1_gradient_is_finite_and_agrees_in_sign_with_differences(a1):
 def test_truncated_windows_keep_the_loss_and_the_first_windows_gradient(a1):
     """window 1 of 3 steps: the same forward loss; the gradient is the truncated one, finite, and
     gamma0 (which acts through the reset's Gamma) still has one from the first window."""
-    loss = T.make_loss(a1["env"], a1["in_axes"], STEPS, T.LossConfig(window=1))
-    (value, _), grad = jax.jit(jax.value_and_grad(loss, has_aux=True))(a1["theta"], *a1["args"], jnp.ones(1))
+    (value, _), grad = a1["grad"](a1["theta"], *a1["args"], jnp.ones(1), window=1)
     full_value = a1["loss"](a1["theta"], *a1["args"], jnp.ones(1))[0]
     np.testing.assert_allclose(float(value), float(full_value), rtol=1e-6)
     full_grad = np.asarray(a1["grad"](a1["theta"], *a1["args"], jnp.ones(1))[1])
@@ -348,42 +352,43 @@ def test_tune_progress_file_errors_in_one_line(tmp_path):
     assert tune._load_progress(path, {"a": 2, "lr": 0.1})["grid"] is None
 
 
-def test_grid_points_run_batched_as_they_run_one_by_one(a1):
-    """grid_tuning's one vmapped program (lax.map in batches) gives each point the loss of that
-    point's own rollout."""
+def test_grid_points_run_batched_as_they_run_one_by_one(a1, monkeypatch):
+    """The grid's one vmapped program (lax.map in batches over points, 2 robots each) gives each
+    point and robot the loss of that robot's own rollout at that point, and grid_tuning's rows and
+    best are read from it."""
     from eval import sweeps, tune
-    from eval import tune_loss as T
+    from eval.tune import grid as grid_lib
 
     env, policy = a1["env"], a1["args"][0]
     cond = sweeps.Condition("payload_19kg", D.payload(19.0), settings=dict(kappa=1.2, lambda0=3.0, k0=20.0))
-    model, in_axes, keys, dists, command, adapt = tune._batch(env, cond, 2, 0)
+    _, in_axes, keys, _, command, adapt = tune._batch(env, cond, 2, 0)
     params_loss = T.make_params_loss(env, in_axes, STEPS)  # 2 robots x 3 steps: the axes cannot be mistaken
-    grid = [(1.2, 3.0, 20.0, 1.0), (0.0, 0.3, 200.0, 196.0), (25.0, 1.0, 5.0, 4.9)]
-    best, rows, cost, compile_s = tune.grid_tuning(env, params_loss, policy, cond, 2, grid, 0, robots_per_batch=4)
-    one = jax.jit(params_loss)
-    for (kappa, lambda0, k0, gamma0), row in zip(grid, rows):
-        loss, aux = one(env.ctrl_params.replace(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0), policy, model,
-                        keys, dists, command, adapt)
-        assert row["loss"] == pytest.approx(float(loss), rel=1e-4, abs=1e-7)
-        assert row["mean_vx"] == pytest.approx(float(np.mean(aux["mean_vx"])), rel=1e-4, abs=1e-6)
-        # with more than one robot: per-robot aux [B], per-step costs [T], the loss the mean of both
-        assert aux["mean_vx"].shape == aux["fell"].shape == aux["robot_loss"].shape == (2,)
-        assert aux["costs"].shape == (STEPS,)
-        np.testing.assert_allclose(float(loss), float(np.mean(aux["robot_loss"])), rtol=1e-5)
-        np.testing.assert_allclose(float(loss), float(np.mean(aux["costs"])), rtol=1e-5)
-    # each robot of the pair scores as it does alone (a1's one-robot loss: the same 19 kg model, robot i's key)
-    loss2, aux2 = one(env.ctrl_params.replace(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0), policy, model, keys, dists,
-                      command, adapt)
-    theta = T.encode(dict(kappa=1.2, lambda0=3.0, k0=20.0, gamma0=1.0))
+    grid = [(1.2, 3.0, 20.0, 1.0), (0.05, 0.3, 200.0, 196.0), (25.0, 1.0, 5.0, 4.9)]
+    loss, aux, cost, compile_s = tune.score_points(env, params_loss, policy, cond, 2, grid, 0, robots_per_batch=4)
+    # with more than one robot: per-robot aux [G, B], per-step costs [G, T], the loss the mean of both
+    assert loss.shape == (3,) and aux["mean_vx"].shape == aux["fell"].shape == aux["robot_loss"].shape == (3, 2)
+    assert aux["costs"].shape == (3, STEPS) and cost >= 0 and compile_s > 0
+    np.testing.assert_allclose(loss, aux["robot_loss"].mean(1), rtol=1e-5)
+    np.testing.assert_allclose(loss, aux["costs"].mean(1), rtol=1e-5)
+    # each robot of each point scores as it does alone (a1's one-robot loss: the same 19 kg model, robot i's key)
     _, single_model, _, single_dists, _ = a1["args"]
-    for i in range(2):
-        value, aux1 = a1["loss"](theta, policy, single_model, keys[i:i + 1], single_dists, command[i:i + 1], adapt[i:i + 1])
-        np.testing.assert_allclose(float(value), float(aux2["robot_loss"][i]), rtol=1e-4, atol=1e-7)
-        np.testing.assert_allclose(float(aux1["mean_vx"][0]), float(aux2["mean_vx"][i]), rtol=1e-4, atol=1e-6)
-        assert float(aux1["fell"][0]) == float(aux2["fell"][i])
-    assert float(aux2["robot_loss"][0]) != float(aux2["robot_loss"][1])  # two different robots
-    assert best == dict(zip(("kappa", "lambda0", "k0", "gamma0"), min(zip(grid, rows), key=lambda t: t[1]["loss"])[0]))
-    assert cost >= 0 and compile_s > 0
+    for g, (kappa, lambda0, k0, gamma0) in enumerate(grid):
+        theta = T.encode(dict(kappa=kappa, lambda0=lambda0, k0=k0, gamma0=gamma0))
+        for i in range(2):
+            value, aux1 = a1["loss"](theta, policy, single_model, keys[i:i + 1], single_dists, command[i:i + 1],
+                                     adapt[i:i + 1])
+            np.testing.assert_allclose(float(value), aux["robot_loss"][g, i], rtol=1e-4, atol=1e-7)
+            np.testing.assert_allclose(float(aux1["mean_vx"][0]), aux["mean_vx"][g, i], rtol=1e-4, atol=1e-6)
+            assert float(aux1["fell"][0]) == aux["fell"][g, i]
+        assert aux["robot_loss"][g, 0] != aux["robot_loss"][g, 1]  # two different robots
+    # grid_tuning's rows and best from that program's output (not compiled again)
+    monkeypatch.setattr(grid_lib, "score_points", lambda *args, **kwargs: (loss, aux, cost, compile_s))
+    best, rows, _, _ = tune.grid_tuning(env, params_loss, policy, cond, 2, grid, 0, robots_per_batch=4)
+    for g, row in enumerate(rows):
+        assert row["loss"] == pytest.approx(float(loss[g]))
+        assert row["mean_vx"] == pytest.approx(float(np.mean(aux["mean_vx"][g])))
+        assert row["fall_rate"] == pytest.approx(float(np.mean(aux["fell"][g])))
+    assert best == dict(zip(("kappa", "lambda0", "k0", "gamma0"), grid[int(np.argmin(loss))]))
 
 
 def test_tune_only_names_a_condition_of_the_disturbance(capsys):

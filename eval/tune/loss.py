@@ -103,33 +103,36 @@ def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
 
 
 def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
-    """(theta, policy, model, keys, dists, command, adapt) -> (loss, aux), differentiable in theta.
+    """(theta, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux),
+    differentiable in theta.
 
     See make_params_loss; theta [4] sets kappa, lambda0, k0, gamma0 of env.ctrl_params."""
     loss_of_params = make_params_loss(env, in_axes, num_steps, cfg)
 
-    def loss(theta, *args):
-        return loss_of_params(with_theta(env.ctrl_params, theta), *args)
+    def loss(theta, *args, window=None):
+        return loss_of_params(with_theta(env.ctrl_params, theta), *args, window=window)
 
     return loss
 
 
 def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
-    """(params, policy, model, keys, dists, command, adapt) -> (loss, aux): every robot runs the
-    controller Params `params` (shared; a grid point, or with_theta's).
+    """(params, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux): every
+    robot runs the controller Params `params` (shared; a grid point, or with_theta's).
 
     model/in_axes: disturbance.batch_model of the robots' disturbances; keys [B, 2]; dists the
     stacked disturbances [B]; command [B, 3]; adapt [B] (0: PD only, the gradient is zero there).
+    window: policy steps per truncated window, cfg.window unless given; given as an array (a
+    traced int, 0: no truncation), one compiled program serves every window.
     aux: mean_vx [B] (time mean), fell [B] (0/1), costs [T] (mean over robots per step),
     robot_loss [B] (each robot's mean cost over time; loss is their mean).
     """
     if num_steps < 1:
         raise ValueError(f"make_loss: num_steps={num_steps} must be >= 1")
-    window = int(cfg.window) or num_steps
-    if num_steps % window:
-        raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={window}")
+    if cfg.window and num_steps % int(cfg.window):
+        raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={cfg.window}")
 
-    def loss(params: ctrl_lib.Params, policy: policy_lib.Policy, model, keys, dists, command, adapt):
+    def loss(params: ctrl_lib.Params, policy: policy_lib.Policy, model, keys, dists, command, adapt, window=None):
+        window = jnp.asarray(cfg.window if window is None else window, jnp.int32)
         venv = VmapEnv(env, model, in_axes)
         state = venv.reset(keys, dists, params, None, command, adapt)
 
@@ -152,16 +155,17 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
 
         body = jax.checkpoint(policy_step) if cfg.remat else policy_step
 
-        def run_window(carry, i):
+        def truncated_step(carry, i):
             state, alive = carry
-            if window < num_steps:  # truncate after the first window: the state's gradient stops, the settings' not
-                cut = _stop_state_gradient(state, params)
-                state = jax.tree_util.tree_map(lambda a, b: jnp.where(i > 0, a, b), cut, state)
-            return jax.lax.scan(body, (state, alive), None, window)
+            # a window starts at step i: the state's gradient stops there, the settings' not
+            # (same values either way, so the select only routes the cotangent)
+            cut = (window > 0) & (i > 0) & (i % jnp.maximum(window, 1) == 0)
+            state = jax.tree_util.tree_map(lambda a, b: jnp.where(cut, a, b), _stop_state_gradient(state, params), state)
+            return body((state, alive), None)
 
         carry = (state, jnp.ones(keys.shape[0]))
-        (_, alive), ys = jax.lax.scan(run_window, carry, jnp.arange(num_steps // window))
-        costs, vx, alive_t = (y.reshape(num_steps, -1) for y in ys)  # [T, B]
+        (_, alive), ys = jax.lax.scan(truncated_step, carry, jnp.arange(num_steps))
+        costs, vx, alive_t = ys  # [T, B]
         aux = {"mean_vx": vx.sum(0) / jnp.maximum(alive_t.sum(0), 1.0), "fell": 1.0 - alive,
                "costs": costs.mean(1), "robot_loss": costs.mean(0)}
         return costs.mean(), aux
