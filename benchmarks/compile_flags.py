@@ -1,8 +1,10 @@
-"""What XLA's CPU optimisation level costs the tests: one small sweep's first call (trace and
-compile) and second call (the run alone) at each level, each in a fresh process with the
+"""What XLA's CPU compile flags cost the tests: one small sweep's first call (trace and compile)
+and second call (the run alone) under each set of XLA_FLAGS, each in a fresh process with the
 compilation cache off.
 
     python -m benchmarks.compile_flags --out benchmarks/out/compile_flags.json
+    python -m benchmarks.compile_flags --variants "--xla_backend_optimization_level=0" \
+        "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
 
 The sweep is the tests' kind: 4 robots, RL2AC under a 5 kg payload, 0.1 s (5 policy steps of 20
 substeps), the untrained policy. tests/conftest.py picks the level from this.
@@ -41,18 +43,20 @@ print(json.dumps({"first_s": times[0], "second_s": times[1], "cpu_s": time.proce
 @dataclasses.dataclass(frozen=True)
 class Args:
     levels: tuple[int, ...] = (2, 1, 0)  # --xla_backend_optimization_level values (2: XLA's default)
+    variants: tuple[str, ...] = ()  # whole XLA_FLAGS strings, run instead of `levels` when given
     out: str = "benchmarks/out/compile_flags.json"
 
 
 def main(args: Args) -> dict:
     rows = []
-    for level in args.levels:
-        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": f"--xla_backend_optimization_level={level}",
+    variants = args.variants or tuple(f"--xla_backend_optimization_level={level}" for level in args.levels)
+    for flags in variants:
+        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags,
                "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
         proc = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=900)
         if proc.returncode != 0:
-            raise SystemExit(f"error: the probe failed at level {level}: {proc.stderr.strip().splitlines()[-1]}")
-        row = {"level": level, **json.loads(proc.stdout.strip().splitlines()[-1])}
+            raise SystemExit(f"error: the probe failed under XLA_FLAGS={flags!r}: {proc.stderr.strip().splitlines()[-1]}")
+        row = {"xla_flags": flags, **json.loads(proc.stdout.strip().splitlines()[-1])}
         print(row, flush=True)
         rows.append(row)
     payload = {"benchmark": "compile_flags", "args": dataclasses.asdict(args), "device": device_info(), "rows": rows}
