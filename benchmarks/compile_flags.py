@@ -3,8 +3,8 @@ and second call (the run alone) under each set of XLA_FLAGS, each in a fresh pro
 compilation cache off.
 
     python -m benchmarks.compile_flags --out benchmarks/out/compile_flags.json
-    python -m benchmarks.compile_flags --variants "--xla_backend_optimization_level=0" \
-        "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    python -m benchmarks.compile_flags --variants "xla_backend_optimization_level=0" \
+        "xla_backend_optimization_level=0 xla_llvm_disable_expensive_passes=true"
 
 The sweep is the tests' kind: 4 robots, RL2AC under a 5 kg payload, 0.1 s (5 policy steps of 20
 substeps), the untrained policy. tests/conftest.py picks the level from this.
@@ -43,13 +43,15 @@ print(json.dumps({"first_s": times[0], "second_s": times[1], "cpu_s": time.proce
 @dataclasses.dataclass(frozen=True)
 class Args:
     levels: tuple[int, ...] = (2, 1, 0)  # --xla_backend_optimization_level values (2: XLA's default)
-    variants: tuple[str, ...] = ()  # whole XLA_FLAGS strings, run instead of `levels` when given
+    # XLA_FLAGS sets, each "name=value name=value" (the leading -- is added), run instead of `levels`
+    variants: tuple[str, ...] = ()
     out: str = "benchmarks/out/compile_flags.json"
 
 
 def main(args: Args) -> dict:
     rows = []
-    variants = args.variants or tuple(f"--xla_backend_optimization_level={level}" for level in args.levels)
+    variants = tuple(" ".join("--" + f.lstrip("-") for f in v.split()) for v in args.variants) or tuple(
+        f"--xla_backend_optimization_level={level}" for level in args.levels)
     for flags in variants:
         env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags,
                "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}

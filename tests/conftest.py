@@ -9,12 +9,37 @@ import os
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# LLVM at -O0 instead of XLA's -O2: the tests' programs run a few policy steps, so compile time is
-# what counts. A 4-robot, 5-step RL2AC sweep, 2 cores, compile cache off (benchmarks/compile_flags.py,
-# benchmarks/results/env_step/compile_flags_cpu_2026-12-23.json): first call 28.8 s at -O2 and -O1,
-# 23.2 s at -O0 (26% less CPU), the run itself 0.05 s against 0.19 s, mean v_x equal to 1e-6.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
+
+def _jaxlib_knows(flag: str) -> bool:
+    """Whether the installed jaxlib's XLA has the flag `flag` (an XLA_FLAGS entry it does not know
+    aborts the process, and flags come and go between releases): its name in the library."""
+    import importlib.util
+    import mmap
+    import pathlib
+
+    spec = importlib.util.find_spec("jaxlib")
+    if spec is None or not spec.submodule_search_locations:
+        return False
+    for lib in sorted(pathlib.Path(next(iter(spec.submodule_search_locations))).glob("*.so")):
+        with open(lib, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as m:
+            if m.find(flag.encode()) >= 0:
+                return True
+    return False
+
+
+# The tests' programs run a few policy steps, so compile time is what counts. A 4-robot, 5-step
+# RL2AC sweep's first call, 2 cores, compile cache off (benchmarks/compile_flags.py): LLVM at -O0
+# instead of XLA's -O2, 23.2 s against 28.8 s (benchmarks/results/env_step/compile_flags_cpu_2026-12-23.json);
+# then XLA's loop emitters instead of its fusion emitters (xla_cpu_use_fusion_emitters=false),
+# 12.7 and 14.1 s against 18.7 and 19.8 s, 41% less CPU, the run itself as fast
+# (benchmarks/results/env_step/compile_flags_fusion_emitters_cpu_2026-12-23.json); mean v_x equal
+# to 1e-6 under each.
+_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false"}
+_set = os.environ.get("XLA_FLAGS", "")
+for _name, _value in _FLAGS.items():
+    if _name not in _set and (_name == "xla_backend_optimization_level" or _jaxlib_knows(_name)):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --{_name}={_value}").strip()
 
 import jax  # noqa: E402
 
@@ -73,10 +98,13 @@ def sweep_policy():
 # worker), or a slow test split off its file so the two workers end together; the slowest groups
 # go first. Groups not named here count as quick.
 SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_end"}
+# files that run the same compiled programs, kept on one worker one after the other (the second
+# loads the first's from the compilation cache instead of compiling them at the same time)
+SHARED = {"test_laws.py": "test_sweep_modes.py"}
 GROUP_SECONDS = {
     "test_tune.py": 380, "test_eval.py": 340, "test_tune.py:end_to_end": 260, "test_env_rules.py": 250,
     "test_reliability.py": 240, "test_train.py": 200, "test_sweep_modes.py": 200, "test_env.py": 190,
-    "test_numpy_runtime.py": 150, "test_multidevice.py": 110, "test_laws.py": 100, "test_terrain.py": 90,
+    "test_numpy_runtime.py": 150, "test_multidevice.py": 110, "test_terrain.py": 90,
     "test_train_direction.py": 80, "test_mechanism.py": 70, "test_a1_model.py": 60, "test_video.py": 50,
     "test_terrain_walk.py": 50, "test_walk_eval.py": 40, "test_ship.py": 40, "test_cenet.py": 40,
     "test_divergence.py": 40, "test_scale.py": 40,
@@ -85,7 +113,7 @@ GROUP_SECONDS = {
 
 def _group(item) -> str:
     test = f"{item.path.name}::{item.originalname}"
-    return SPLIT.get(test, item.path.name)
+    return SPLIT.get(test, SHARED.get(item.path.name, item.path.name))
 
 
 @pytest.hookimpl(tryfirst=True)

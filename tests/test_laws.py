@@ -1,53 +1,50 @@
 """The env's 1 kHz law as an object (rl2ac_jax/laws.py): every law runs in the env,
 stance gating is the law's, the action layout comes from it, and bad choices are one-line errors.
 
-CPU, one robot held in the air or standing, 2 policy steps per law (MJX compiles dominate).
+CPU: the sweeps' own rollout of each law (eval/programs.py; the chunk of 32 robots and the 5
+policy steps of every test sweep, so tests/test_sweep_modes.py's programs serve these), driven by
+a policy whose output is constant, from standing robots or robots lifted into the air.
 """
 
-import functools
-
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mujoco import mjx
+from conftest import SWEEP_CHUNK, SWEEP_SECONDS
+from constant_policy import constant_policy
 
 from envs.a1 import constants as c
+from envs.a1 import disturbance as D
 from envs.a1 import model as a1_model
 from envs.a1.env import A1Env
+from eval import batch as batch_lib
+from eval import programs
 from rl2ac_jax import controller as C
-from rl2ac_jax import dob, integral, laws
+from rl2ac_jax import integral, laws
 
 QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0, auto_reset=False)
 OFFSET = 0.1  # rad: q_r - q_default the "policy" sends, so phi = a - q_ref and q_ref - q are nonzero
+POLICY = constant_policy(np.zeros(12, np.float32), np.full(12, OFFSET, np.float32))  # a = q_default
 
 
-@functools.lru_cache(maxsize=None)
-def _program(name, steps=2):
-    """(env, jit((key, z) -> state after `steps` policy steps)): one program per law for reset,
-    lift and steps; z: trunk height (NaN: left standing)."""
-    env = A1Env(controller=name, **QUIET)
-    action = jnp.zeros(env.action_size)
-    if env.action_size == 24:
-        action = action.at[12:].set(OFFSET)
-
-    @jax.jit
-    def run(key, z):
-        state = env.reset(key)
-        # lifted once: 2 policy steps (40 ms) are too short to fall back to the floor; forward: the
-        # contacts of the lifted pose, not the reset's
-        ps = state.pipeline_state
-        ps = mjx.forward(env.mjx_model, ps.replace(qpos=ps.qpos.at[2].set(jnp.where(jnp.isnan(z), ps.qpos[2], z))))
-        state = state.replace(pipeline_state=ps)
-        return jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, action), state)
-
-    return env, run
-
-
-def _run(name, z=None, steps=2):
-    """(env, state after `steps` policy steps) of one robot; z: trunk height (lifted into the air)."""
-    env, run = _program(name, steps)
-    return env, run(jax.random.PRNGKey(0), jnp.float32(np.nan if z is None else z))
+def _run(name, z=None):
+    """(env, final State [32]) of the sweeps' rollout of law `name` (every robot adapting, no
+    disturbance); z: trunk height every robot is lifted to (into the air) before the rollout."""
+    config = programs.eval_config(name)
+    env = programs.env(config)
+    rows = [batch_lib.Row(group=0, disturbance=D.none(), adapt=True, robot=i) for i in range(SWEEP_CHUNK)]
+    batch = batch_lib.build(env, rows)
+    program = programs.compiled(config, batch, int(round(SWEEP_SECONDS / env.dt)))
+    state = program.start(batch)
+    if z is not None:
+        # lifted: the first substep's stance reads the contacts of the reset's collision pass,
+        # marked "none" here, so the lifted feet are not taken for stance
+        d = state.pipeline_state
+        impl = d._impl
+        d = d.replace(qpos=d.qpos.at[:, 2].set(z),
+                      _impl=impl.replace(contact=impl.contact.replace(dist=jnp.ones_like(impl.contact.dist))))
+        state = state.replace(pipeline_state=d)
+    final, _ = program.rollout(POLICY, batch.model, state)
+    return env, final
 
 
 def test_action_layout_and_state_come_from_the_law():
@@ -81,26 +78,27 @@ def test_gated_laws_do_nothing_in_the_air_ungated_rl2ac_adapts():
     _, gated = _run("rl2ac", z=1.0)
     _, ungated = _run("rl2ac_ungated", z=1.0)
     _, integ = _run("integral", z=1.0)
+    assert np.all(np.asarray(gated.pipeline_state.qpos[:, 2]) > 0.8)  # still in the air after 0.1 s
     np.testing.assert_array_equal(np.asarray(gated.info["ctrl"].k_hat), 0.0)
     np.testing.assert_array_equal(np.asarray(integ.info["ctrl"].xi), 0.0)
     assert np.all(np.abs(np.asarray(ungated.info["ctrl"].k_hat)) > 0)
 
 
 def test_integral_and_dob_compensate_a_standing_robot():
-    """A standing robot: the integral has accumulated q_ref - q in stance, the DOB's estimate
+    """Standing robots: the integral has accumulated q_ref - q in stance, the DOB's estimate
     acts, each leg's compensation is all or nothing (stance is per leg), and the DOB's is -d_hat."""
     for name in ("integral", "dob"):
         _, s = _run(name)
         ctrl = s.info["ctrl"]
-        comp = np.abs(np.asarray(ctrl.tau_comp)).reshape(4, 3)
-        on = np.all(comp > 1e-4, axis=1)
-        assert on.sum() >= 2, (name, comp)  # at least two legs down, compensated
+        comp = np.abs(np.asarray(ctrl.tau_comp)).reshape(-1, 4, 3)  # [robots, legs, joints]
+        on = np.all(comp > 1e-4, axis=2)  # [robots, legs]
+        assert np.all(on.sum(1) >= 2), (name, comp)  # at least two legs down, compensated
         np.testing.assert_array_equal(comp[~on], 0.0)  # the others not at all
         if name == "integral":
-            xi = np.abs(np.asarray(ctrl.xi)).reshape(4, 3)
+            xi = np.abs(np.asarray(ctrl.xi)).reshape(-1, 4, 3)
             assert np.all(xi[on] > 0)  # integrated while in stance
         else:
-            gate = np.repeat(on, 3).astype(np.float32)
+            gate = np.repeat(on, 3, axis=1).astype(np.float32)  # [robots, 12]
             np.testing.assert_allclose(np.asarray(ctrl.tau_comp), -gate * np.asarray(ctrl.d_hat), rtol=1e-6)
 
 

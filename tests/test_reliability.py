@@ -26,8 +26,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from constant_policy import constant_policy as _constant_policy
 from fake_env import FakeA1Env
-from mujoco import mjx
 from rotations import rot as _rot
 
 import train.__main__ as train_cli
@@ -108,27 +108,6 @@ RAW[2] = (FOLDED_CALF - c.Q_DEFAULT[2]) / c.ACTION_SCALE
 Q_R = (c.ACTION_SCALE * RAW - 0.1 + 0.03 * np.random.default_rng(0).standard_normal(12)).astype(np.float32)
 NOISE_SCALE = np.concatenate([np.full(3, 0.2 * 0.25), np.full(3, 0.05), np.zeros(3), np.full(12, 0.01),
                               np.full(12, 1.5 * 0.05), np.zeros(12)])  # legged_gym's, per entry of o_t
-
-
-def _constant_policy(action, q_r):
-    """A policy of the untrained one's structure (hence the same compiled rollout) whose output is
-    action and q_r whatever it sees: every weight 0, the output layers' biases set."""
-    shape = jax.eval_shape(policies.untrained_policy, jax.random.PRNGKey(0))
-    zeros = lambda tree: jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), tree)  # noqa: E731
-
-    def set_last(params, mlp, bias):
-        layers = params["params"][mlp]
-        last = max(layers, key=lambda k: int(k.split("_")[-1]))
-        layers[last]["bias"] = jnp.asarray(bias, jnp.float32)
-        return params
-
-    cfg = shape.cenet.config  # encoder output: mu_z, log var_z, v_hat, q_r
-    enc_bias = np.concatenate([np.zeros(2 * cfg.latent_size + cfg.velocity_size), q_r])
-    return shape.replace(
-        actor_params=set_last(zeros(shape.actor_params), "MLP_0", action),
-        cenet_params=set_last(zeros(shape.cenet_params), "encoder", enc_bias),
-        obs_mean=zeros(shape.obs_mean), obs_std=jax.tree.map(lambda x: jnp.ones(x.shape, x.dtype), shape.obs_std),
-        q_default=jnp.asarray(c.Q_DEFAULT, jnp.float32))
 
 
 @pytest.fixture(scope="module")

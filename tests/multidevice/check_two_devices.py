@@ -19,7 +19,7 @@ from envs.a1 import disturbance as D  # noqa: E402
 from eval import policies, sweeps  # noqa: E402
 from rl2ac_jax import sharding  # noqa: E402
 
-policy = policies.untrained_policy(jax.random.PRNGKey(0))
+policy = jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))  # as the suite's sweep_policy
 conds = [sweeps.Condition("load", D.payload(5.0))]
 seen = []
 real_shard = sharding.shard_batch
@@ -34,8 +34,8 @@ def spy(tree, batch):  # records where the sweep's robot state really lives
 sharding.shard_batch = spy
 g1 = sweeps.run(conds, policy, num_robots=2, seconds=0.1, warmup=0.02, shard=True, progress=False)
 sharding.shard_batch = real_shard
-g0 = sweeps.run(conds, policy, num_robots=2, seconds=0.1, warmup=0.02, shard=False, progress=False)
-out["sweep_max_diff"] = max(float(np.max(np.abs(a.per_robot["mean_vx"] - b.per_robot["mean_vx"]))) for a, b in zip(g0, g1))
+# the one-device run is the test's own (tests/test_multidevice.py): the suite's compiled program
+out["sweep_mean_vx"] = {g.mode: np.asarray(g.per_robot["mean_vx"]).tolist() for g in g1}
 out["sweep_sharded_devices"] = min(seen) if seen else 0
 
 # ---- training: one iteration of the fake env, sharded vs one device ----
