@@ -406,12 +406,15 @@ def test_total_is_clipped_at_zero_only_with_only_positive(reward_runs):
         s = sum(np.asarray(new.metrics[f"reward/{k}"], np.float64) for k in rewards.TERMS)  # [B]
         sums.append(s)
         np.testing.assert_allclose(np.asarray(new.reward), np.maximum(s, 0.0), rtol=1e-5, atol=1e-7)
-        # reward_only_positive=False (in the training env): the same terms (same physics), the plain sum
+        # reward_only_positive=False (in the training env): the same terms (same physics, in another
+        # compiled program, which rounds its own way: a step's contacts amplify that to ~1e-4 in a
+        # term), the plain sum of its own terms
         np.testing.assert_array_equal(np.asarray(new_signed.done), 0.0)  # no auto-reset in between
         for k in rewards.TERMS:
             np.testing.assert_allclose(np.asarray(new_signed.metrics[f"reward/{k}"]), np.asarray(new.metrics[f"reward/{k}"]),
-                                       rtol=1e-5, atol=1e-9, err_msg=f"step {t + 1}: {k}")
-        np.testing.assert_allclose(np.asarray(new_signed.reward), s, rtol=1e-5, atol=1e-7)
+                                       rtol=1e-3, atol=1e-6, err_msg=f"step {t + 1}: {k}")
+        s_signed = sum(np.asarray(new_signed.metrics[f"reward/{k}"], np.float64) for k in rewards.TERMS)
+        np.testing.assert_allclose(np.asarray(new_signed.reward), s_signed, rtol=1e-5, atol=1e-7)
     sums = np.concatenate(sums)
     assert sums.min() < 0 < sums.max(), sums  # both sides of the clip were seen
 

@@ -1,7 +1,17 @@
 """Velocity commands c_t = (vx, vy, yaw rate) of the A1 env (Section V-A's base velocity commands,
 legged_gym's sampling): uniform in EnvConfig's ranges per episode, with stairs ranges on the
 grid's stairs columns, and legged_gym's heading mode, in which the yaw-rate command steers the
-robot to a sampled heading (EnvConfig.command_mode; envs/a1/env.py says when each applies)."""
+robot to a sampled heading.
+
+EnvConfig.command_mode: "yaw_rate" samples (vx, vy, yaw rate) from the ranges;
+"heading" (legged_gym's heading_command) samples a target heading in [-pi, pi) instead of the
+yaw rate and sets the yaw-rate command every step to clip(0.5 wrap(heading - yaw)), so a robot
+turns to a heading and then walks straight. "auto" (default) is heading with the terrain
+curriculum and yaw_rate otherwise: under yaw-rate commands most robots walk circles of radius
+|v_xy| / |yaw rate| and end nearer their spawn point than the curriculum's demotion distance
+(|cmd_xy| episode_s / 2) however well they track, so the curriculum cannot rise. The policy sees
+the yaw-rate command either way; fixed commands (evaluation) are kept as given.
+"""
 
 from __future__ import annotations
 

@@ -15,35 +15,17 @@ Action layout (documented side input for q_ref):
   [24] = [policy action (12), q_r - q_default (12)], where q_r is the CENet's estimate of q_{t+1}
   (radians, relative to the default pose; rl2ac_jax.policy returns it).
 
-Observations (Section V-A), `state.obs` is a dict:
-- "state" [45]: o_t = [omega * 0.25, projected gravity, command * (2, 2, 0.25), q - q_default,
-  qd * 0.05, a_{t-1}], with legged_gym's uniform noise (scales below) times EnvConfig.obs_noise;
-- "history" [225]: o_t, o_{t-1}, ..., o_{t-4} flattened, newest first (H = 5, for the CENet);
-- "privileged" [3 + 3 + 187]: true body-frame base velocity v_t, the disturbance force on the
-  body d_t (N, world frame), the height scan h_t (terrain height at 17 x 11 points around the
-  base relative to the ground under the base: zeros on flat ground; see `height_scan`);
-- "velocity" [3]: v_t, the CENet's velocity target;
-- "q" [12]: true q - q_default, the CENet's q_r target (use the NEXT observation's, masked where
-  done: the env auto-resets, so after a done step the observation is the new episode's).
+Observations (Section V-A): envs/a1/observations.py (o_t, the history, the privileged part and
+the CENet's targets). Episodes end on a fall (envs/a1/termination.py: trunk contact, tilt, the
+trunk too low, a knee too low, a diverged state) or at episode_length steps (truncated:
+`info["truncation"] = 1`, kept apart from a fall). The env resets itself on done, with a fresh
+command and fresh Table II actuator factors, keeping the robot's disturbance and controller
+settings (EnvConfig.auto_reset=False turns this off for evaluation). With auto_reset (training)
+the first episode of each robot starts at a random step (legged_gym's init_at_random_ep_len), so
+resets and command resamples do not all fall on the same steps.
 
-Episodes end on a fall (terminated, `termination`: the trunk touching the ground, as legged_gym
-terminates on base contact; the trunk below EnvConfig.fall_height above the ground
-(`base_height`); the trunk tilted past tilt_limit; optionally a knee below knee_height) or at
-episode_length steps (truncated: `info["truncation"] = 1`, kept apart from a fall). A kneeling
-robot trips none of these. The env resets itself on done, with a fresh command and fresh Table II
-actuator factors, keeping the robot's disturbance and controller settings
-(EnvConfig.auto_reset=False turns this off for evaluation). With auto_reset (training) the first
-episode of each robot starts at a random step (legged_gym's init_at_random_ep_len), so resets
-and command resamples do not all fall on the same steps.
-
-Commands (EnvConfig.command_mode): "yaw_rate" samples (vx, vy, yaw rate) from the ranges;
-"heading" (legged_gym's heading_command) samples a target heading in [-pi, pi) instead of the
-yaw rate and sets the yaw-rate command every step to clip(0.5 wrap(heading - yaw)), so a robot
-turns to a heading and then walks straight. "auto" (default) is heading with the terrain
-curriculum and yaw_rate otherwise: under yaw-rate commands most robots walk circles of radius
-|v_xy| / |yaw rate| and end nearer their spawn point than the curriculum's demotion distance
-(|cmd_xy| episode_s / 2) however well they track, so the curriculum cannot rise. The policy sees
-the yaw-rate command either way; fixed commands (evaluation) are kept as given.
+Commands: envs/a1/commands.py (uniform per episode, heading or yaw-rate mode, fixed in
+evaluation).
 
 Contacts: the feet and the knees (spheres) collide with the floor; the knees' contacts are
 penalized (reward "collision"), not terminated on. Trunk contact is geometric (its box's corners,
@@ -53,19 +35,14 @@ Reward (`reward_terms`, envs/a1/rewards.py): Table I's twelve terms plus legged_
 time, knee collision and joint-limit terms, weights in EnvConfig.reward (rewards.RewardConfig),
 the total clipped at 0 (legged_gym's only_positive_rewards) unless reward.only_positive=False.
 
-Terrain (envs/a1/terrain.py; EnvConfig.terrain): the env asks its ground (envs/a1/ground.py:
-`Flat` or `Tiled`, one interface) for heights, tiles, spawn points, friction and whether a robot
-left its tile. "flat" keeps MuJoCo's plane. Any other kind
-builds one heightfield of legged_gym-style tiles (rows = difficulty levels, columns = types) for
-the whole batch; each robot is on one tile, `info["tile"]` = (level, column) int32 [2], chosen at
-reset (random, from [0, curriculum_init_level] with the curriculum, or passed as `tile=` to
-`reset_with` / `VmapEnv.reset`; `A1Env.tile("stairs_up", -1)` names one) and kept across
-auto-resets unless the curriculum moves it. The robot spawns at its tile's centre. A robot whose
-base leaves its tile's square ends its episode as a truncation (done = 1, `info["truncation"] =
-1`, `info["off_tile"] = 1`, not a fall) and is respawned at its tile's centre by the auto-reset
-(with auto_reset=False it walks on and the flag counts it). With EnvConfig.curriculum the level
-moves at each episode end by legged_gym's rule (`terrain.curriculum_level`). Metrics
-"off_tile" and "terrain_level" (legged_gym logs the mean level) are 0 on flat ground.
+Terrain: the env asks its ground (envs/a1/ground.py: `Flat` or `Tiled`, one interface) for
+heights, tiles, spawn points, friction and whether a robot left its tile; ground.py says how
+tiles, spawns, leaving a tile and the curriculum work.
+
+The module stays one class over 400 lines: reset, the 50 Hz step and its 1 kHz substeps share
+the State's layout (info's keys, the law's state, the history), and the pieces that stand alone
+are in config.py, commands.py, observations.py, rewards.py, termination.py, ground.py and
+wrappers.py.
 """
 
 from __future__ import annotations
@@ -86,9 +63,11 @@ from envs.a1 import constants as c
 from envs.a1 import disturbance as dist_lib
 from envs.a1 import ground as ground_lib
 from envs.a1 import model as a1_model
+from envs.a1 import observations
 from envs.a1 import randomize
 from envs.a1 import rewards
 from envs.a1 import terrain as terrain_lib
+from envs.a1 import termination as termination_lib
 from envs.a1.config import COMMAND_MODES, HEADING_GAIN, EnvConfig, apply_overrides, default_config  # noqa: F401
 from envs.a1.wrappers import VmapEnv, training_env  # noqa: F401  (importable from here, as before)
 from rl2ac_jax import controller as ctrl_lib
@@ -96,21 +75,9 @@ from rl2ac_jax import dob as dob_lib
 from rl2ac_jax import integral as integral_lib
 from rl2ac_jax import laws
 
-OBS_SIZE = 45
-HISTORY = 5  # H, Section V-A / DreamWaQ
-# legged_gym's observation scales and noise (noise in the unscaled unit, times the scale).
-OBS_SCALE_ANG_VEL = 0.25
-OBS_SCALE_DOF_VEL = 0.05
-COMMAND_SCALE = (2.0, 2.0, 0.25)
-NOISE_ANG_VEL = 0.2
-NOISE_GRAVITY = 0.05
-NOISE_DOF_POS = 0.01
-NOISE_DOF_VEL = 1.5
-# The critic's height scan: legged_gym's 17 x 11 = 187 points.
-SCAN_X = np.linspace(-0.8, 0.8, 17)
-SCAN_Y = np.linspace(-0.5, 0.5, 11)
-NUM_SCAN = SCAN_X.size * SCAN_Y.size
-PRIVILEGED_SIZE = 3 + 3 + NUM_SCAN
+from envs.a1.observations import (  # noqa: F401  (importable from here, as before)
+    COMMAND_SCALE, HISTORY, NOISE_ANG_VEL, NOISE_DOF_POS, NOISE_DOF_VEL, NOISE_GRAVITY, NUM_SCAN, OBS_SCALE_ANG_VEL,
+    OBS_SCALE_DOF_VEL, OBS_SIZE, PRIVILEGED_SIZE, SCAN_X, SCAN_Y)
 
 
 def _reset_template(mjx_model: mjx.Model) -> mjx.Data:
@@ -171,16 +138,7 @@ class A1Env(Env):
         self.heights = self.ground.heights  # [ny, nx] the hfield's heights (None on flat ground)
         self._data0 = _reset_template(self.mjx_model)
         self._data0 = self._data0.replace(qpos=self._home_qpos)
-        self._noise = jnp.concatenate(
-            [
-                jnp.full(3, NOISE_ANG_VEL * OBS_SCALE_ANG_VEL),
-                jnp.full(3, NOISE_GRAVITY),
-                jnp.zeros(3),
-                jnp.full(12, NOISE_DOF_POS),
-                jnp.full(12, NOISE_DOF_VEL * OBS_SCALE_DOF_VEL),
-                jnp.zeros(12),
-            ]
-        )
+        self._noise = observations.noise_scale()  # [45]
 
     def _law_defaults(self) -> dict:
         """The A1's settings of the alternative laws (the compensators experiment's grids tune them): DOB's nominal
@@ -368,29 +326,10 @@ class A1Env(Env):
 
     # ---- observations ---------------------------------------------------------------------
     def _policy_obs(self, qpos, qvel, command, last_act):
-        quat = qpos[3:7]
-        gravity = a1_model.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0]))
-        return jnp.concatenate(
-            [
-                qvel[3:6] * OBS_SCALE_ANG_VEL,  # free joint: body-frame angular velocity
-                gravity,
-                command * jnp.asarray(COMMAND_SCALE),
-                qpos[7:19] - self.q_default,
-                qvel[6:18] * OBS_SCALE_DOF_VEL,
-                last_act,
-            ]
-        )
+        return observations.policy_obs(qpos, qvel, command, last_act, self.q_default)
 
     def _obs(self, qpos, qvel, history, dist):
-        v_body = a1_model.quat_rotate_inv(qpos[3:7], qvel[0:3])
-        privileged = jnp.concatenate([v_body, dist.push_force, self.height_scan(qpos)])
-        return {
-            "state": history[0],
-            "history": history.reshape(-1),
-            "privileged": privileged,
-            "velocity": v_body,
-            "q": qpos[7:19] - self.q_default,
-        }
+        return observations.observation(qpos, qvel, history, dist.push_force, self.height_scan(qpos), self.q_default)
 
     def height_scan(self, qpos):
         """h_t [187]: terrain height around the base relative to the ground under it (flat: 0).
@@ -552,30 +491,13 @@ class A1Env(Env):
         return rewards.terms(cfg.reward, step)
 
     def termination_rules(self) -> tuple[str, ...]:
-        """Names of the active fall rules (EnvConfig)."""
-        rules = (("height",) if self.config.fall_height > 0 else ()) + ("tilt",)
-        rules += ("trunk_contact",) if self.config.trunk_contact else ()
-        return rules + (("knee",) if self.config.knee_height > 0 else ()) + ("nonfinite",)
+        """Names of the active fall rules (termination.rule_names)."""
+        return termination_lib.rule_names(self.config)
 
     def termination(self, data, height=None) -> dict:
-        """Each active fall rule -> bool []: a fall is any of them (a kneeling robot trips none).
-
-        height: base_height(data.qpos) if already computed."""
-        cfg = self.config
-        qpos = data.qpos
-        gravity = a1_model.quat_rotate_inv(qpos[3:7], jnp.array([0.0, 0.0, -1.0]))
-        rules = {}
-        if cfg.fall_height > 0:  # 0: off (the evaluation's rule, eval.programs.EVAL_FALL_HEIGHT)
-            rules["height"] = (self.base_height(qpos) if height is None else height) < cfg.fall_height
-        rules["tilt"] = gravity[2] > -jnp.cos(cfg.tilt_limit)
-        if cfg.trunk_contact:
-            corners = a1_model.trunk_corners(data, self.ids)  # [8, 3]
-            rules["trunk_contact"] = jnp.min(corners[:, 2] - self.ground_height(corners[:, :2])) < cfg.trunk_contact_height
-        if cfg.knee_height > 0:
-            knees = a1_model.knee_positions(data, self.ids)
-            rules["knee"] = jnp.min(knees[:, 2] - self.ground_height(knees[:, :2])) < cfg.knee_height
-        rules["nonfinite"] = ~(jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(data.qvel)))  # diverged: a fall
-        return rules
+        """Each active fall rule -> bool [] (termination.rules); height: base_height(data.qpos) if
+        already computed."""
+        return termination_lib.rules(self.config, self.ground, self.ids, data, SCAN_X, SCAN_Y, height)
 
     def auto_reset(self, model, out: State, info: dict, k_reset, from_spawn) -> State:
         """Where out.done: a fresh episode (same disturbance, command mode and tile, or the

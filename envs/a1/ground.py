@@ -5,6 +5,18 @@ tile's friction and whether a robot has left its tile. `Flat` answers with the p
 no tiles: every robot on tile (0, 0)); `Tiled` with a terrain grid's hfield (envs/a1/terrain.py:
 the grid's numpy data and the pure-JAX sampling, tiles and curriculum). Both are built once per
 env, outside any trace; their methods are pure JAX.
+
+EnvConfig.terrain: "flat" keeps MuJoCo's plane. Any other kind builds one heightfield of legged_gym-
+style tiles (rows = difficulty levels, columns = types) for the whole batch; each robot is on one
+tile, `info["tile"]` = (level, column) int32 [2], chosen at reset (random, from [0,
+curriculum_init_level] with the curriculum, or passed as `tile=` to `reset_with` / `VmapEnv.reset`;
+`A1Env.tile("stairs_up", -1)` names one) and kept across auto-resets unless the curriculum moves it.
+The robot spawns at its tile's centre. A robot whose base leaves its tile's square ends its episode
+as a truncation (done = 1, `info["truncation"] = 1`, `info["off_tile"] = 1`, not a fall) and is
+respawned at its tile's centre by the auto-reset (with auto_reset=False it walks on and the flag
+counts it). With EnvConfig.curriculum the level moves at each episode end by legged_gym's rule
+(`terrain.curriculum_level`). Metrics "off_tile" and "terrain_level" (legged_gym logs the mean
+level) are 0 on flat ground.
 """
 
 from __future__ import annotations
