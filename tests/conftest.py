@@ -93,8 +93,8 @@ def sweep_policy():
     return jax.jit(policies.untrained_policy)(jax.random.PRNGKey(0))
 
 
-# Seconds of CPU each group of tests took on the 2-core machine, roughly (docs/performance.md,
-# "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
+# Seconds each group of tests took in a cold run on the 2-core machine (pytest --durations=0,
+# 2026-12-23; docs/performance.md, "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
 # worker), or a slow test split off its file so the two workers end together; the slowest groups
 # go first. Groups not named here count as quick.
 SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_end"}
@@ -102,12 +102,12 @@ SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_e
 # loads the first's from the compilation cache instead of compiling them at the same time)
 SHARED = {"test_laws.py": "test_sweep_modes.py"}
 GROUP_SECONDS = {
-    "test_tune.py": 380, "test_eval.py": 340, "test_tune.py:end_to_end": 260, "test_env_rules.py": 250,
-    "test_reliability.py": 240, "test_train.py": 200, "test_sweep_modes.py": 200, "test_env.py": 190,
-    "test_numpy_runtime.py": 150, "test_multidevice.py": 110, "test_terrain.py": 90,
-    "test_train_direction.py": 80, "test_mechanism.py": 70, "test_a1_model.py": 60, "test_video.py": 50,
-    "test_terrain_walk.py": 50, "test_walk_eval.py": 40, "test_ship.py": 40, "test_cenet.py": 40,
-    "test_divergence.py": 40, "test_scale.py": 40,
+    "test_tune.py:end_to_end": 131, "test_eval.py": 119, "test_tune.py": 114, "test_env.py": 111,
+    "test_sweep_modes.py": 95, "test_reliability.py": 82, "test_train.py": 65, "test_env_rules.py": 57,
+    "test_mechanism.py": 50, "test_numpy_runtime.py": 46, "test_terrain.py": 41, "test_multidevice.py": 40,
+    "test_rollout_alive.py": 23, "test_video.py": 22, "test_scale.py": 21, "test_divergence.py": 19,
+    "test_module_imports.py": 18, "test_a1_model.py": 17, "test_train_direction.py": 15, "test_walk_eval.py": 13,
+    "test_ship.py": 12, "test_cenet.py": 12, "test_policy.py": 10,
 }
 
 
