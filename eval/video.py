@@ -33,9 +33,9 @@ import tyro
 
 from envs.a1 import constants
 from envs.a1 import disturbance as disturbance_lib
-from eval.video_frames import (  # noqa: F401  (the frames' names, importable from here as before)
-    DISTURBED_LEG_RGBA, FORMATS, PAYLOAD_DENSITY, PAYLOAD_RGBA, VideoError, frame_indices, frames_side_by_side, heading,
-    render_model, render_trajectory, save_animation)
+from eval.video_frames import (  # noqa: F401  (DISTURBED_LEG_RGBA: importable from here, as before)
+    DISTURBED_LEG_RGBA, FORMATS, VideoError, frame_indices, frames_side_by_side, render_model, render_trajectory,
+    save_animation)
 
 POLICY_DT = constants.SIM_DT * 20  # s, the 50 Hz policy step the trajectory is recorded at
 

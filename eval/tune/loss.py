@@ -132,6 +132,7 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
         raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={cfg.window}")
 
     def loss(params: ctrl_lib.Params, policy: policy_lib.Policy, model, keys, dists, command, adapt, window=None):
+        truncate = window is not None or bool(cfg.window)  # else no cut, and no select in the program
         window = jnp.asarray(cfg.window if window is None else window, jnp.int32)
         venv = VmapEnv(env, model, in_axes)
         state = venv.reset(keys, dists, params, None, command, adapt)
@@ -157,10 +158,11 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
 
         def truncated_step(carry, i):
             state, alive = carry
-            # a window starts at step i: the state's gradient stops there, the settings' not
-            # (same values either way, so the select only routes the cotangent)
-            cut = (window > 0) & (i > 0) & (i % jnp.maximum(window, 1) == 0)
-            state = jax.tree_util.tree_map(lambda a, b: jnp.where(cut, a, b), _stop_state_gradient(state, params), state)
+            if truncate:  # a window starts at step i: the state's gradient stops there, the settings' not
+                # (same values either way, so the select only routes the cotangent)
+                cut = (window > 0) & (i > 0) & (i % jnp.maximum(window, 1) == 0)
+                state = jax.tree_util.tree_map(lambda a, b: jnp.where(cut, a, b), _stop_state_gradient(state, params),
+                                               state)
             return body((state, alive), None)
 
         carry = (state, jnp.ones(keys.shape[0]))
