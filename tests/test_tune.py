@@ -324,8 +324,7 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert again["curve"][1]["loss"] == pytest.approx(payload["curve"][1]["loss"], rel=1e-4, abs=1e-6)
     assert again["curve"][1]["settings"] == pytest.approx(after_first, rel=1e-5)  # it resumed from that theta
     # another start (a gradient setting): the grid's scores are kept, the gradient starts over
-    one_step = [("1" if prev == "--tune-steps" else a) for prev, a in zip([None] + argv, argv)]  # 1 step shows the start
-    assert main(one_step[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
+    assert main(argv[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
     fresh = json.loads((out / "results.json").read_text())
     assert fresh["curve"][0]["settings"] == pytest.approx(fresh["paper"], rel=1e-5)
     assert fresh["grid"] == payload["grid"] and "compile_s" in fresh["curve"][0]  # grid kept, step 0 ran here

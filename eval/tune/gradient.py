@@ -45,7 +45,7 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
 
     method "ad": the pathwise gradient (reverse mode through the rollout); "es": the gradient of
     the loss smoothed at scale sigma, from `pairs` antithetic pairs of forward rollouts
-    (tune_loss.es_gradient), plus one rollout at theta for the curve.
+    (tune_loss.es_gradient), theta itself in the same batch for the curve.
     resume: a `save`d state ({"theta", "opt_state", "curve", "skipped"}) to go on from; save(state)
     is called after every step. Cost: the mean wall time of the steps that did not compile, times
     `steps` (None if every step compiled)."""
@@ -68,9 +68,10 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
         if len(curve) > steps:
             raise ValueError(f"tune: progress.json holds {len(curve)} gradient steps, more than --tune-steps={steps}; "
                              f"pass --tune-steps {len(curve)} or more, or delete it to start over")
-    grad_fn = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))
-    fwd = jax.jit(loss_fn)
-    fwd_many = jax.jit(tune_loss.es_batched(loss_fn)) if method == "es" else None  # the perturbations as one program
+    # one jitted program per loss function (tune_loss.memo): a rerun in the process traces nothing again
+    grad_fn = tune_loss.memo("value_and_grad", (loss_fn,), lambda: jax.jit(jax.value_and_grad(loss_fn, has_aux=True)))
+    # "es": theta and its 2 pairs perturbations as one vmapped program
+    fwd_many = tune_loss.memo("batched", (loss_fn,), lambda: jax.jit(tune_loss.es_batched(loss_fn)))
     dt, variant = float(env.ctrl_params.dt), env.config.variant
     es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
     first = True  # this process's first step compiles
@@ -81,10 +82,10 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
         if method == "ad":
             (loss, aux), grad = jax.tree_util.tree_map(np.asarray, grad_fn(theta, *args))
         else:
-            loss, aux = jax.tree_util.tree_map(np.asarray, fwd(theta, *args))
-            grad, _ = tune_loss.es_gradient(fwd, theta, jax.random.fold_in(es_keys, it), sigma, pairs, *args,
-                                    batched=fwd_many)
-            grad = np.asarray(grad)
+            eps, thetas = tune_loss.es_perturbations(theta, jax.random.fold_in(es_keys, it), sigma, pairs)
+            losses, auxes = fwd_many(jnp.concatenate([theta[None], thetas]), *args)  # [1 + 2 pairs]
+            grad = np.asarray(tune_loss.es_estimate(losses[1:], eps, sigma))
+            loss, aux = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), (losses, auxes))
         wall = time.perf_counter() - t0
         finite = bool(np.all(np.isfinite(grad)))
         curve.append({"step": it, "loss": _finite_or_none(loss), "grad": [_finite_or_none(g) for g in grad],

@@ -8,8 +8,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from eval import conditions, programs
+from eval.tune import loss as tune_loss
 from eval.tune.config import GRID_ROBOTS, _finite_or_none
 from eval.tune.gradient import _batch, _timed
+
+
+# points per chunk at most: the gain sweep's grid (kappa x lambda0 x k0 x start, 120 points), so with
+# a few robots per point the whole grid is one call
+GRID_POINTS = len(conditions.GRID_KAPPA) * len(conditions.GRID_LAMBDA0) * len(conditions.GRID_K0) * len(
+    conditions.GRID_START)
 
 
 def grid_points(env, grid):
@@ -20,22 +28,30 @@ def grid_points(env, grid):
 
 
 def score_points(env, params_loss, policy, cond, num_robots, grid, seed, robots_per_batch=GRID_ROBOTS):
-    """Settings points scored by the loss on the robots of `seed`, in one program: `lax.map` over
-    the points, vmapped in batches of robots_per_batch // num_robots points.
-    Returns (loss [G], aux with leaves [G, B] or [G, T], cost seconds, compile seconds)."""
+    """Settings points scored by the loss on the robots of `seed`: one program vmapped over a chunk
+    of robots_per_batch // num_robots points (capped at the grid's size, GRID_POINTS), run over the
+    chunks (the last one padded with its final point). The grid and the validation of Adam's
+    iterates have the same chunk, so they run one compiled program.
+    Returns (loss [G], aux with leaves [G, B] or [G, T], cost seconds, compile seconds: 0 when the
+    program was built earlier in the process)."""
     model, _, keys, dists, command, adapt = _batch(env, cond, num_robots, seed)
-    stacked = grid_points(env, grid)
-    batch_size = max(1, min(len(grid), robots_per_batch // max(num_robots, 1)))
-
-    def score(points, policy, model, keys, dists, command, adapt):
-        return jax.lax.map(lambda p: params_loss(p, policy, model, keys, dists, command, adapt), points,
-                           batch_size=batch_size)
-
-    args = (stacked, policy, model, keys, dists, command, adapt)
+    chunk = max(1, min(GRID_POINTS, robots_per_batch // max(num_robots, 1)))
+    padded = list(grid) + [grid[-1]] * (-len(grid) % chunk)
+    stacked = grid_points(env, padded)  # leaves [ceil(G / chunk) * chunk]
+    args = (policy, model, keys, dists, command, adapt)
+    first = jax.tree_util.tree_map(lambda x: x[:chunk], stacked)
+    key = (params_loss, chunk, programs.shapes_key((first, args)))
     t0 = time.perf_counter()
-    compiled = jax.jit(score).lower(*args).compile()
+    compiled = tune_loss.memo("score", key, lambda: jax.jit(jax.vmap(params_loss, in_axes=(0,) + (None,) * len(args)))
+                              .lower(first, *args).compile())
     compile_s = time.perf_counter() - t0
-    (loss, aux), cost = _timed(compiled, *args)  # loss [G], aux leaves [G, B]
+
+    def run_all(stacked, *args):
+        outs = [compiled(jax.tree_util.tree_map(lambda x: x[i:i + chunk], stacked), *args)
+                for i in range(0, len(padded), chunk)]
+        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[:len(grid)], *outs)
+
+    (loss, aux), cost = _timed(run_all, stacked, *args)  # loss [G], aux leaves [G, B]
     return loss, aux, cost, compile_s
 
 

@@ -36,7 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.a1 import model as a1_model
-from envs.a1.env import A1Env, VmapEnv
+from envs.a1.env import A1Env, EnvConfig, VmapEnv
+from eval import programs
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import policy as policy_lib
 
@@ -97,16 +98,31 @@ GRADIENT_SOLVER_ITERATIONS = 1
 
 def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
     """The sweeps' env (RL2AC, no auto-reset, no time limit) with checkpointed substeps and the
-    one-iteration contact solve that reverse mode can go through."""
-    return A1Env(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
-                 remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS)
+    one-iteration contact solve that reverse mode can go through (built once per process)."""
+    return programs.env(EnvConfig(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
+                                  remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS))
+
+
+def memo(kind: str, key: tuple, build):
+    """build() once per process for (kind, key), kept with the evaluation's programs (eval/programs.py,
+    cleared with them): the same loss function object for the same env, axes, horizon and config, so
+    jax.jit's cache of its traced programs serves every tuning run of the process."""
+    full = ("tune", kind) + key
+    if full not in programs._PROGRAMS:
+        programs._PROGRAMS[full] = build()
+    return programs._PROGRAMS[full]
 
 
 def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
     """(theta, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux),
-    differentiable in theta.
+    differentiable in theta; one function object per (env config, in_axes, num_steps, cfg).
 
     See make_params_loss; theta [4] sets kappa, lambda0, k0, gamma0 of env.ctrl_params."""
+    return memo("loss", (env.config, programs.axes_key(in_axes), num_steps, cfg),
+                lambda: _make_loss(env, in_axes, num_steps, cfg))
+
+
+def _make_loss(env, in_axes, num_steps, cfg):
     loss_of_params = make_params_loss(env, in_axes, num_steps, cfg)
 
     def loss(theta, *args, window=None):
@@ -117,7 +133,8 @@ def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig(
 
 def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
     """(params, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux): every
-    robot runs the controller Params `params` (shared; a grid point, or with_theta's).
+    robot runs the controller Params `params` (shared; a grid point, or with_theta's); one function
+    object per (env config, in_axes, num_steps, cfg).
 
     model/in_axes: disturbance.batch_model of the robots' disturbances; keys [B, 2]; dists the
     stacked disturbances [B]; command [B, 3]; adapt [B] (0: PD only, the gradient is zero there).
@@ -130,6 +147,11 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
         raise ValueError(f"make_loss: num_steps={num_steps} must be >= 1")
     if cfg.window and num_steps % int(cfg.window):
         raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={cfg.window}")
+    return memo("params_loss", (env.config, programs.axes_key(in_axes), num_steps, cfg),
+                lambda: _make_params_loss(env, in_axes, num_steps, cfg))
+
+
+def _make_params_loss(env, in_axes, num_steps, cfg):
 
     def loss(params: ctrl_lib.Params, policy: policy_lib.Policy, model, keys, dists, command, adapt, window=None):
         truncate = window is not None or bool(cfg.window)  # else no cut, and no select in the program
@@ -202,20 +224,31 @@ def es_gradient(loss_fn, theta, key, sigma: float, pairs: int, *args, batched=No
     program, the same numbers (on a GPU 2 pairs x 256 robots use the card better than 256 at a
     time; not timed there yet).
     Returns (estimate, mean loss of the pairs)."""
-    if not sigma > 0 or pairs < 1:
-        raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
-    eps = jax.random.normal(key, (pairs,) + np.shape(theta))
-    if batched is not None:  # [2 pairs, 4]: the + perturbations, then the - ones
-        losses = batched(jnp.concatenate([theta + sigma * eps, theta - sigma * eps]), *args)[0]
-        up, down = losses[:pairs], losses[pairs:]
-        grad = jnp.sum((up - down)[:, None] * eps, axis=0) / (2.0 * sigma * pairs)
-        return grad, float(jnp.mean(losses))
+    eps, thetas = es_perturbations(theta, key, sigma, pairs)
+    if batched is not None:
+        losses = batched(thetas, *args)[0]
+        return es_estimate(losses, eps, sigma), float(jnp.mean(losses))
     grad, total = jnp.zeros(np.shape(theta)), 0.0
     for e in eps:
         up, down = loss_fn(theta + sigma * e, *args)[0], loss_fn(theta - sigma * e, *args)[0]
         grad = grad + (up - down) * e / (2.0 * sigma * pairs)
         total += float(up + down)
     return grad, total / (2 * pairs)
+
+
+def es_perturbations(theta, key, sigma: float, pairs: int):
+    """(eps [P, 4] ~ N(0, I), thetas [2P, 4]: theta + sigma eps, then theta - sigma eps)."""
+    if not sigma > 0 or pairs < 1:
+        raise ValueError(f"es_gradient: sigma={sigma} must be > 0 and pairs={pairs} >= 1")
+    eps = jax.random.normal(key, (pairs,) + np.shape(theta))
+    return eps, jnp.concatenate([theta + sigma * eps, theta - sigma * eps])
+
+
+def es_estimate(losses, eps, sigma: float):
+    """The antithetic estimate [4] from the losses [2P] at es_perturbations' thetas."""
+    pairs = eps.shape[0]
+    up, down = losses[:pairs], losses[pairs:]
+    return jnp.sum((up - down)[:, None] * eps, axis=0) / (2.0 * sigma * pairs)
 
 
 def es_batched(loss_fn):
