@@ -86,20 +86,23 @@ def still(batch):
 
 
 @pytest.fixture(scope="module")
-def standing_action(batch):
+def standing_action(batch, still):
     """The action a trained policy would hold to stand at q_default (nominal robot).
 
-    Under PD toward q_default the robot sags to q_ss; a <- a + (q_default - q_ss) converges to the
-    a whose PD torque holds the weight at q_default (the feed-forward 'term m' of Eq. 5).
+    Under PD toward q_default the robot sags to q_ss; a <- a + 0.65 (q_default - q_ss) converges to
+    the a whose PD torque holds the weight at q_default (the feed-forward 'term m' of Eq. 5); the
+    legs couple through the ground, so the full step overshoots. The first q_ss is `still`'s (a = 0);
+    measured error per step 0.146, 0.047, 0.016, 0.0063 rad: three more 2 s rollouts.
     """
     env, venv, reset, run = batch
-    a = jnp.zeros(12)
-    for _ in range(8):  # damped: the legs couple through the ground, the raw iteration overshoots
-        s, _ = run(reset(_batch_keys()), _with_q_r(a), STEPS)
+    a, s = jnp.zeros(12), still[0]
+    for _ in range(8):
         q_ss = s.pipeline_state.qpos[PD_NOMINAL, 7:19]
-        a = a + 0.4 * (env.q_default - q_ss) / c.ACTION_SCALE
-    assert float(jnp.abs(env.q_default - q_ss).max()) < 0.02
-    return a
+        if float(jnp.abs(env.q_default - q_ss).max()) < 0.008:
+            return a
+        a = a + 0.65 * (env.q_default - q_ss) / c.ACTION_SCALE
+        s, _ = run(reset(_batch_keys()), _with_q_r(a), STEPS)
+    raise AssertionError(f"no standing action: |q_default - q_ss| = {float(jnp.abs(env.q_default - q_ss).max()):.4f}")
 
 
 # ---- registration, shapes ------------------------------------------------------------------
