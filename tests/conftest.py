@@ -94,7 +94,7 @@ def sweep_policy():
 
 
 # Seconds each group of tests took in a cold run on the 2-core machine (pytest --durations=0,
-# 2026-12-23; docs/performance.md, "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
+# 2026-12-24; docs/performance.md, "The test suite on 2 CPU cores"). A group is a file (its module fixtures built once, on one
 # worker), or a slow test split off its file so the two workers end together; the slowest groups
 # go first. Groups not named here count as quick.
 SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_end"}
@@ -102,12 +102,12 @@ SPLIT = {"test_tune.py::test_tune_experiment_end_to_end": "test_tune.py:end_to_e
 # loads the first's from the compilation cache instead of compiling them at the same time)
 SHARED = {"test_laws.py": "test_sweep_modes.py"}
 GROUP_SECONDS = {
-    "test_tune.py:end_to_end": 131, "test_eval.py": 119, "test_tune.py": 114, "test_env.py": 111,
-    "test_sweep_modes.py": 95, "test_reliability.py": 82, "test_train.py": 65, "test_env_rules.py": 57,
-    "test_mechanism.py": 50, "test_numpy_runtime.py": 46, "test_terrain.py": 41, "test_multidevice.py": 40,
-    "test_rollout_alive.py": 23, "test_video.py": 22, "test_scale.py": 21, "test_divergence.py": 19,
-    "test_module_imports.py": 18, "test_a1_model.py": 17, "test_train_direction.py": 15, "test_walk_eval.py": 13,
-    "test_ship.py": 12, "test_cenet.py": 12, "test_policy.py": 10,
+    "test_eval.py": 100, "test_sweep_modes.py": 86, "test_tune.py": 82, "test_env.py": 76, "test_reliability.py": 69,
+    "test_train.py": 62, "test_env_rules.py": 55, "test_tune.py:end_to_end": 51, "test_mechanism.py": 42,
+    "test_multidevice.py": 37, "test_terrain.py": 35, "test_numpy_runtime.py": 35, "test_video.py": 20,
+    "test_scale.py": 20, "test_rollout_alive.py": 20, "test_module_imports.py": 17, "test_divergence.py": 16,
+    "test_walk_eval.py": 14, "test_a1_model.py": 13, "test_train_direction.py": 12, "test_cenet.py": 10,
+    "test_ship.py": 9, "test_policy.py": 9, "test_install.py": 9,
 }
 
 
