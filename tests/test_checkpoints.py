@@ -60,8 +60,8 @@ def test_the_gpu_saved_full_train_state_restores_here():
     assert meta["config"]["num_timesteps"] == 576_000_000  # the paper's budget
 
 
-# every shipped policy: flat (paper scale, CPU) and rough terrain (CPU chain, H100); rough ones add the terrain checks
-SHIPPED_ALL = ("rl2ac_a1", "rl2ac_a1_cpu12m", "rl2ac_a1_rough", "rl2ac_a1_rough_h100")
+# every shipped policy: flat (576M; 12.3M on a CPU) and rough terrain (199.5M); rough ones add the terrain checks
+SHIPPED_ALL = ("rl2ac_a1", "rl2ac_a1_cpu12m", "rl2ac_a1_rough")
 
 
 def test_every_shipped_policy_folder_is_tested():
