@@ -34,9 +34,11 @@ def all_outputs(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(experiments, "run_experiment", run_spy)
         mp.setattr(sweeps, "summary_row", row_spy)
-        # plant: a custom runner in the same list (the mechanism's own run: tests/test_mechanism.py)
+        # plant: a custom runner in the same list (the mechanism's own run: tests/test_mechanism.py).
+        # 3 policy steps (1 of warmup): 605 + 196 grid groups are most of this run's time, in
+        # simulation, and no other file runs these 3-step programs
         rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant"]), "--checkpoint", "untrained",
-                       "--num-robots", "2", "--seconds", "0.1", "--max-batch", "32", "--out", str(out)])
+                       "--num-robots", "2", "--seconds", "0.06", "--max-batch", "32", "--out", str(out)])
     assert rc == 0
     return out
 

@@ -105,8 +105,9 @@ def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
 
 def memo(kind: str, key: tuple, build):
     """build() once per process for (kind, key), kept with the evaluation's programs (eval/programs.py,
-    cleared with them): the same loss function object for the same env, axes, horizon and config, so
-    jax.jit's cache of its traced programs serves every tuning run of the process."""
+    cleared with them): the same loss function object for the same env object (tuning_env builds one
+    per config; an env is keyed by identity, since its ctrl_params are part of the loss), axes, horizon
+    and config, so jax.jit's cache of its traced programs serves every tuning run of the process."""
     full = ("tune", kind) + key
     if full not in programs._PROGRAMS:
         programs._PROGRAMS[full] = build()
@@ -115,10 +116,10 @@ def memo(kind: str, key: tuple, build):
 
 def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
     """(theta, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux),
-    differentiable in theta; one function object per (env config, in_axes, num_steps, cfg).
+    differentiable in theta; one function object per (env, in_axes, num_steps, cfg).
 
     See make_params_loss; theta [4] sets kappa, lambda0, k0, gamma0 of env.ctrl_params."""
-    return memo("loss", (env.config, programs.axes_key(in_axes), num_steps, cfg),
+    return memo("loss", (env, programs.axes_key(in_axes), num_steps, cfg),
                 lambda: _make_loss(env, in_axes, num_steps, cfg))
 
 
@@ -134,7 +135,7 @@ def _make_loss(env, in_axes, num_steps, cfg):
 def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
     """(params, policy, model, keys, dists, command, adapt, window=None) -> (loss, aux): every
     robot runs the controller Params `params` (shared; a grid point, or with_theta's); one function
-    object per (env config, in_axes, num_steps, cfg).
+    object per (env, in_axes, num_steps, cfg).
 
     model/in_axes: disturbance.batch_model of the robots' disturbances; keys [B, 2]; dists the
     stacked disturbances [B]; command [B, 3]; adapt [B] (0: PD only, the gradient is zero there).
@@ -147,7 +148,7 @@ def make_params_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = Loss
         raise ValueError(f"make_loss: num_steps={num_steps} must be >= 1")
     if cfg.window and num_steps % int(cfg.window):
         raise ValueError(f"make_loss: num_steps={num_steps} is not a multiple of window={cfg.window}")
-    return memo("params_loss", (env.config, programs.axes_key(in_axes), num_steps, cfg),
+    return memo("params_loss", (env, programs.axes_key(in_axes), num_steps, cfg),
                 lambda: _make_params_loss(env, in_axes, num_steps, cfg))
 
 
