@@ -5,7 +5,8 @@ and benchmarks/time_to_walk_report.py read.
     python -m eval.walk --checkpoint checkpoints/rl2ac_a1 --num-robots 256 --seconds 10
 
 (`python -m benchmarks.walk` runs the same.) Deterministic policy (actor mean, z = μ_z), PD at
-1 kHz (Original mode), flat ground, one jitted eval/rollout.py program per condition:
+1 kHz (Original mode), flat ground, one jitted eval/rollout.py program for the nominal conditions
+(one batch: n robots each) and one for the randomized one:
 
 - "vx05", "vx02", "yaw05": nominal robots (no Table II), fixed commands (0.5, 0, 0),
   (0.2, 0, 0), (0, 0, 0.5);
@@ -77,15 +78,37 @@ class Args:
     out: str = "benchmarks/out/walk.json"
 
 
+def summarize(rec, names, n: int, settle: int) -> dict:
+    """{name: {vx, vy, yaw_rate, fall_rate}} of a rollout whose robots are the conditions `names`
+    one after the other, n each (robot j of condition i at column i n + j). rec: the rollout's
+    records with alive, v_body [T, B, 3] and w_z [T, B]; the means are over the steps from
+    `settle` on while a robot is up, then over its condition's robots."""
+    import numpy as np
+
+    alive = np.asarray(rec.alive)  # [T, B]
+    use = alive * (np.arange(alive.shape[0]) >= settle)[:, None]
+    count = np.maximum(use.sum(0), 1.0)  # [B]
+    per_robot = lambda x: (np.asarray(x) * use).sum(0) / count  # noqa: E731  [B]
+    vx, vy, wz = per_robot(rec.v_body[..., 0]), per_robot(rec.v_body[..., 1]), per_robot(rec.w_z)
+    out = {}
+    for i, name in enumerate(names):
+        robots = slice(i * n, (i + 1) * n)
+        out[name] = dict(vx=round(float(vx[robots].mean()), 4), vy=round(float(vy[robots].mean()), 4),
+                         yaw_rate=round(float(wz[robots].mean()), 4),
+                         fall_rate=round(float(1.0 - alive[-1, robots].mean()), 4))
+    return out
+
+
 def evaluate(policy, args: Args, after_each=None) -> dict:
     """{condition: {vx, vy, yaw_rate, fall_rate, n, command}} for the conditions in args;
-    after_each(results so far) runs after every condition (main writes the JSON there, so a run
-    cut short keeps the conditions it finished)."""
+    after_each(results so far) runs after each rollout (main writes the JSON there, so a run cut
+    short keeps the conditions it finished). The nominal conditions run as one batch (n robots
+    each, the same n robots, with their own commands: one program, and on a GPU about the time of
+    one); the randomized one as another."""
     import time
 
     import jax
     import jax.numpy as jnp
-    import numpy as np
 
     from envs.a1.env import A1Env, VmapEnv, training_env
     from eval import rollout as rollout_lib
@@ -97,27 +120,27 @@ def evaluate(policy, args: Args, after_each=None) -> dict:
     env_rand = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9)
     steps, settle = int(round(args.seconds / env.dt)), int(round(args.settle_s / env.dt))
     n = args.num_robots
+    key = jax.random.PRNGKey(args.seed)
+    keys = jax.random.split(key, n)
+    batches = [[c for c in args.conditions if not CONDITIONS[c][1]], [c for c in args.conditions if CONDITIONS[c][1]]]
     out = {}
-    for name in args.conditions:
-        command, randomized = CONDITIONS[name]
-        key = jax.random.PRNGKey(args.seed)
+    for names in (b for b in batches if b):
+        randomized = CONDITIONS[names[0]][1]
         e = env_rand if randomized else env
-        venv = training_env(e, n, jax.random.fold_in(key, 1)) if randomized else VmapEnv(e)
-        state = jax.jit(lambda k: venv.reset(k, command=command, adapt=jnp.zeros(n)))(jax.random.split(key, n))
+        B = n * len(names)
+        # Table II: one randomized model per robot (the randomized batch is that one condition)
+        venv = training_env(e, B, jax.random.fold_in(key, 1)) if randomized else VmapEnv(e)
+        command = jnp.repeat(jnp.asarray([CONDITIONS[c][0] for c in names], jnp.float32), n, axis=0)  # [B, 3]
+        state = jax.jit(lambda k, cm: venv.reset(k, command=cm, adapt=jnp.zeros(B)))(
+            jnp.tile(keys, (len(names), 1)), command)
         run = rollout_lib.make_rollout(e, venv.in_axes, steps)
         t0 = time.perf_counter()
         _, rec = jax.block_until_ready(run(policy, venv.model, state))
         seconds = time.perf_counter() - t0
-        alive = np.asarray(rec.alive)  # [T, n]
-        use = alive * (np.arange(steps) >= settle)[:, None]
-        count = np.maximum(use.sum(0), 1.0)
-        mean = lambda x: float(np.mean((np.asarray(x) * use).sum(0) / count))  # noqa: E731
-        out[name] = dict(
-            command=list(command), randomized=randomized, n=n, seconds=args.seconds,
-            vx=round(mean(rec.v_body[..., 0]), 4), vy=round(mean(rec.v_body[..., 1]), 4),
-            yaw_rate=round(mean(rec.w_z), 4), fall_rate=round(float(1.0 - alive[-1].mean()), 4),
-            wall_s_with_compile=round(seconds, 1))
-        print(name, out[name], flush=True)
+        for name, figures in summarize(rec, names, n, settle).items():
+            out[name] = dict(command=list(CONDITIONS[name][0]), randomized=randomized, n=n, seconds=args.seconds,
+                             **figures, wall_s_with_compile=round(seconds, 1), batch=names)
+            print(name, out[name], flush=True)
         if after_each is not None:
             after_each(out)
     return out

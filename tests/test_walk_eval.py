@@ -54,3 +54,23 @@ def test_curves_plot_and_resume_rows(tmp_path):
     assert curves.TERRAIN_PANEL not in curves.panels_of(got)  # a flat run: no level panel
     got[-1]["terrain/level"] = 4.5
     assert curves.panels_of(got)[-1] == curves.TERRAIN_PANEL
+
+
+def test_walk_figures_of_a_batch_of_conditions_by_hand():
+    """eval.walk runs its nominal conditions as one batch, n robots each: each condition's figures
+    come from its own n robots, over the steps after the settle while a robot is up."""
+    from types import SimpleNamespace
+
+    from eval import walk
+
+    T, B = 4, 4  # conditions "a" (robots 0, 1) and "b" (robots 2, 3)
+    t, b = np.meshgrid(np.arange(T), np.arange(B), indexing="ij")
+    alive = np.ones((T, B))
+    alive[2:, 1] = 0.0  # robot 1 is down from step 2 on
+    v_body = np.zeros((T, B, 3))
+    v_body[..., 0], v_body[..., 1] = 10.0 * b + t, 1.0
+    rec = SimpleNamespace(alive=alive, v_body=v_body, w_z=-(10.0 * b + t))
+    got = walk.summarize(rec, ["a", "b"], n=2, settle=1)
+    # robot 0: steps 1-3 (mean 2), robot 1: step 1 only (11); robots 2, 3: 22 and 32
+    assert got["a"] == dict(vx=6.5, vy=1.0, yaw_rate=-6.5, fall_rate=0.5)
+    assert got["b"] == dict(vx=27.0, vy=1.0, yaw_rate=-27.0, fall_rate=0.0)
