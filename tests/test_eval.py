@@ -35,10 +35,10 @@ def all_outputs(tmp_path_factory):
         mp.setattr(experiments, "run_experiment", run_spy)
         mp.setattr(sweeps, "summary_row", row_spy)
         # plant: a custom runner in the same list (the mechanism's own run: tests/test_mechanism.py).
-        # 3 policy steps (1 of warmup): 605 + 196 grid groups are most of this run's time, in
-        # simulation, and no other file runs these 3-step programs
+        # 2 policy steps (the runner's warmup, a quarter of the run, rounds to none): 605 + 196 grid
+        # groups are most of this run's time, in simulation, and no other file runs these programs
         rc = cli.main(["--experiment", ",".join(SWEEPS + ["plant"]), "--checkpoint", "untrained",
-                       "--num-robots", "2", "--seconds", "0.06", "--max-batch", "32", "--out", str(out)])
+                       "--num-robots", "2", "--seconds", "0.04", "--max-batch", "32", "--out", str(out)])
     assert rc == 0
     return out
 
