@@ -99,9 +99,15 @@ def compiled(config: EnvConfig, batch: Batch, steps: int, record: Optional[Calla
     record: (env, in_axes) -> record_fn (rollout.make_rollout's), e.g. rollout.record (default).
     """
     record = record or rollout_lib.record
-    k = key(config, batch, steps, record)
+    return memo(key(config, batch, steps, record), lambda: _build(env(config), batch.in_axes, batch.axes, steps, record))
+
+
+def memo(k: tuple, build: Callable):
+    """build() once per process for the key k, kept in this module's cache of programs (which the
+    tests clear after each file): the sweeps' Programs, and the tuning's loss functions and their
+    jitted programs (eval/tune/loss.py)."""
     if k not in _PROGRAMS:
-        _PROGRAMS[k] = _build(env(config), batch.in_axes, batch.axes, steps, record)
+        _PROGRAMS[k] = build()
     return _PROGRAMS[k]
 
 

@@ -71,7 +71,8 @@ def gradient_tuning(env, loss_fn, policy, cond, num_robots, steps, lr, seed, cli
     # one jitted program per loss function (tune_loss.memo): a rerun in the process traces nothing again
     grad_fn = tune_loss.memo("value_and_grad", (loss_fn,), lambda: jax.jit(jax.value_and_grad(loss_fn, has_aux=True)))
     # "es": theta and its 2 pairs perturbations as one vmapped program
-    fwd_many = tune_loss.memo("batched", (loss_fn,), lambda: jax.jit(tune_loss.es_batched(loss_fn)))
+    fwd_many = tune_loss.memo("batched", (loss_fn,), lambda: jax.jit(tune_loss.es_batched(loss_fn))) \
+        if method == "es" else None
     dt, variant = float(env.ctrl_params.dt), env.config.variant
     es_keys = jax.random.fold_in(jax.random.PRNGKey(seed), ES_STREAM)  # not a robot's reset key
     first = True  # this process's first step compiles

@@ -104,14 +104,11 @@ def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
 
 
 def memo(kind: str, key: tuple, build):
-    """build() once per process for (kind, key), kept with the evaluation's programs (eval/programs.py,
-    cleared with them): the same loss function object for the same env object (tuning_env builds one
-    per config; an env is keyed by identity, since its ctrl_params are part of the loss), axes, horizon
-    and config, so jax.jit's cache of its traced programs serves every tuning run of the process."""
-    full = ("tune", kind) + key
-    if full not in programs._PROGRAMS:
-        programs._PROGRAMS[full] = build()
-    return programs._PROGRAMS[full]
+    """build() once per process for (kind, key) (eval/programs.py's cache): the same loss function
+    object for the same env object (tuning_env builds one per config; an env is keyed by identity,
+    since its ctrl_params are part of the loss), axes, horizon and config, so jax.jit's cache of its
+    traced programs serves every tuning run of the process."""
+    return programs.memo(("tune", kind) + key, build)
 
 
 def make_loss(env: A1Env, in_axes, num_steps: int, cfg: LossConfig = LossConfig()):
