@@ -85,7 +85,7 @@ class BraxObs:
 
 
 def main(args: Args) -> dict:
-    base = env_lib.A1Env(controller="pd", **TRAIN_PHYSICS[args.physics])
+    base = env_lib.A1Env(law="pd", **TRAIN_PHYSICS[args.physics])
     devices = jax.local_device_count()
     env = BraxObs(EpisodeStatsWrapper(env_lib.training_env(base, args.num_envs // devices, jax.random.PRNGKey(args.seed))))
     t0, log = time.perf_counter(), []

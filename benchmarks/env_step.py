@@ -4,10 +4,10 @@
     python -m benchmarks.env_step --terrain rough --num-robots 4096 16384   # flat and rough, same run
 
 `--solver-iterations 1 5` also times PD with that many Newton iterations per substep
-(EnvConfig.solver_iterations; the env's default is 3): "pd_iter1_vs_pd" is the rate ratio.
+(EnvConfig.sim.solver_iterations; the env's default is 3): "pd_iter1_vs_pd" is the rate ratio.
 
 `--legged-gym-dt 3 10` also times PD at legged_gym's training setting, 5 ms x 4 substeps
-(EnvConfig.sim_dt / n_substeps), with 3 and 10 Newton iterations: "pd_5ms_iter10_vs_pd_policy_steps"
+(EnvConfig.sim.dt / n_substeps), with 3 and 10 Newton iterations: "pd_5ms_iter10_vs_pd_policy_steps"
 is its policy-step rate over the default 1 ms x 20.
 
 `--feet-only` (default on) also times PD with the knee spheres' contacts off, as the env was
@@ -19,7 +19,7 @@ the PD controller (training) and RL2AC (deployment, diagonal), and the ceiling: 
 lax.scan of 20 raw mjx.step calls on the same randomized model batch. Each timed call runs
 `--steps` policy steps inside one lax.scan, so Python dispatch is not in the figure.
 
-`--terrain` (an EnvConfig.terrain kind: rough, stairs, slope, mixed, fig22) times that terrain
+`--terrain` (an EnvConfig.terrain.kind: rough, stairs, slope, mixed, fig22) times that terrain
 too, in the same process and on the same device, beside flat ground: results[N] holds one
 entry per terrain ("flat" always) and, for a terrain, "<terrain>_vs_flat" (its PD physics rate
 over flat's). Robots spawn on random tiles of the grid (all difficulty levels).
@@ -71,7 +71,7 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     kinds += [(f"pd_iter{k}", dict(solver_iterations=k)) for k in args.solver_iterations]
     kinds += [(f"pd_5ms_iter{k}", dict(sim_dt=0.005, n_substeps=4, solver_iterations=k)) for k in args.legged_gym_dt]
     for name, extra in kinds:
-        env = A1Env(controller=name.split("_")[0], variant=args.variant, terrain=terrain, **extra)
+        env = A1Env(law=name.split("_")[0], variant=args.variant, terrain=terrain, **extra)
         venv = training_env(env, n, key)
         state = jax.jit(venv.reset)(jax.random.split(key, n))
         action = jnp.zeros((n, env.action_size))
@@ -82,7 +82,7 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
 
         compile_s, best = _time(run, state, args.repeats)
         out[name] = dict(compile_s=round(compile_s, 2), policy_steps_per_s=round(n * args.steps / best),
-                         physics_steps_per_s=round(n * args.steps * env.config.n_substeps / best))
+                         physics_steps_per_s=round(n * args.steps * env.config.sim.n_substeps / best))
         del state
     # Ceiling: raw mjx.step on the same randomized batch, constant ctrl.
     env = A1Env(terrain=terrain)
@@ -90,11 +90,11 @@ def bench(n: int, args: Args, terrain: str = "flat") -> dict:
     data = jax.jit(venv.reset)(jax.random.split(key, n)).pipeline_state
 
     def raw_one(m, d):
-        return jax.lax.scan(lambda d, _: (mjx.step(m, d), None), d, None, args.steps * env.config.n_substeps)[0]
+        return jax.lax.scan(lambda d, _: (mjx.step(m, d), None), d, None, args.steps * env.config.sim.n_substeps)[0]
 
     raw = jax.jit(lambda d: jax.vmap(raw_one, in_axes=(venv.in_axes, 0))(venv.model, d).qpos)
     compile_s, best = _time(raw, data, args.repeats)
-    out["raw_mjx_step"] = dict(compile_s=round(compile_s, 2), physics_steps_per_s=round(n * args.steps * env.config.n_substeps / best))
+    out["raw_mjx_step"] = dict(compile_s=round(compile_s, 2), physics_steps_per_s=round(n * args.steps * env.config.sim.n_substeps / best))
     raw_rate = out["raw_mjx_step"]["physics_steps_per_s"]
     out["rl2ac_vs_pd"] = round(out["rl2ac"]["physics_steps_per_s"] / out["pd"]["physics_steps_per_s"], 4)
     out["rl2ac_vs_raw"] = round(out["rl2ac"]["physics_steps_per_s"] / raw_rate, 4)

@@ -15,7 +15,7 @@
 # a resumed link puts every robot back on its tile, resampled to the link's robot count; an older
 # checkpoint (the CPU chain's iteration 3000) has none, and its robots are drawn anew from
 # [0, $INIT_LEVEL] (default 5). On the stairs columns the commands are forward, vx in $STAIRS_X
-# (default 0.3,1), vy in $STAIRS_Y (default -0.3,0.3): on ±1 everywhere the blind policy learnt
+# (default "0.3 1"), vy in $STAIRS_Y (default "-0.3 0.3"): on ±1 everywhere the blind policy learnt
 # to climb backward, not forward (docs/studies/rough_terrain.md). The contact solve
 # takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
 # converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). Later runs
@@ -35,9 +35,9 @@ if [ -d runs/rough/checkpoints ]; then start_from=(--resume); else rm -rf runs/r
 start=$(date +%s)
 timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]}" --terrain "${TERRAIN:-mixed_stairs}" \
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
-  --env-kwargs reward_tracking_sigma 0.1 curriculum True curriculum_init_level "${INIT_LEVEL:-5}" \
-  stairs_command_x "${STAIRS_X:-0.3,1}" stairs_command_y "${STAIRS_Y:--0.3,0.3}" \
-  solver_iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep --line-buffered -v -i warp \
+  --env.reward.tracking-sigma 0.1 --env.terrain.curriculum --env.terrain.curriculum-init-level "${INIT_LEVEL:-5}" \
+  --env.commands.stairs-x ${STAIRS_X:-0.3 1} --env.commands.stairs-y ${STAIRS_Y:--0.3 0.3} \
+  --env.sim.solver-iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep --line-buffered -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough

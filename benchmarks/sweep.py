@@ -53,12 +53,12 @@ def _best(fn, *a, repeats):
 def main(args: Args) -> dict:
     n, key = args.num_robots, jax.random.PRNGKey(0)
     policy, label = policies.resolve(args.checkpoint)
-    env = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9)
+    env = A1Env(law="rl2ac", auto_reset=False, episode_length=10**9)
     dists = D.stack([D.payload(19.0)] * n)
     model, in_axes = D.batch_model(env.mjx_model, dists)
     reset = jax.jit(lambda k, a: VmapEnv(env, model, in_axes).reset(k, dists, command=(0.5, 0.0, 0.0), adapt=a))
     rollout = make_rollout(env, in_axes, args.steps)
-    physics = n * args.steps * env.config.n_substeps
+    physics = n * args.steps * env.config.sim.n_substeps
     results = {}
     for name, adapt in (("mixed_pd_rl2ac", jnp.arange(n) % 2), ("pd", jnp.zeros(n)), ("rl2ac", jnp.ones(n))):
         state = reset(jax.random.split(key, n), adapt.astype(jnp.float32))
@@ -66,7 +66,7 @@ def main(args: Args) -> dict:
         results[name] = dict(compile_s=round(compile_s, 2), robot_physics_steps_per_s=round(physics / best),
                              policy_steps_per_s=round(n * args.steps / best))
     data = reset(jax.random.split(key, n), jnp.zeros(n)).pipeline_state
-    raw_one = lambda m, d: jax.lax.scan(lambda d, _: (mjx.step(m, d), None), d, None, args.steps * env.config.n_substeps)[0]  # noqa: E731
+    raw_one = lambda m, d: jax.lax.scan(lambda d, _: (mjx.step(m, d), None), d, None, args.steps * env.config.sim.n_substeps)[0]  # noqa: E731
     raw = jax.jit(lambda d: jax.vmap(raw_one, in_axes=(in_axes, 0))(model, d).qpos)
     compile_s, best = _best(raw, data, repeats=args.repeats)
     results["raw_mjx_step"] = dict(compile_s=round(compile_s, 2), robot_physics_steps_per_s=round(physics / best))

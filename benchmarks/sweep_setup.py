@@ -50,10 +50,10 @@ def main(args: Args) -> dict:
         raise SystemExit(f"--rows {args.rows}: must be in 1..{len(rs)} (payload_sweep at {args.num_robots} robots)")
     rows = rs[: args.rows]
     t0 = time.perf_counter()
-    env_pd = A1Env(controller="pd")
+    env_pd = A1Env(law="pd")
     jax.block_until_ready(env_pd._data0)
     pd_s = time.perf_counter() - t0
-    _, rl2ac_s = _timed(lambda: A1Env(controller="rl2ac")._data0)
+    _, rl2ac_s = _timed(lambda: A1Env(law="rl2ac")._data0)
     _, fresh_s = _timed(lambda: jax.jit(lambda m: mjx.forward(m, mjx.make_data(m)))(env_pd.mjx_model))
     env = programs.env(programs.eval_config("rl2ac", "diagonal", "flat"))
     batch_lib.build(env, rows[:8], 0)  # warm the small jitted helpers

@@ -78,12 +78,12 @@ def bench(num_envs: int, args: Args) -> dict:
     trainer = loop.make_trainer(config)
     setup_s = time.perf_counter() - tic
     env_config = trainer.base_env.unwrapped.config
-    substeps = int(env_config.n_substeps)
+    substeps = int(env_config.sim.n_substeps)
     steps = num_envs * args.unroll_length  # env steps per iteration
     start = loop.fresh_start(trainer)
     env_state = trainer.reset(jax.random.split(jax.random.PRNGKey(args.seed), num_envs))
     out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
-           "sim_dt": float(env_config.sim_dt), "solver_iterations": int(env_config.solver_iterations),
+           "sim_dt": float(env_config.sim.dt), "solver_iterations": int(env_config.sim.solver_iterations),
            "setup_s": round(setup_s, 2)}
 
     def rates(name: str, seconds: float, first: float) -> None:

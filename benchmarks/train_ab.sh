@@ -13,7 +13,7 @@
 # FROM=checkpoints/train_state/rl2ac_a1_paper makes runs/a a copy of that run folder and
 # resumes it (a warm start against the fresh oracle run b).
 #
-# A_ARGS="--env-kwargs reward_tracking_sigma 0.1" adds flags to run a only.
+# A_ARGS="--env.reward.tracking-sigma 0.1" adds flags to run a only.
 #
 # B_ARGS="--num-envs 1024" replaces run b's extra flags (default: --ppo.oracle-velocity), e.g. for a
 # fresh run of the paper's actor that measures time-to-walk from scratch.

@@ -64,7 +64,7 @@ def main(args: Args) -> dict:
             continue
         peak = _peak_bytes()
         rows.append({
-            "mode": mode, "policy_steps": steps, "substeps": steps * env.config.n_substeps,
+            "mode": mode, "policy_steps": steps, "substeps": steps * env.config.sim.n_substeps,
             "forward_compile_s": round(fwd_compile, 2), "forward_s": round(fwd_s, 4),
             "grad_compile_s": round(compile_s, 2), "grad_s": round(grad_s, 4),
             "grad_over_forward": round(grad_s / fwd_s, 2),

@@ -79,7 +79,7 @@ class Batch:
 
 def law_params(env: A1Env, rows: Sequence[Row]) -> tuple:
     """(the env's law Params with each row's settings [B], its vmap axes)."""
-    law = env.config.controller
+    law = env.config.law
     fields = LAW_FIELDS.get(law)
     if fields is None:
         raise ValueError(f"law {law!r} has no per-robot settings here; choose from {tuple(LAW_FIELDS)}")

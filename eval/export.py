@@ -48,7 +48,7 @@ def env_settings() -> dict:
         "kd": cfg.kd,
         "torque_limit": constants.TORQUE_LIMIT,
         "sim_dt": constants.SIM_DT,
-        "n_substeps": cfg.n_substeps,
+        "n_substeps": cfg.sim.n_substeps,
         "history": env_lib.HISTORY,
         "obs_scale_ang_vel": env_lib.OBS_SCALE_ANG_VEL,
         "obs_scale_dof_vel": env_lib.OBS_SCALE_DOF_VEL,

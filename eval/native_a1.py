@@ -52,8 +52,8 @@ def law_fields(law: str) -> tuple[str, ...]:
 def make_law(law: str, meta: dict, kp, kd, cfg: env_lib.EnvConfig, settings: dict, variant: str = "diagonal"):
     """The numpy runtime's loop object for `law`, with this robot's gains and the env's defaults
     (envs/a1/env.py `_law_defaults`, rl2ac_jax/laws.py); settings override them."""
-    common = dict(kp=kp, kd=kd, tau_limit=constants.TORQUE_LIMIT, dt=cfg.sim_dt)
-    policy_dt = cfg.sim_dt * cfg.n_substeps
+    common = dict(kp=kp, kd=kd, tau_limit=constants.TORQUE_LIMIT, dt=cfg.sim.dt)
+    policy_dt = cfg.sim.dt * cfg.sim.n_substeps
     unknown = sorted(set(settings) - set(law_fields(law))) if law in LAWS else []
     if unknown:
         raise ValueError(f"unknown setting {unknown[0]!r} for law {law!r}; choose from {', '.join(law_fields(law))}")
@@ -138,14 +138,14 @@ class NativeA1:
     """The A1 in MuJoCo C with one disturbance applied as the env applies it (flat ground)."""
 
     def __init__(self, dist: dict, cfg: env_lib.EnvConfig = env_lib.EnvConfig()):
-        if cfg.terrain != "flat":
-            raise ValueError(f"sim2sim runs on flat ground only (EnvConfig.terrain={cfg.terrain!r})")
+        if cfg.terrain.kind != "flat":
+            raise ValueError(f"sim2sim runs on flat ground only (EnvConfig.terrain.kind={cfg.terrain.kind!r})")
         self.cfg, self.dist = cfg, dist
         m = a1_model.load_mj_model()
         self.ids = a1_model.model_ids(m)
-        m.opt.iterations, m.opt.ls_iterations = cfg.solver_iterations, cfg.ls_iterations  # as the env
-        m.opt.impratio, m.opt.timestep = cfg.impratio, cfg.sim_dt
-        if not cfg.knee_collision:
+        m.opt.iterations, m.opt.ls_iterations = cfg.sim.solver_iterations, cfg.sim.ls_iterations  # as the env
+        m.opt.impratio, m.opt.timestep = cfg.sim.impratio, cfg.sim.dt
+        if not cfg.sim.knee_collision:
             m.geom_contype[self.ids.knee_geoms] = 0
             m.geom_conaffinity[self.ids.knee_geoms] = 0
         if dist["payload_mass"] != 0.0 or np.any(dist["payload_offset"] != 0.0):
@@ -178,14 +178,14 @@ class NativeA1:
         """The env's termination rules on flat ground (A1Env.termination)."""
         cfg, d, ids = self.cfg, self.data, self.ids
         qpos = d.qpos
-        rules = {"height": qpos[2] < cfg.fall_height,
-                 "tilt": rt.projected_gravity(qpos[3:7])[2] > -np.cos(cfg.tilt_limit)}
-        if cfg.trunk_contact:
+        rules = {"height": qpos[2] < cfg.termination.fall_height,
+                 "tilt": rt.projected_gravity(qpos[3:7])[2] > -np.cos(cfg.termination.tilt_limit)}
+        if cfg.termination.trunk_contact:
             rot = d.xmat[ids.trunk_body].reshape(3, 3)
             corners = d.xpos[ids.trunk_body] + self._local_corners @ rot.T
-            rules["trunk_contact"] = corners[:, 2].min() < cfg.trunk_contact_height
-        if cfg.knee_height > 0:
-            rules["knee"] = d.xpos[ids.calf_bodies][:, 2].min() < cfg.knee_height
+            rules["trunk_contact"] = corners[:, 2].min() < cfg.termination.trunk_contact_height
+        if cfg.termination.knee_height > 0:
+            rules["knee"] = d.xpos[ids.calf_bodies][:, 2].min() < cfg.termination.knee_height
         rules["nonfinite"] = not np.all(np.isfinite(qpos))
         return {k: bool(v) for k, v in rules.items()}
 
@@ -249,7 +249,7 @@ class Loop:
         if raw is None:
             raw, a, q_ref = self.act()
         sim, m, d = self.sim, self.sim.model, self.sim.data
-        for _ in range(self.cfg.n_substeps):
+        for _ in range(self.cfg.sim.n_substeps):
             q, qd = d.qpos[7:19].copy(), d.qvel[6:18].copy()
             t0 = time.perf_counter()
             stance = np.repeat(sim.foot_contact(), 3) * self.adapt
@@ -289,7 +289,7 @@ def simulate(policy: rt.Policy, dist: dict, start: Start, seconds: float, viewer
     loop_args: Loop's. The simulation goes on after a fall, as in the sweeps (alive marks it).
     """
     loop = Loop(policy, dist, start, **loop_args)
-    dt = loop.cfg.sim_dt * loop.cfg.n_substeps
+    dt = loop.cfg.sim.dt * loop.cfg.sim.n_substeps
     if viewer is not None:
         viewer.attach(loop.sim)
     rec = {k: [] for k in RECORD_FIELDS}
@@ -306,5 +306,5 @@ def simulate(policy: rt.Policy, dist: dict, start: Start, seconds: float, viewer
     wall = time.perf_counter() - wall0
     n = max(loop.steps, 1)
     timing = {"wall_s": wall, "real_time_factor": n * dt / max(wall, 1e-9), "policy_us": 1e6 * loop.t_policy / n,
-              "controller_us": 1e6 * loop.t_ctrl / (n * loop.cfg.n_substeps)}
+              "controller_us": 1e6 * loop.t_ctrl / (n * loop.cfg.sim.n_substeps)}
     return {k: np.asarray(v, np.float64) for k, v in rec.items()}, timing

@@ -20,6 +20,7 @@ from typing import Any, Callable, Optional
 import jax
 import numpy as np
 
+from envs.a1 import config as config_lib
 from envs.a1.env import A1Env, EnvConfig, VmapEnv
 from eval import rollout as rollout_lib
 from eval.batch import Batch
@@ -37,7 +38,7 @@ TERRAIN_SOLVER_ITERATIONS = 10
 
 # The evaluation's fall rule: a robot is down when a trunk corner touches the ground or the trunk
 # tilts past tilt_limit (legged_gym's A1 ends an episode on base contact alone). Training also
-# ends an episode when the trunk origin sinks below EnvConfig.fall_height (0.12 m); in evaluation
+# ends an episode when the trunk origin sinks below EnvConfig.termination.fall_height (0.12 m); in evaluation
 # that rule is off, because it ends robots that walk on: under 19 kg at the paper's settings on
 # the paper-scale policy (256 robots x 10 s, studies/fall_anatomy.py) 21 of the 59 Baseline
 # robots it ended and 4 of the 9 Proposed ones walked on (trunk origin at 0.12-0.17 and
@@ -53,8 +54,8 @@ def eval_config(law: str = "rl2ac", variant: str = "diagonal", terrain: str = "f
     if terrain != "flat":
         overrides.setdefault("solver_iterations", TERRAIN_SOLVER_ITERATIONS)
     overrides.setdefault("fall_height", EVAL_FALL_HEIGHT)
-    return EnvConfig(controller=law, variant=variant, terrain=terrain, auto_reset=False, episode_length=10**9,
-                     **overrides)
+    return config_lib.replace(EnvConfig(law=law, variant=variant, auto_reset=False, episode_length=10**9),
+                              terrain=terrain, **overrides)
 
 
 def env(config: EnvConfig) -> A1Env:
@@ -112,7 +113,7 @@ def memo(k: tuple, build: Callable):
 
 
 def _build(e: A1Env, in_axes: Any, axes: Any, steps: int, record: Callable) -> Program:
-    flat = e.config.terrain == "flat"
+    flat = e.config.terrain.kind == "flat"
     reset = jax.jit(lambda m, k, d, p, cm, a, t: VmapEnv(e, m, in_axes).reset(
         k, d, p, axes, cm, a, tile=None if flat else t))
     return Program(reset, rollout_lib.make_rollout(e, in_axes, steps, record(e, in_axes)))

@@ -85,7 +85,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         raise ValueError(f"unknown mode {bad[0]!r}; choose from {', '.join(MODES)}")
     law_settings = dict(law_settings or {})
     per_mode = _per_mode_settings(law_settings, [mo for mo in modes if mo in LAWS])
-    cfg = env_lib.EnvConfig(controller="rl2ac", variant=variant, auto_reset=False)
+    cfg = env_lib.EnvConfig(law="rl2ac", variant=variant, auto_reset=False)
     starts = _starts(start, num_robots, seed, command, cfg)
     cond = sweeps.Condition(disturbance, dist, command=tuple(float(x) for x in command), settings=settings, modes=modes)
     warmup = min(1.0, seconds / 4)
@@ -104,13 +104,13 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         T = min(len(x["alive"]) for x in recs)
         stacked = Record(**{k: np.stack([x[k][:T] for x in recs], axis=1) for k in recs[0]})  # [T, R, ...]
         # the sweeps' own metric code on a one-group batch (eval/sweeps.py group, summary_row)
-        group = sweeps.group(cond, mode, stacked, cfg.sim_dt * cfg.n_substeps, warmup)
+        group = sweeps.group(cond, mode, stacked, cfg.sim.dt * cfg.sim.n_substeps, warmup)
         row = sweeps.summary_row(group)
         row.update(vx=row["mean_vx"], fall=row["fall_rate"], simulator="mujoco-c")
         rows.append(row)
     mean = lambda k: float(np.mean([t[k] for t in timings]))  # noqa: E731
     return {"experiment": "sim2sim", "rows": rows, "settings": {
-        "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {cfg.sim_dt * 1e3:g} ms, flat ground",
+        "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {cfg.sim.dt * 1e3:g} ms, flat ground",
         "policy": label, "disturbance": disturbance, "push_force": None if push_force is None else list(push_force),
         "seconds": seconds, "num_robots": num_robots, "seed": seed, "variant": variant, "start": start,
         "law_settings": law_settings,

@@ -214,7 +214,7 @@ def _run_program(config, rows: Sequence[Row], checkpoint_policy, steps, seed, ma
     chunk = chunk_size(max(B, min(MIN_CHUNK, max_batch)), max_batch, jax.device_count())
     n_chunks = -(-B // chunk)
     records = []
-    bar = tqdm(total=n_chunks, desc=f"rollouts ({config.controller})", disable=not progress or n_chunks == 1,
+    bar = tqdm(total=n_chunks, desc=f"rollouts ({config.law})", disable=not progress or n_chunks == 1,
                leave=False)
     for ci in range(n_chunks):
         idx = [min(i, B - 1) for i in range(ci * chunk, (ci + 1) * chunk)]  # pad the last chunk

@@ -66,7 +66,7 @@ class Args:
     solver_iterations: int = 0  # Newton iterations; 0: the physics' own (sweep: 10 on the grid, eval/programs.py)
 
 
-PHYSICS_FIELDS = ("sim_dt", "n_substeps", "solver_iterations", "ls_iterations")
+PHYSICS_FIELDS = ("sim_dt", "n_substeps", "solver_iterations", "ls_iterations")  # EnvConfig FLAT_NAMES
 
 
 def physics_overrides(physics: str, checkpoint: str, solver_iterations: int = 0) -> dict:
@@ -83,8 +83,15 @@ def physics_overrides(physics: str, checkpoint: str, solver_iterations: int = 0)
         raise SystemExit(f"error: --physics must be 'sweep' or 'training', got {physics!r}")
     path = pathlib.Path(checkpoint) / "config.json"
     try:
+        from envs.a1 import config as config_lib
+
         env = json.loads(path.read_text())["env_config"]
-        return {**{f: env[f] for f in PHYSICS_FIELDS}, **extra}
+        recorded = env["sim"] if "sim" in env else env  # nested, or the flat names of older runs
+        for f in PHYSICS_FIELDS:  # a record without them is not this run's physics
+            recorded[config_lib.FLAT_NAMES[f][1] if "sim" in env else f]
+        sim = config_lib.from_record(env).sim
+        sim_fields = {f: getattr(sim, config_lib.FLAT_NAMES[f][1]) for f in PHYSICS_FIELDS}
+        return {**sim_fields, **extra}
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"error: --physics training needs {path} with env_config "
                          f"{list(PHYSICS_FIELDS)}: {type(e).__name__}: {e}") from None

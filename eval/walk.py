@@ -116,8 +116,8 @@ def evaluate(policy, args: Args, after_each=None) -> dict:
     unknown = sorted(set(args.conditions) - set(CONDITIONS))
     if unknown:
         raise SystemExit(f"error: unknown condition(s) {unknown}; choose from {sorted(CONDITIONS)}")
-    env = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9, randomize_actuator=False)
-    env_rand = A1Env(controller="rl2ac", auto_reset=False, episode_length=10**9)
+    env = A1Env(law="rl2ac", auto_reset=False, episode_length=10**9, randomize_actuator=False)
+    env_rand = A1Env(law="rl2ac", auto_reset=False, episode_length=10**9)
     steps, settle = int(round(args.seconds / env.dt)), int(round(args.settle_s / env.dt))
     n = args.num_robots
     key = jax.random.PRNGKey(args.seed)

@@ -102,5 +102,5 @@ NAMES = tuple(LAWS)
 
 def get(name: str) -> Law:
     if name not in LAWS:
-        raise ValueError(f"unknown controller {name!r}; choose from {NAMES}")
+        raise ValueError(f"unknown law {name!r}; choose from {NAMES}")
     return LAWS[name]

@@ -4,7 +4,7 @@
 
 A robot that tracks its command exactly (body-frame v_xy, yaw rate) is integrated in the plane
 over one episode, with the env's command sampling (EnvConfig ranges, resample every 10 s) in
-each EnvConfig.command_mode; the curriculum rule (`envs.a1.terrain.curriculum_level`) is then
+each EnvConfig.commands.mode; the curriculum rule (`envs.a1.terrain.curriculum_level`) is then
 applied at the episode's end: up when it left its 8 m tile (more than half a tile from its spawn
 point: the env ends the episode there), down when it ended nearer than |cmd_xy| episode_s / 2.
 No physics and no policy: this is the ceiling the command sampling puts on the curriculum. Under
@@ -31,17 +31,17 @@ class Args:
 def episode(mode: str, n: int, rng: np.random.Generator) -> dict:
     """Fractions of n perfect trackers promoted / demoted / kept at one episode's end."""
     from envs.a1 import terrain
-    from envs.a1.env import HEADING_GAIN, EnvConfig
+    from envs.a1.env import HEADING_GAIN, CommandConfig, EnvConfig
 
-    cfg = EnvConfig(command_mode=mode)
-    dt = cfg.sim_dt * cfg.n_substeps  # the policy step
-    lo = np.array([cfg.command_x[0], cfg.command_y[0], cfg.command_yaw[0]])
-    hi = np.array([cfg.command_x[1], cfg.command_y[1], cfg.command_yaw[1]])
+    cfg = EnvConfig(commands=CommandConfig(mode=mode))
+    dt = cfg.sim.dt * cfg.sim.n_substeps  # the policy step
+    lo = np.array([cfg.commands.x[0], cfg.commands.y[0], cfg.commands.yaw[0]])
+    hi = np.array([cfg.commands.x[1], cfg.commands.y[1], cfg.commands.yaw[1]])
     steps, half = cfg.episode_length, terrain.TILE_SIZE / 2
     xy, yaw = np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)
     left = np.zeros(n, bool)
     for t in range(steps):
-        if t % cfg.command_resample_steps == 0:
+        if t % cfg.commands.resample_steps == 0:
             cmd = rng.uniform(lo, hi, (n, 3))
             heading = rng.uniform(-np.pi, np.pi, n)
         if cfg.heading_command:

@@ -139,7 +139,7 @@ def main(args: Args) -> dict:
     conds = _conditions(args.experiments)
     groups, rows = sweeps.rows(conds, args.num_robots)
     # the training env's rules, the height rule included: this study asks which of them ends whom
-    config = programs.eval_config("rl2ac", "diagonal", "flat", fall_height=EnvConfig().fall_height,
+    config = programs.eval_config("rl2ac", "diagonal", "flat", fall_height=EnvConfig().termination.fall_height,
                                   **PHYSICS[args.physics])
     env = programs.env(config)
     steps = int(round(args.seconds / env.dt))
@@ -160,10 +160,10 @@ def main(args: Args) -> dict:
         print(row, flush=True)
         results.append(row)
     payload = {"benchmark": "fall_anatomy", "args": dataclasses.asdict(args), "policy": label,
-               "physics": {"sim_dt": env.config.sim_dt, "n_substeps": env.config.n_substeps,
-                           "solver_iterations": env.config.solver_iterations},
-               "fall_rules": {"fall_height": env.config.fall_height, "tilt_limit": env.config.tilt_limit,
-                              "trunk_contact_height": env.config.trunk_contact_height},
+               "physics": {"sim_dt": env.config.sim.dt, "n_substeps": env.config.sim.n_substeps,
+                           "solver_iterations": env.config.sim.solver_iterations},
+               "fall_rules": {"fall_height": env.config.termination.fall_height, "tilt_limit": env.config.termination.tilt_limit,
+                              "trunk_contact_height": env.config.termination.trunk_contact_height},
                "device": io.device_info(), "results": results}
     io.write_json(args.out, payload)
     return payload

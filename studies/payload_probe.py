@@ -38,7 +38,7 @@ class Args:
 
 def main(args: Args) -> dict:
     policy, label = load_runtime(args.checkpoint)
-    cfg = env_lib.EnvConfig(controller="rl2ac", auto_reset=False)
+    cfg = env_lib.EnvConfig(law="rl2ac", auto_reset=False)
     start = sample_start(np.random.default_rng([args.seed, 0, 0]), (0.5, 0.0, 0.0), cfg, a1_model.load_mj_model())
     rows = []
     for m in args.payloads:
@@ -49,7 +49,7 @@ def main(args: Args) -> dict:
             z, up = rec["pos"][:, 2], int(rec["alive"].sum())
             k = max(up, 1)
             row = dict(payload_kg=m, mode=mode, steps=len(z), steps_up=up, fell=bool(up < len(z)),
-                       time_to_fall_s=round(up * cfg.sim_dt * cfg.n_substeps, 3) if up < len(z) else None,
+                       time_to_fall_s=round(up * cfg.sim.dt * cfg.sim.n_substeps, 3) if up < len(z) else None,
                        z_min_up=round(float(z[:k].min()), 4), z_at_0_1s=round(float(z[5]), 4),
                        z_at_0_3s=round(float(z[15]), 4), vx_up=round(float(rec["v_body"][:k, 0].mean()), 4),
                        # RL2AC's torque (Eq. 15's K_hat^T phi) and the knees while up
@@ -58,7 +58,7 @@ def main(args: Args) -> dict:
             print(row, flush=True)
             rows.append(row)
     payload = {"benchmark": "payload_probe", "args": dataclasses.asdict(args), "policy": label,
-               "fall_height_m": cfg.fall_height, "device": device_info(), "rows": rows}
+               "fall_height_m": cfg.termination.fall_height, "device": device_info(), "rows": rows}
     write_json(args.out, payload)
     return payload
 

@@ -32,7 +32,7 @@ class Args:
     num_robots: int = 16
     steps: int = 150  # policy steps (3 s)
     seed: int = 0
-    # More env settings as key=value, as `python -m train --env-kwargs` takes them:
+    # More env settings as key=value in the flat names of envs/a1/config.py FLAT_NAMES:
     # --env solver_iterations=1 command_x=-0.5,1
     env: tuple[str, ...] = ()
     out: str = "benchmarks/out/reward_at_init.json"

@@ -16,7 +16,7 @@ a different gait. No GPU: MuJoCo C's solver is the one MJX mirrors (same Newton 
 no observation noise, command (0.5, 0, 0), 4 s, statistics after the first second) and adds what
 the trainer sees: the trunk's vertical and roll/pitch speeds and the reward per second, term by
 term, beside standing (zero action) at the same setting. `--sim-dts 0.001 0.005` also runs it at
-legged_gym's 5 ms x 4 substeps (EnvConfig.sim_dt), against the 1 ms solve as the reference.
+legged_gym's 5 ms x 4 substeps (EnvConfig.sim.dt), against the 1 ms solve as the reference.
 """
 
 from __future__ import annotations

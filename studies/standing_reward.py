@@ -4,7 +4,7 @@
 
 Table I's tracking terms are w exp(-|v - cmd|^2 / sigma) (sigma 0.25, w 1.0 linear, 0.5 yaw).
 A robot that stands (v = 0, w_z = 0) earns their expectation over the command distribution, which
-the env samples uniformly per axis from `EnvConfig.command_x / _y / _yaw`:
+the env samples uniformly per axis from `EnvConfig.commands.x / _y / _yaw`:
 
     E[exp(-c^2 / sigma)], c ~ U(lo, hi)  =  sqrt(pi sigma) (erf(hi / sqrt sigma) - erf(lo / sqrt sigma)) / (2 (hi - lo))
 
@@ -29,7 +29,7 @@ from envs.a1 import rewards
 from envs.a1.env import EnvConfig
 
 RANGES = {  # (command_x, command_y, command_yaw)
-    "env default (EnvConfig)": (EnvConfig().command_x, EnvConfig().command_y, EnvConfig().command_yaw),
+    "env default (EnvConfig)": (EnvConfig().commands.x, EnvConfig().commands.y, EnvConfig().commands.yaw),
     "legged_gym A1 (+-1 on every axis)": ((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)),
     "forward only, x in [0, 1]": ((0.0, 1.0), (0.0, 0.0), (0.0, 0.0)),
     "the experiments' command (0.5, 0, 0)": ((0.5, 0.5), (0.0, 0.0), (0.0, 0.0)),

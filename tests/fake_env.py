@@ -33,10 +33,17 @@ Q_DEFAULT = jnp.array([-0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.
 
 
 @dataclasses.dataclass(frozen=True)
+class FakeTerrainConfig:
+    """The field of envs.a1.config.TerrainConfig the trainer reads."""
+
+    curriculum: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
 class FakeConfig:
     episode_length: int = 1000
     auto_reset: bool = True
-    curriculum: bool = False
+    terrain: FakeTerrainConfig = FakeTerrainConfig()
     # > 0: at this step of an episode the simulation of every robot whose command's v_x is > 0
     # blows up (NaN state and reward); like the real env's `nonfinite` rule that is a fall.
     diverge_at: int = 0
@@ -58,7 +65,8 @@ class FakeA1Env(base.Env):
     """Single robot; batch it with `training_env` (auto_reset) or brax's training wrapper."""
 
     def __init__(self, terrain: str = "flat", scan_size: int = 11, **overrides):
-        self.config = FakeConfig(**overrides)
+        curriculum = overrides.pop("curriculum", False)  # the real env's flat name for terrain.curriculum
+        self.config = FakeConfig(terrain=FakeTerrainConfig(curriculum=curriculum), **overrides)
         self.terrain_kind = terrain
         self.terrain = None if terrain == "flat" else FakeGrid()
         self.scan_size = scan_size
@@ -131,7 +139,7 @@ class FakeA1Env(base.Env):
         tile = None
         if self.terrain is not None:
             tile = state.info["tile"]
-            if self.config.curriculum:
+            if self.config.terrain.curriculum:
                 tile = tile.at[0].set(jnp.minimum(tile[0] + 1, self.terrain.levels - 1))
         fresh = self.reset(k_reset, tile)
         fresh = fresh.replace(info={**fresh.info, "truncation": out.info["truncation"]})

@@ -66,7 +66,7 @@ def _batch_keys():
 def batch():
     gains = EnvConfig()  # the env's PD gains (Kp 30, Kd 0.75)
     params = C.Params(kp=gains.kp, kd=gains.kd, kappa=1.2, lambda0=3.0, k0=20.0, gamma0=5.0, tau_limit=c.TORQUE_LIMIT)
-    env = A1Env(controller="rl2ac", ctrl_params=params, **QUIET)
+    env = A1Env(law="rl2ac", ctrl_params=params, **QUIET)
     model, axes = D.batch_model(env.mjx_model, DISTS)
     venv = VmapEnv(env, model, axes)
     reset = jax.jit(lambda k: venv.reset(k, DISTS, command=jnp.zeros(3), adapt=ADAPT))
@@ -109,7 +109,7 @@ def standing_action(batch, still):
 
 
 def test_registered_with_brax_and_pipeline_state_is_mjx_data():
-    env = brax_envs.get_environment("rl2ac_a1", controller="rl2ac")
+    env = brax_envs.get_environment("rl2ac_a1", law="rl2ac")
     assert isinstance(env, A1Env) and env.action_size == 24
     assert brax_envs.get_environment("rl2ac_a1").action_size == 12
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
@@ -157,9 +157,12 @@ def test_training_batch_shapes_no_nan_and_randomized_per_robot():
 
 def test_heading_command_by_hand_and_its_default():
 
-    assert not EnvConfig().heading_command and EnvConfig(command_mode="heading").heading_command
-    assert EnvConfig(terrain="rough", curriculum=True).heading_command  # "auto": on with the curriculum
-    assert not EnvConfig(terrain="rough", curriculum=True, command_mode="yaw_rate").heading_command
+    from envs.a1.config import CommandConfig, TerrainConfig
+
+    assert not EnvConfig().heading_command and EnvConfig(commands=CommandConfig(mode="heading")).heading_command
+    rough = TerrainConfig(kind="rough", curriculum=True)
+    assert EnvConfig(terrain=rough).heading_command  # "auto": on with the curriculum
+    assert not EnvConfig(terrain=rough, commands=CommandConfig(mode="yaw_rate")).heading_command
     env = A1Env(command_mode="heading")
     cmd = jnp.array([0.5, 0.1, 0.3])
     for heading, yaw, want in ((np.pi / 2, 0.0, np.pi / 4), (3.0, -3.0, 0.5 * (6.0 - 2 * np.pi)), (3.0, 0.0, 1.0)):
@@ -332,7 +335,7 @@ def test_env_reward_wiring_matches_terms_of_its_own_state():
 def single():
     """One RL2AC robot, no actuator randomization, 3-step episodes from step 0 (random_initial_step
     off: the time-outs below count the episode's steps from 0): its jitted reset and step."""
-    env = A1Env(controller="rl2ac", randomize_actuator=False, episode_length=3, random_initial_step=False)
+    env = A1Env(law="rl2ac", randomize_actuator=False, episode_length=3, random_initial_step=False)
     return env, jax.jit(env.reset), jax.jit(env.step)
 
 
@@ -381,11 +384,16 @@ def test_controller_state_resets_with_the_episode(single):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(controller="mpc"), "controller"),
+        (dict(law="mpc"), r"EnvConfig\.law='mpc'"),
         (dict(episode_length=0), "episode_length"),
-        (dict(command_x=(1.0, -1.0)), "command_x"),
+        (dict(command_x=(1.0, -1.0)), r"EnvConfig\.commands\.x=\(1\.0, -1\.0\)"),
+        (dict(commands=dict(x=(1.0, -1.0))), r"EnvConfig\.commands\.x="),
         (dict(obs_noise=-1.0), "obs_noise"),
-        (dict(command_mode="circle"), "command_mode"),
+        (dict(command_mode="circle"), r"EnvConfig\.commands\.mode='circle'"),
+        (dict(sim=dict(dt=0.0)), r"EnvConfig\.sim\.dt=0\.0: must be > 0"),
+        (dict(terrain=dict(kind="moon")), r"EnvConfig\.terrain\.kind='moon'"),
+        (dict(termination=dict(tilt=1.0)), r"unknown field termination\.tilt"),
+        (dict(sim=3), r"sim= takes a SimConfig or a dict"),
         (dict(no_such_field=1), "unknown config field"),
     ],
 )
@@ -393,3 +401,26 @@ def test_bad_config_is_a_one_line_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match) as err:
         A1Env(**kwargs)
     assert "\n" not in str(err.value)
+
+
+def test_config_groups_flat_names_and_the_deprecated_controller_keyword(capsys):
+    """EnvConfig's groups are set by dicts (some fields), by group objects (all of them) or by the
+    flat names of FLAT_NAMES; `controller=` still works, with a deprecation line."""
+    from envs.a1 import config as config_lib
+
+    base = config_lib.EnvConfig()
+    by_dict = config_lib.replace(base, sim=dict(dt=0.005, n_substeps=4), reward=dict(tracking_sigma=0.1))
+    by_flat = config_lib.replace(base, sim_dt=0.005, n_substeps=4, reward_tracking_sigma=0.1)
+    assert by_dict == by_flat
+    assert (by_dict.sim.dt, by_dict.sim.n_substeps, by_dict.sim.solver_iterations) == (0.005, 4, 3)
+    assert by_dict.reward.tracking_sigma == 0.1 and by_dict.reward.collision == base.reward.collision
+    whole = config_lib.replace(by_dict, sim=config_lib.SimConfig(solver_iterations=7))
+    assert whole.sim == config_lib.SimConfig(solver_iterations=7)  # the object replaces the group
+    # a range as text (old config.json), and a terrain kind by name
+    rough = config_lib.replace(base, terrain="mixed_stairs", stairs_command_x="0.3,1", curriculum=True)
+    assert rough.terrain.kind == "mixed_stairs" and rough.terrain.curriculum and rough.commands.stairs_x == (0.3, 1.0)
+    assert rough.heading_command  # "auto" follows the curriculum
+    assert config_lib.replace(base, controller="rl2ac").law == "rl2ac"
+    assert "controller= is deprecated; use law=" in capsys.readouterr().err
+    for flat, (group, field) in config_lib.FLAT_NAMES.items():  # every flat name reaches its field
+        assert hasattr(getattr(base, group), field), flat

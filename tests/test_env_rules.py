@@ -137,7 +137,7 @@ ALONE["nonfinite"][9] = np.nan
 def test_rule_sets(envs, rules_of):
     env, knee_env = envs["env"], envs["knee_env"]
     assert env.termination_rules() == DEFAULT_RULES  # no knee rule by default (legged_gym)
-    assert env.config.knee_height == 0.0
+    assert env.config.termination.knee_height == 0.0
     assert knee_env.termination_rules() == ALL_RULES
     r, rk, _ = rules_of(ALONE["height"])
     assert set(r) == set(DEFAULT_RULES) and set(rk) == set(ALL_RULES)  # the keys of termination()
@@ -150,8 +150,8 @@ def test_the_evaluation_counts_a_low_robot_as_up_and_a_robot_on_its_trunk_as_dow
     from eval import programs
 
     config = programs.eval_config("pd")
-    assert config.fall_height == programs.EVAL_FALL_HEIGHT == 0.0 and config.tilt_limit == envs["env"].config.tilt_limit
-    assert programs.eval_config("pd", fall_height=0.12).fall_height == 0.12
+    assert config.termination.fall_height == programs.EVAL_FALL_HEIGHT == 0.0 and config.termination.tilt_limit == envs["env"].config.termination.tilt_limit
+    assert programs.eval_config("pd", fall_height=0.12).termination.fall_height == 0.12
     eval_env = A1Env(config)
     assert eval_env.termination_rules() == tuple(r for r in DEFAULT_RULES if r != "height")
     for name, down_in_eval in (("height", False), ("tilt", True), ("trunk_contact", True)):
@@ -599,7 +599,7 @@ def test_random_initial_step_with_auto_reset_only(envs):
 
 
 def test_solver_iterations_reach_the_mjx_model():
-    """EnvConfig.solver_iterations / ls_iterations set the contact solve MJX runs (static fields)."""
+    """EnvConfig.sim.solver_iterations / ls_iterations set the contact solve MJX runs (static fields)."""
     env = A1Env(solver_iterations=3, ls_iterations=7, impratio=10.0)
     assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (3, 7)
     assert float(env.mjx_model.opt.impratio) == 10.0
@@ -613,24 +613,24 @@ def test_solver_iterations_reach_the_mjx_model():
 
 def test_sim_dt_sets_physics_law_and_policy_steps():
     """legged_gym's 5 ms x 4 training setting: MJX's timestep, the law's dt and env.dt follow."""
-    env = A1Env(controller="rl2ac", sim_dt=0.005, n_substeps=4)
+    env = A1Env(law="rl2ac", sim_dt=0.005, n_substeps=4)
     assert float(env.mjx_model.opt.timestep) == pytest.approx(0.005)
     assert float(env.ctrl_params.dt) == pytest.approx(0.005) and env.dt == pytest.approx(0.02)
-    default = A1Env(controller="integral")
+    default = A1Env(law="integral")
     assert float(default.mjx_model.opt.timestep) == pytest.approx(0.001)
     assert float(default.ctrl_params.dt) == pytest.approx(0.001)
     assert A1Env(sim_dt=0.005, n_substeps=2).dt == pytest.approx(0.01)
-    with pytest.raises(ValueError, match="sim_dt=0.0: must be > 0"):
+    with pytest.raises(ValueError, match=r"EnvConfig\.sim\.dt=0\.0: must be > 0"):
         A1Env(sim_dt=0.0)
-    with pytest.raises(ValueError, match=r"ctrl_params.dt=0.001 differs from EnvConfig.sim_dt=0.005"):
-        A1Env(controller="rl2ac", sim_dt=0.005, n_substeps=4, ctrl_params=A1Env(controller="rl2ac").ctrl_params)
+    with pytest.raises(ValueError, match=r"ctrl_params.dt=0.001 differs from EnvConfig.sim.dt=0.005"):
+        A1Env(law="rl2ac", sim_dt=0.005, n_substeps=4, ctrl_params=A1Env(law="rl2ac").ctrl_params)
 
 
 def test_command_ranges_from_the_command_line():
     """`--env-kwargs command_x -1,1` reaches EnvConfig as a (low, high) tuple; bad text says why."""
     env = A1Env(command_x="-0.7,0.9", command_yaw="-0.4 0.6")
-    assert env.config.command_x == (-0.7, 0.9) and env.config.command_yaw == (-0.4, 0.6)
-    with pytest.raises(ValueError, match="command_x='a,b' must be numbers"):
+    assert env.config.commands.x == (-0.7, 0.9) and env.config.commands.yaw == (-0.4, 0.6)
+    with pytest.raises(ValueError, match="commands.x='a,b' must be numbers"):
         A1Env(command_x="a,b")
     with pytest.raises(ValueError, match="low <= high"):
         A1Env(command_x="1,-1")

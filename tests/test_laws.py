@@ -48,11 +48,11 @@ def _run(name, z=None):
 
 
 def test_action_layout_and_state_come_from_the_law():
-    sizes = {name: A1Env(controller=name, **QUIET).action_size for name in laws.NAMES}
+    sizes = {name: A1Env(law=name, **QUIET).action_size for name in laws.NAMES}
     assert sizes == {"pd": 12, "rl2ac": 24, "rl2ac_ungated": 24, "integral": 24, "integral_now": 24, "dob": 24,
                      "dob_now": 24}
-    assert isinstance(A1Env(controller="integral", **QUIET).ctrl_params, integral.Params)
-    env = A1Env(controller="dob", **QUIET)
+    assert isinstance(A1Env(law="integral", **QUIET).ctrl_params, integral.Params)
+    env = A1Env(law="dob", **QUIET)
     np.testing.assert_allclose(np.asarray(env.ctrl_params.inertia), a1_model.nominal_inertia(env.mj_model))
     assert np.all((0.01 < env.ctrl_params.inertia) & (env.ctrl_params.inertia < 0.2))  # kg m^2, armature 0.01 + links
 
@@ -103,23 +103,23 @@ def test_integral_and_dob_compensate_a_standing_robot():
 
 
 def test_the_now_laws_fix_their_reference_and_take_the_envs_policy_step():
-    i_now, d_now = A1Env(controller="integral_now", **QUIET), A1Env(controller="dob_now", **QUIET)
+    i_now, d_now = A1Env(law="integral_now", **QUIET), A1Env(law="dob_now", **QUIET)
     assert (i_now.ctrl_params.error, d_now.ctrl_params.reference) == ("q_ref_now", "now")
-    plain = A1Env(controller="integral", **QUIET).ctrl_params
+    plain = A1Env(law="integral", **QUIET).ctrl_params
     assert plain.error == "q_ref" and plain.swing_leak == 0.0  # the q_r integral is held in swing
     assert i_now.ctrl_params.swing_leak == laws.INTEGRAL_NOW_SWING_LEAK > 0  # integral_now's decays
     assert laws.get("integral_now").make_params(30.0, 0.75, swing_leak=5.0).swing_leak == 5.0  # a setting wins
     assert i_now.ctrl_params.policy_dt == d_now.ctrl_params.policy_dt == pytest.approx(i_now.dt)
-    coarse = A1Env(controller="integral_now", sim_dt=0.005, n_substeps=4, **QUIET)
+    coarse = A1Env(law="integral_now", sim_dt=0.005, n_substeps=4, **QUIET)
     assert (coarse.ctrl_params.dt, coarse.ctrl_params.policy_dt) == (0.005, pytest.approx(0.02))
     with pytest.raises(ValueError, match=r"^ctrl_params.policy_dt=0.01 differs from the env's policy step"):
-        A1Env(controller="integral_now", ctrl_params=integral.Params(kp=30.0, policy_dt=0.01, error="q_ref_now"))
+        A1Env(law="integral_now", ctrl_params=integral.Params(kp=30.0, policy_dt=0.01, error="q_ref_now"))
 
 
-def test_bad_controller_choices_are_one_line_errors():
-    with pytest.raises(ValueError, match=r"controller.*must be one of \('pd', 'rl2ac'"):
-        A1Env(controller="pid")
-    with pytest.raises(ValueError, match=r"^ctrl_params is a rl2ac_jax.controller.Params; controller='dob' takes rl2ac_jax.dob.Params$"):
-        A1Env(controller="dob", ctrl_params=C.Params())
-    with pytest.raises(ValueError, match="unknown controller 'x'"):
+def test_bad_law_choices_are_one_line_errors():
+    with pytest.raises(ValueError, match=r"EnvConfig.law='pid': must be one of \('pd', 'rl2ac'"):
+        A1Env(law="pid")
+    with pytest.raises(ValueError, match=r"^ctrl_params is a rl2ac_jax.controller.Params; law='dob' takes rl2ac_jax.dob.Params$"):
+        A1Env(law="dob", ctrl_params=C.Params())
+    with pytest.raises(ValueError, match="unknown law 'x'"):
         laws.get("x")

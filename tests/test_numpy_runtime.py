@@ -257,7 +257,7 @@ COMMAND = (0.5, 0.0, 0.1)
 
 @pytest.fixture(scope="module")
 def mjx_env():
-    env = env_lib.A1Env(controller="rl2ac", obs_noise=0.0, auto_reset=False)
+    env = env_lib.A1Env(law="rl2ac", obs_noise=0.0, auto_reset=False)
     model = a1_model.add_payload(env.mjx_model, DIST.payload_mass, DIST.payload_offset)
     reset = jax.jit(lambda m, k: env.reset_with_model(m, k, DIST, command=jnp.asarray(COMMAND, jnp.float32)))
     return env, model, reset(model, jax.random.PRNGKey(3)), jax.jit(env.step_with_model)
@@ -270,9 +270,9 @@ def numpy_policy(npz):
 
 def _loop(policy, env, start):
     p = env.ctrl_params  # the env's own settings of its law
-    settings = dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0) if env.config.controller == "rl2ac" else {}
+    settings = dict(kappa=p.kappa, lambda0=p.lambda0, k0=p.k0) if env.config.law == "rl2ac" else {}
     return native_a1.Loop(policy, native_a1.numpy_disturbance(DIST), start, adapt=1.0, obs_noise=0.0, cfg=env.config,
-                          settings=settings, law=env.config.controller)
+                          settings=settings, law=env.config.law)
 
 
 def test_native_obs_matches_env_reset(mjx_env, numpy_policy):
@@ -354,7 +354,7 @@ def test_one_policy_step_of_the_dob_matches_mjx_env(numpy_policy):
     default until 2026-12-21) the same step saturated the observer (|d_hat| = d_max = 15 Nm), and
     MJX's and MuJoCo C's unconverged contact solves then parted by 0.14 rad/s (the laws agreed to
     2e-6 Nm on the native loop's inputs); at 30 iterations they agreed to 6e-5 rad/s."""
-    env = env_lib.A1Env(controller="dob_now", obs_noise=0.0, auto_reset=False)
+    env = env_lib.A1Env(law="dob_now", obs_noise=0.0, auto_reset=False)
     model = a1_model.add_payload(env.mjx_model, DIST.payload_mass, DIST.payload_offset)
     reset = jax.jit(lambda m, k: env.reset_with_model(m, k, DIST, command=jnp.asarray(COMMAND, jnp.float32)))
     loop, rec, new = _one_policy_step((env, model, reset(model, jax.random.PRNGKey(3)), jax.jit(env.step_with_model)),

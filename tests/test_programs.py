@@ -86,7 +86,7 @@ def test_program_key_has_law_axes_env_config_shapes_steps_and_record(env):
     a = programs.compiled(CONFIG, b, 3)
     no_batched_params = dataclasses.replace(b, axes=C.vmap_axes(b.params))
     assert programs.compiled(CONFIG, no_batched_params, 3) is not a
-    for config in (dataclasses.replace(CONFIG, controller="rl2ac_ungated"), dataclasses.replace(CONFIG, obs_noise=0.0)):
+    for config in (dataclasses.replace(CONFIG, law="rl2ac_ungated"), dataclasses.replace(CONFIG, obs_noise=0.0)):
         assert programs.key(config, b, 3) != programs.key(CONFIG, b, 3)
     bigger = dataclasses.replace(b, keys=jnp.zeros((4, 2), jnp.uint32), command=jnp.zeros((4, 3)))
     assert programs.key(CONFIG, bigger, 3) != programs.key(CONFIG, b, 3)

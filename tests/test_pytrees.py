@@ -40,7 +40,7 @@ def test_bad_values_still_raise_one_line_errors():
 def test_doubly_vmapped_env_reset():
     from envs.a1.env import A1Env
 
-    env = A1Env(controller="rl2ac")
+    env = A1Env(law="rl2ac")
     keys = jax.random.split(jax.random.PRNGKey(0), 6).reshape(2, 3, 2)  # [D, N, 2]
     state = jax.jit(jax.vmap(jax.vmap(env.reset)))(keys)
     assert state.info["ctrl_params"].gamma0.shape == (2, 3)

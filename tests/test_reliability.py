@@ -4,7 +4,7 @@ deliberate change of the source that passed every other test.
 - the body-frame rotation: obs["velocity"] is the velocimeter's reading for a yawed, pitched,
   moving robot;
 - stance gating and the adapt flag: a robot in the air and a lifted leg keep K̂ ≡ 0, stance legs
-  adapt, and RL2AC with adapt = 0 is bit-equal to controller="pd";
+  adapt, and RL2AC with adapt = 0 is bit-equal to law="pd";
 - the auto-reset keeps the disturbance, the fixed command and the controller settings, and draws
   the actuator factors again;
 - the sweeps: Original robots carry no disturbance, Baseline K̂ ≡ 0, Proposed K̂ ≠ 0;
@@ -117,7 +117,7 @@ def runs():
     per-robot kappa), from the same initial states with the same actions."""
     config = programs.eval_config()
     env = programs.env(config)
-    ar = A1Env(controller="pd", episode_length=EPISODE, random_initial_step=False, obs_noise=0.0,
+    ar = A1Env(law="pd", episode_length=EPISODE, random_initial_step=False, obs_noise=0.0,
                measured_torque_includes_external=True)
     model, axes = D.batch_model(env.mjx_model, DISTS)
     base = env.ctrl_params
@@ -392,7 +392,7 @@ def test_env_delivers_the_actuator_models_torque_by_hand():
     step's tau_meas is deliver(PD(Kp kp_factor, Kd kd_factor, a, q1, qd1), qd1, Table II strength
     x the disturbance's, the disturbance's friction and damping) at the first step's q1, qd1.
     Per-joint values, so swapping friction and damping (or dropping a factor) shows."""
-    env = A1Env(controller="pd", n_substeps=1, auto_reset=False, obs_noise=0.0, randomize_actuator=True)
+    env = A1Env(law="pd", n_substeps=1, auto_reset=False, obs_noise=0.0, randomize_actuator=True)
     ramp = lambda lo, hi: jnp.linspace(lo, hi, 12, dtype=jnp.float32)  # noqa: E731
     dist = D.none().replace(joint_friction=ramp(0.2, 1.0), joint_damping=ramp(0.6, 0.05), motor_strength=ramp(0.7, 0.95))
     step = jax.jit(env.step)

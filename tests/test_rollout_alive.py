@@ -17,7 +17,7 @@ QUIET = dict(randomize_actuator=False, obs_noise=0.0, init_joint_noise=0.0)
 
 
 def test_leaving_the_tile_is_not_a_fall_but_tipping_over_is():
-    env = A1Env(controller="rl2ac", terrain="rough", terrain_levels=1, auto_reset=False, episode_length=10**9, **QUIET)
+    env = A1Env(law="rl2ac", terrain="rough", terrain_levels=1, auto_reset=False, episode_length=10**9, **QUIET)
     venv = VmapEnv(env)
     state = jax.jit(venv.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
     qpos = state.pipeline_state.qpos  # [3, 19]; level 0 of "rough" is flat, so is the border

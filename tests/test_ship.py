@@ -106,6 +106,11 @@ def test_describe_reads_the_physics_preset_and_env_kwargs():
     assert "1000 Hz (20 x 1 ms" in ship.describe({})  # a config from before the preset existed
     assert "400 Hz (8 x 2.5 ms" in ship.describe({"env_kwargs": {"sim_dt": 0.0025, "n_substeps": 8}})
     assert "200 Hz (4 x 5 ms" in ship.describe({"physics": "legged_gym"})
+    # a run recorded with EnvConfig's groups: its env_config names the physics and the ground
+    nested = {"physics": "legged_gym", "env_config": {"sim": {"dt": 0.01, "n_substeps": 2, "solver_iterations": 7},
+                                                       "terrain": {"kind": "mixed_stairs"}}}
+    text = ship.describe(nested)
+    assert "100 Hz (2 x 10 ms" in text and "7 Newton iterations" in text and "terrain mixed_stairs" in text
 
 
 def test_a_truncated_metrics_line_costs_the_curve_only(run_dir, tmp_path, capsys):

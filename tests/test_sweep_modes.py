@@ -26,7 +26,7 @@ def caught(request):
 
     def spy(config, batch, steps, record=None):
         program = real(config, batch, steps, record)
-        law = config.controller
+        law = config.law
 
         def reset_spy(*args):
             state = program.reset(*args)

@@ -236,7 +236,7 @@ def test_stairs_tiles_sample_forward_commands_at_reset_and_resample(mixed):
     before = np.asarray(state.info["command"])
     assert in_stairs_range(before)[stairs].all() and not in_stairs_range(before)[~stairs].all()
     assert np.abs(before[~stairs, :2]).max() <= 1.0
-    state = state.replace(info={**state.info, "step": jnp.full((B,), env.config.command_resample_steps - 1, jnp.int32)})
+    state = state.replace(info={**state.info, "step": jnp.full((B,), env.config.commands.resample_steps - 1, jnp.int32)})
     after = np.asarray(step(state, jnp.zeros((B, 12))).info["command"])
     assert np.all(after[:, 0] != before[:, 0])  # resampled
     assert in_stairs_range(after)[stairs].all() and not in_stairs_range(after)[~stairs].all()
@@ -304,11 +304,11 @@ def test_curriculum_rule_by_hand():
     "kwargs, match",
     [
         (dict(terrain="moon"), "terrain"),
-        (dict(terrain="rough", terrain_scale=0.03), "terrain_scale"),
-        (dict(terrain="rough", terrain_levels=0), "terrain_levels"),
+        (dict(terrain="rough", terrain_scale=0.03), r"terrain\.scale=0\.03: must divide"),
+        (dict(terrain="rough", terrain_levels=0), r"terrain\.levels=0"),
         (dict(curriculum=True), "curriculum"),
-        (dict(terrain="rough", stairs_command_x=(0.3, 1.0)), "stairs_command_x.*stairs columns"),
-        (dict(terrain="mixed", stairs_command_y=(0.3, -0.3)), "stairs_command_y.*low <= high"),
+        (dict(terrain="rough", stairs_command_x=(0.3, 1.0)), r"commands\.stairs_x.*stairs columns"),
+        (dict(terrain="mixed", stairs_command_y=(0.3, -0.3)), r"commands\.stairs_y.*low <= high"),
     ],
 )
 def test_bad_terrain_config_is_a_one_line_value_error(kwargs, match):

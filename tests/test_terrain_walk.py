@@ -56,6 +56,11 @@ def test_training_physics_comes_from_the_checkpoints_config(tmp_path):
     (tmp_path / "config.json").write_text('{"env_config": {"sim_dt": 0.005}}')
     with pytest.raises(SystemExit, match="KeyError: 'n_substeps'"):
         tw.physics_overrides("training", str(tmp_path))
+    # a run recorded with EnvConfig's groups
+    (tmp_path / "config.json").write_text('{"env_config": {"law": "pd", "sim": {"dt": 0.01, "n_substeps": 2, '
+                                          '"solver_iterations": 4, "ls_iterations": 6}}}')
+    assert tw.physics_overrides("training", str(tmp_path)) == {
+        "sim_dt": 0.01, "n_substeps": 2, "solver_iterations": 4, "ls_iterations": 6}
     with pytest.raises(SystemExit, match="--physics must be 'sweep' or 'training'"):
         tw.physics_overrides("5ms", "checkpoints/rl2ac_a1")
 
@@ -97,6 +102,6 @@ def test_solver_iterations_override_either_physics():
 def test_the_evaluation_env_converges_the_contact_solve_on_terrain():
     from eval import programs
 
-    assert programs.eval_config("pd").solver_iterations == 3  # EnvConfig's, converged on the plane
-    assert programs.eval_config("pd", terrain="mixed").solver_iterations == programs.TERRAIN_SOLVER_ITERATIONS == 10
-    assert programs.eval_config("pd", terrain="mixed", solver_iterations=4).solver_iterations == 4
+    assert programs.eval_config("pd").sim.solver_iterations == 3  # EnvConfig's, converged on the plane
+    assert programs.eval_config("pd", terrain="mixed").sim.solver_iterations == programs.TERRAIN_SOLVER_ITERATIONS == 10
+    assert programs.eval_config("pd", terrain="mixed", solver_iterations=4).sim.solver_iterations == 4

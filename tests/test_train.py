@@ -328,13 +328,37 @@ def test_bad_config_values_raise(make, field):
 
 def test_physics_preset_builds_the_a1_env_at_legged_gyms_5_ms_and_env_kwargs_win():
     env = environment.make_env(TrainConfig())  # the default: legged_gym's 5 ms x 4, 5 iterations
-    assert (env.config.sim_dt, env.config.n_substeps, env.config.solver_iterations) == (0.005, 4, 5)
+    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.005, 4, 5)
     assert env.dt == pytest.approx(0.02)  # the policy still runs at 50 Hz
     env = environment.make_env(TrainConfig(env_kwargs={"n_substeps": 2, "sim_dt": 0.01}))
-    assert (env.config.sim_dt, env.config.n_substeps, env.config.solver_iterations) == (0.01, 2, 5)
+    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.01, 2, 5)
     env = environment.make_env(TrainConfig(physics="env"))
-    assert (env.config.sim_dt, env.config.n_substeps) == (0.001, 20)
+    assert (env.config.sim.dt, env.config.sim.n_substeps) == (0.001, 20)
     assert TrainConfig(env_name="fake").env_arguments() == {}  # presets are the A1 env's only
+
+
+def test_env_flags_follow_the_config_groups_and_the_shorthands_do_not_conflict_with_them():
+    """`--env.<group>.<field>` flags reach the built env's EnvConfig; --physics env and --terrain
+    refuse --env.* flags that say otherwise, in one line."""
+    config = cli.parse_args(["--env.sim.dt", "0.01", "--env.sim.n-substeps", "2", "--env.reward.tracking-sigma", "0.1",
+                             "--env.terrain.kind", "rough", "--env.terrain.curriculum", "--env.commands.x", "-0.5", "0.5",
+                             "--env.law", "pd"])
+    env_config = config.env_config()
+    assert (env_config.sim.dt, env_config.sim.n_substeps, env_config.sim.solver_iterations) == (0.01, 2, 5)
+    assert env_config.reward.tracking_sigma == 0.1 and env_config.commands.x == (-0.5, 0.5)
+    assert env_config.terrain.kind == "rough" and env_config.terrain.curriculum
+    assert config.env_arguments() == {"config": env_config}
+    # the shorthand --terrain sets the kind; the flat env_kwargs still reach their fields
+    short = TrainConfig(terrain="stairs", env_kwargs={"reward_tracking_sigma": 0.2}).env_config()
+    assert short.terrain.kind == "stairs" and short.reward.tracking_sigma == 0.2 and short.sim.dt == 0.005
+    for argv, match in ((["--physics", "env", "--env.sim.dt", "0.01"], "either --physics env or --env.sim"),
+                        (["--terrain", "rough", "--env.terrain.kind", "stairs"], "pass one of --terrain"),
+                        (["--env-name", "fake", "--env.sim.dt", "0.01"], "takes --env-kwargs"),
+                        (["--env.sim.dt", "-1"], r"EnvConfig\.sim\.dt=-1\.0: must be > 0"),
+                        (["--env-kwargs", "sim_dtt", "0.01"], "unknown config field 'sim_dtt'")):
+        with pytest.raises(ConfigError, match=match) as error:
+            cli.parse_args(argv)
+        assert "\n" not in str(error.value)
 
 
 def test_env_contract_is_checked():

@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal, Union
 
+from envs.a1 import config as env_config_lib
+from envs.a1.config import EnvConfig
 from rl2ac_jax.cenet import CENetConfig
 from rl2ac_jax.networks import ActorCriticConfig
 
@@ -88,6 +90,8 @@ TRAIN_PHYSICS = {
     "env": {},
 }
 A1_ENV_NAME = "rl2ac_a1"
+# The trainer's rl2ac_a1 env: EnvConfig with the "legged_gym" physics as its sim group.
+TRAIN_ENV = env_config_lib.replace(EnvConfig(), **TRAIN_PHYSICS["legged_gym"])
 
 COMMANDS_FILE = "commands.log"  # <output_dir>/: one line per run of a --resume chain (train.ship)
 
@@ -96,9 +100,17 @@ class TrainConfig:
     """One training run of the RL2AC policy (`python -m train`)."""
 
     env_name: str = "rl2ac_a1"  # a brax-registered env (`import envs` registers rl2ac_a1)
-    terrain: str = "flat"  # passed to the env as terrain=... (unless "flat")
-    env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # more env args
-    physics: Literal["legged_gym", "env"] = "legged_gym"  # TRAIN_PHYSICS preset (rl2ac_a1 only)
+    terrain: str = "flat"  # the ground's kind, as --env.terrain.kind (unless "flat")
+    # The rl2ac_a1 env's settings (envs/a1/config.py), one flag per field: --env.law, --env.sim.dt,
+    # --env.reward.tracking-sigma, --env.terrain.curriculum, --env.commands.stairs-x 0.3 1, ...
+    # Its sim group defaults to legged_gym's physics (TRAIN_PHYSICS, 5 ms x 4 substeps).
+    env: EnvConfig = TRAIN_ENV
+    # Keyword arguments of another registered env. For rl2ac_a1 the settings' flat names
+    # (envs/a1/config.py FLAT_NAMES, e.g. sim_dt 0.005) still work, deprecated: use --env.*.
+    env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)
+    # The sim group's preset: "legged_gym" (--env.sim's defaults) or "env" (the env's own 1 ms x 20
+    # substeps, 3 iterations; not together with --env.sim.* flags).
+    physics: Literal["legged_gym", "env"] = "legged_gym"
     wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
     episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)
     num_envs: int = 4096  # robots simulated in parallel
@@ -123,9 +135,9 @@ class TrainConfig:
     # start of training: compile, evals and checkpoint writes included), writing a checkpoint
     # (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
     time_limit_s: float = 0.0
-    ppo: PPOConfig = PPOConfig()
-    cenet: CENetConfig = CENetConfig()
-    networks: ActorCriticConfig = ActorCriticConfig()
+    ppo: PPOConfig = PPOConfig()  # PPO's settings (paper Sec. VI, rsl_rl's for the A1)
+    cenet: CENetConfig = CENetConfig()  # the CENet encoder (rl2ac_jax/cenet.py)
+    networks: ActorCriticConfig = ActorCriticConfig()  # the actor and the critic (rl2ac_jax/networks.py)
 
     def __post_init__(self):
         _check_positive(
@@ -152,6 +164,10 @@ class TrainConfig:
             raise ConfigError("config.env_name must not be empty")
         if self.physics not in TRAIN_PHYSICS:
             raise ConfigError(f"config.physics must be one of {', '.join(TRAIN_PHYSICS)}, got {self.physics!r}")
+        if self.env_name == A1_ENV_NAME:
+            self.env_config()  # a conflict of the shorthands with --env.* fails here, in one line
+        elif self.env != TRAIN_ENV:
+            raise ConfigError(f"config.env (--env.*) sets the rl2ac_a1 env; {self.env_name!r} takes --env-kwargs")
         if not self.output_dir:
             raise ConfigError("config.output_dir must not be empty")
         if self.init_from and self.resume:
@@ -164,10 +180,31 @@ class TrainConfig:
                 f"ppo.num_minibatches ({self.ppo.num_minibatches})"
             )
 
-    def env_arguments(self) -> dict[str, EnvKwargValue]:
-        """The env's keyword arguments: the physics preset (the A1 env only), then env_kwargs."""
-        preset = TRAIN_PHYSICS[self.physics] if self.env_name == A1_ENV_NAME else {}
-        return {**preset, **self.env_kwargs}
+    def env_config(self) -> EnvConfig:
+        """The rl2ac_a1 env's settings: `env`, with the physics and terrain shorthands and the
+        deprecated flat env_kwargs on top."""
+        config = self.env
+        if self.physics == "env":
+            if config.sim != TRAIN_ENV.sim:
+                raise ConfigError("config.physics='env' sets env.sim to the env's own (1 ms x 20); "
+                                  "pass either --physics env or --env.sim.* flags")
+            config = dataclasses.replace(config, sim=EnvConfig().sim)
+        if self.terrain != "flat":
+            if config.terrain.kind not in ("flat", self.terrain):
+                raise ConfigError(f"config.terrain={self.terrain!r} and env.terrain.kind={config.terrain.kind!r} "
+                                  "differ: pass one of --terrain and --env.terrain.kind")
+            config = env_config_lib.replace(config, terrain=dict(kind=self.terrain))
+        try:
+            return env_config_lib.replace(config, **self.env_kwargs) if self.env_kwargs else config.check()
+        except ValueError as e:
+            raise ConfigError(f"env {self.env_name!r}: {e}") from None
+
+    def env_arguments(self) -> dict:
+        """The registered env's keyword arguments: rl2ac_a1's config=env_config(); another env's
+        env_kwargs (and terrain= unless "flat")."""
+        if self.env_name == A1_ENV_NAME:
+            return {"config": self.env_config()}
+        return {**self.env_kwargs, **({"terrain": self.terrain} if self.terrain != "flat" else {})}
 
     @property
     def steps_per_iteration(self) -> int:

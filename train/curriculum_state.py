@@ -26,10 +26,10 @@ META_KEY = "curriculum"
 
 def grid_of(env: Any) -> Optional[dict]:
     """{"types": [...], "levels": L} of a batched env whose robots move over a terrain grid by
-    the curriculum (EnvConfig.curriculum), else None."""
+    the curriculum (EnvConfig.terrain.curriculum), else None."""
     base = getattr(env, "unwrapped", env)
     grid = getattr(base, "terrain", None)
-    if not getattr(getattr(base, "config", None), "curriculum", False) or not hasattr(grid, "types"):
+    if not getattr(getattr(getattr(base, "config", None), "terrain", None), "curriculum", False) or not hasattr(grid, "types"):
         return None
     return {"types": list(grid.types), "levels": int(grid.levels)}
 

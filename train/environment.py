@@ -23,18 +23,19 @@ import jax.numpy as jnp
 from brax import envs
 from brax.envs.wrappers import training as brax_training
 
-from train.config import ConfigError, TrainConfig
+from train.config import A1_ENV_NAME, ConfigError, TrainConfig
 
 # (unbatched env, config, PRNG key for per-slot randomization) -> batched env
 WrapFn = Callable[[envs.Env, TrainConfig, jax.Array], envs.Env]
 
 
 def make_env(config: TrainConfig) -> envs.Env:
-    """The registered env `config.env_name` with the physics preset and env_kwargs (and terrain=
-    unless "flat"): TrainConfig.env_arguments."""
+    """The registered env `config.env_name` with TrainConfig.env_arguments: rl2ac_a1's EnvConfig
+    (--env.*, the physics and terrain shorthands), another env's env_kwargs."""
     kwargs = config.env_arguments()
-    if config.terrain != "flat":
-        kwargs["terrain"] = config.terrain
+    if config.env_name == A1_ENV_NAME and config.env_kwargs:
+        print("train: --env-kwargs with rl2ac_a1's flat names is deprecated; use --env.<group>.<field> "
+              "(python -m train --help lists them)", file=sys.stderr)
     registry = getattr(envs, "_envs", {})  # brax's name -> class table
     if config.env_name not in registry:
         importlib.import_module("envs")  # registers the project's envs (rl2ac_a1)
@@ -67,7 +68,7 @@ def env_wrap(env: envs.Env, config: TrainConfig, key: jax.Array) -> envs.Env:
     if length != config.episode_length:
         raise ConfigError(
             f"the env's episode_length is {length} but config.episode_length is "
-            f"{config.episode_length}: pass --env-kwargs episode_length {config.episode_length}"
+            f"{config.episode_length}: pass --env.episode-length {config.episode_length}"
         )
     return EpisodeStatsWrapper(training_env(env, config.num_envs, key))
 

@@ -136,12 +136,19 @@ def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots:
 
 def describe(config: dict) -> str:
     """What was trained, from the run's TrainConfig record."""
-    # the physics preset (runs before it had none: "env"), then the run's env_kwargs
-    env = {**TRAIN_PHYSICS.get(config.get("physics", "env"), {}), **(config.get("env_kwargs") or {})}
-    dt, n = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20))
+    recorded = config.get("env_config") or {}
+    if "sim" in recorded:  # the env's EnvConfig, with its groups
+        sim = recorded["sim"]
+        dt, n, iterations = float(sim["dt"]), int(sim["n_substeps"]), sim["solver_iterations"]
+        terrain = recorded.get("terrain", {}).get("kind", "flat")
+    else:  # runs from before the groups: the physics preset (before it: "env"), then env_kwargs
+        env = {**TRAIN_PHYSICS.get(config.get("physics", "env"), {}), **(config.get("env_kwargs") or {})}
+        dt, n, iterations = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20)), env.get(
+            "solver_iterations", "default")
+        terrain = config.get("terrain", "flat")
     return (f"RL2AC policy (CENet + actor), PPO on {config.get('env_name', 'rl2ac_a1')}, "
-            f"terrain {config.get('terrain', 'flat')}, PD at {1 / dt:g} Hz ({n} x {dt * 1e3:g} ms physics "
-            f"steps per policy step, {env.get('solver_iterations', 'default')} Newton iterations)"
+            f"terrain {terrain}, PD at {1 / dt:g} Hz ({n} x {dt * 1e3:g} ms physics "
+            f"steps per policy step, {iterations} Newton iterations)"
             + (f", warm-started from {config['init_from']}" if config.get("init_from") else "")
             + "; the walk figures are measured at the sweeps' 1 ms x 20")
 

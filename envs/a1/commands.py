@@ -3,7 +3,7 @@ legged_gym's sampling): uniform in EnvConfig's ranges per episode, with stairs r
 grid's stairs columns, and legged_gym's heading mode, in which the yaw-rate command steers the
 robot to a sampled heading.
 
-EnvConfig.command_mode: "yaw_rate" samples (vx, vy, yaw rate) from the ranges;
+EnvConfig.commands.mode: "yaw_rate" samples (vx, vy, yaw rate) from the ranges;
 "heading" (legged_gym's heading_command) samples a target heading in [-pi, pi) instead of the
 yaw rate and sets the yaw-rate command every step to clip(0.5 wrap(heading - yaw)), so a robot
 turns to a heading and then walks straight. "auto" (default) is heading with the terrain
@@ -27,13 +27,13 @@ from envs.a1.config import HEADING_GAIN, EnvConfig
 def sample_command(config: EnvConfig, key: jax.Array, stairs: Optional[jax.Array] = None) -> jax.Array:
     """A command [3] uniform in the config's ranges; where `stairs` (bool [], the robot's tile is a
     stairs column) holds, vx and vy come from stairs_command_x / _y where those are given."""
-    lo = jnp.array([config.command_x[0], config.command_y[0], config.command_yaw[0]])
-    hi = jnp.array([config.command_x[1], config.command_y[1], config.command_yaw[1]])
-    if stairs is not None and (config.stairs_command_x or config.stairs_command_y):
-        x = config.stairs_command_x or config.command_x
-        y = config.stairs_command_y or config.command_y
-        lo = jnp.where(stairs, jnp.array([x[0], y[0], config.command_yaw[0]]), lo)
-        hi = jnp.where(stairs, jnp.array([x[1], y[1], config.command_yaw[1]]), hi)
+    lo = jnp.array([config.commands.x[0], config.commands.y[0], config.commands.yaw[0]])
+    hi = jnp.array([config.commands.x[1], config.commands.y[1], config.commands.yaw[1]])
+    if stairs is not None and (config.commands.stairs_x or config.commands.stairs_y):
+        x = config.commands.stairs_x or config.commands.x
+        y = config.commands.stairs_y or config.commands.y
+        lo = jnp.where(stairs, jnp.array([x[0], y[0], config.commands.yaw[0]]), lo)
+        hi = jnp.where(stairs, jnp.array([x[1], y[1], config.commands.yaw[1]]), hi)
     return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
 
 
@@ -49,5 +49,5 @@ def follow_heading(config: EnvConfig, command: jax.Array, heading: jax.Array, ya
     if not config.heading_command:
         return command
     error = jnp.arctan2(jnp.sin(heading - yaw), jnp.cos(heading - yaw))
-    lo, hi = config.command_yaw
+    lo, hi = config.commands.yaw
     return command.at[2].set(jnp.clip(HEADING_GAIN * error, lo, hi))

@@ -5,13 +5,13 @@
                                law.step (rl2ac_jax/laws.py) ─► actuator ─► mjx.step
 
 A brax `Env` for one robot (`jax.vmap` it, or use `VmapEnv`, envs/a1/wrappers.py), registered
-as "rl2ac_a1": `brax.envs.get_environment("rl2ac_a1", controller="rl2ac")`. Its settings are
+as "rl2ac_a1": `brax.envs.get_environment("rl2ac_a1", law="rl2ac")`. Its settings are
 `EnvConfig` (envs/a1/config.py), its velocity commands envs/a1/commands.py. `State.pipeline_state` is the
 `mjx.Data` (so `pipeline_state.qpos[2]` is the trunk height).
 
 Action layout (documented side input for q_ref):
-- controller "pd": action [12]; joint targets a = q_default + 0.25 * clip(action, +-10).
-- controller "rl2ac" (and every law that uses q_ref: "rl2ac_ungated", "integral", "dob"): action
+- law "pd": action [12]; joint targets a = q_default + 0.25 * clip(action, +-10).
+- law "rl2ac" (and every law that uses q_ref: "rl2ac_ungated", "integral", "dob"): action
   [24] = [policy action (12), q_r - q_default (12)], where q_r is the CENet's estimate of q_{t+1}
   (radians, relative to the default pose; rl2ac_jax.policy returns it).
 
@@ -19,7 +19,7 @@ Observations (Section V-A): envs/a1/observations.py (o_t, the history, the privi
 the CENet's targets). Episodes end on a fall (envs/a1/termination.py: trunk contact, tilt, the
 trunk too low, a knee too low, a diverged state) or at episode_length steps (truncated:
 `info["truncation"] = 1`, kept apart from a fall). The env resets itself on done, with a fresh
-command and fresh Table II actuator factors, keeping the robot's disturbance and controller
+command and fresh Table II actuator factors, keeping the robot's disturbance and law
 settings (EnvConfig.auto_reset=False turns this off for evaluation). With auto_reset (training)
 the first episode of each robot starts at a random step (legged_gym's init_at_random_ep_len), so
 resets and command resamples do not all fall on the same steps.
@@ -68,7 +68,9 @@ from envs.a1 import randomize
 from envs.a1 import rewards
 from envs.a1 import terrain as terrain_lib
 from envs.a1 import termination as termination_lib
-from envs.a1.config import COMMAND_MODES, HEADING_GAIN, EnvConfig, apply_overrides, default_config  # noqa: F401
+from envs.a1 import config as config_lib
+from envs.a1.config import (COMMAND_MODES, HEADING_GAIN, CommandConfig, EnvConfig, SimConfig,  # noqa: F401
+                             TerminationConfig, TerrainConfig, default_config)
 from envs.a1.wrappers import VmapEnv, training_env  # noqa: F401  (importable from here, as before)
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import dob as dob_lib
@@ -94,34 +96,34 @@ class A1Env(Env):
 
     def __init__(self, config: Optional[EnvConfig] = None, ctrl_params: Optional[ctrl_lib.Params] = None, **overrides):
         config = config or EnvConfig()
-        if overrides:
-            config = apply_overrides(config, overrides)
-        self.config = config
+        if overrides:  # keywords: fields, groups as dicts, or the flat names (envs/a1/config.py replace)
+            config = config_lib.replace(config, **overrides)
+        self.config = config.check()
         # Flat keeps the plane (4 sphere-plane contacts); a terrain puts its tile grid in an hfield.
-        self.ground = ground_lib.make(config.terrain, config.terrain_levels, config.terrain_tile_size,
-                                      config.terrain_scale, config.terrain_seed)
+        self.ground = ground_lib.make(config.terrain.kind, config.terrain.levels, config.terrain.tile_size,
+                                      config.terrain.scale, config.terrain.seed)
         self.terrain = self.ground.grid  # the terrain_lib.Grid (None on flat ground)
         self.mj_model = self.ground.mj_model()
         self.ids = a1_model.model_ids(self.mj_model)
-        self.mj_model.opt.timestep = config.sim_dt
-        self.mj_model.opt.iterations = config.solver_iterations
-        self.mj_model.opt.ls_iterations = config.ls_iterations
-        self.mj_model.opt.impratio = config.impratio
-        if not config.knee_collision:  # feet-only contacts, as before (ablation / benchmarks)
+        self.mj_model.opt.timestep = config.sim.dt
+        self.mj_model.opt.iterations = config.sim.solver_iterations
+        self.mj_model.opt.ls_iterations = config.sim.ls_iterations
+        self.mj_model.opt.impratio = config.sim.impratio
+        if not config.sim.knee_collision:  # feet-only contacts, as before (ablation / benchmarks)
             self.mj_model.geom_contype[self.ids.knee_geoms] = 0
             self.mj_model.geom_conaffinity[self.ids.knee_geoms] = 0
         self.mjx_model = a1_model.load_mjx_model(self.mj_model)
-        self.law = laws.get(config.controller)
+        self.law = laws.get(config.law)
         self.ctrl_params = ctrl_params or self.law.make_params(
             config.kp, config.kd, c.TORQUE_LIMIT, config.variant, **self._law_defaults()
         )
         if not isinstance(self.ctrl_params, self.law.params):
             raise ValueError(f"ctrl_params is a {type(self.ctrl_params).__module__}.{type(self.ctrl_params).__name__}; "
-                             f"controller={config.controller!r} takes {self.law.params.__module__}.{self.law.params.__name__}")
+                             f"law={config.law!r} takes {self.law.params.__module__}.{self.law.params.__name__}")
         law_dt = getattr(self.ctrl_params, "dt", None)
-        if isinstance(law_dt, (int, float)) and abs(law_dt - config.sim_dt) > 1e-12:
-            raise ValueError(f"ctrl_params.dt={law_dt!r} differs from EnvConfig.sim_dt={config.sim_dt!r}: "
-                             f"build the params with dt={config.sim_dt!r}")
+        if isinstance(law_dt, (int, float)) and abs(law_dt - config.sim.dt) > 1e-12:
+            raise ValueError(f"ctrl_params.dt={law_dt!r} differs from EnvConfig.sim.dt={config.sim.dt!r}: "
+                             f"build the params with dt={config.sim.dt!r}")
         law_policy_dt = getattr(self.ctrl_params, "policy_dt", None)
         if isinstance(law_policy_dt, (int, float)) and abs(law_policy_dt - self.dt) > 1e-12:
             raise ValueError(f"ctrl_params.policy_dt={law_policy_dt!r} differs from the env's policy step "
@@ -143,7 +145,7 @@ class A1Env(Env):
     def _law_defaults(self) -> dict:
         """The A1's settings of the alternative laws (the compensators experiment's grids tune them): DOB's nominal
         inertia J_n is the joint-space mass matrix diagonal at the home pose."""
-        step = {"dt": self.config.sim_dt} if "dt" in {f.name for f in dataclasses.fields(self.law.params)} else {}
+        step = {"dt": self.config.sim.dt} if "dt" in {f.name for f in dataclasses.fields(self.law.params)} else {}
         if self.law.params in (dob_lib.Params, integral_lib.Params):
             step["policy_dt"] = self.dt  # the ramp of the reference for now (rl2ac_jax/reference.py)
         if self.law.params is dob_lib.Params:
@@ -155,7 +157,7 @@ class A1Env(Env):
     # ---- sizes ----------------------------------------------------------------------------
     @property
     def dt(self) -> float:
-        return self.config.sim_dt * self.config.n_substeps
+        return self.config.sim.dt * self.config.sim.n_substeps
 
     @property
     def action_size(self) -> int:
@@ -217,7 +219,7 @@ class A1Env(Env):
         }
         if tile is None:
             cfg = self.config
-            top = cfg.curriculum_init_level if cfg.curriculum else None
+            top = cfg.terrain.curriculum_init_level if cfg.terrain.curriculum else None
             info["tile"] = self.ground.sample_tile(jax.random.fold_in(rng, 1), top)
         state = self._new_episode(model, rng, info)
         if self.config.auto_reset and self.config.random_initial_step:
@@ -314,7 +316,7 @@ class A1Env(Env):
         level, column) vx, vy from stairs_command_x / _y where given."""
         cfg = self.config
         stairs = None
-        if tile is not None and (cfg.stairs_command_x or cfg.stairs_command_y):
+        if tile is not None and (cfg.commands.stairs_x or cfg.commands.stairs_y):
             stairs = self.ground.stairs(tile)
         return commands.sample_command(cfg, key, stairs)
 
@@ -395,7 +397,7 @@ class A1Env(Env):
 
         rng, k_noise, k_cmd, k_reset = jax.random.split(info["rng"], 4)
         cmd = info["command"]
-        resample = (step_count % cfg.command_resample_steps == 0) & (info["fixed_command"] == 0)
+        resample = (step_count % cfg.commands.resample_steps == 0) & (info["fixed_command"] == 0)
         cmd = jnp.where(resample, self._sample_command(k_cmd, tile), cmd)
         heading = jnp.where(resample, self._sample_heading(k_cmd), info["heading"])
         cmd = jnp.where(info["fixed_command"] > 0, cmd, self._follow_heading(cmd, heading, a1_model.yaw(qpos[3:7])))
@@ -454,10 +456,10 @@ class A1Env(Env):
             data = mjx.step(model, data.replace(ctrl=tau))
             return (data, ctrl, tau + external), None
 
-        if cfg.remat_substeps:
+        if cfg.sim.remat_substeps:
             substep = jax.checkpoint(substep)
         carry = (data, info["ctrl"], info["tau_meas"])
-        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.n_substeps)
+        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.sim.n_substeps)
         return data, ctrl, tau_meas
 
     def reward_terms(self, data, info, raw, tau, feet, air_time, first_contact, height=None) -> dict:
@@ -504,7 +506,7 @@ class A1Env(Env):
         curriculum's next level); the finished transition's reward, done and flags are kept."""
         cfg = self.config
         keep, tile = info, info["tile"]
-        if cfg.curriculum:  # the next episode's level, from this one's walk (legged_gym)
+        if cfg.terrain.curriculum:  # the next episode's level, from this one's walk (legged_gym)
             k_reset, k_level = jax.random.split(k_reset)
             level = terrain_lib.curriculum_level(
                 tile[0], jnp.linalg.norm(from_spawn), out.info["command"][:2], k_level, tile_size=self.terrain.tile_size,

@@ -6,7 +6,7 @@ no tiles: every robot on tile (0, 0)); `Tiled` with a terrain grid's hfield (env
 the grid's numpy data and the pure-JAX sampling, tiles and curriculum). Both are built once per
 env, outside any trace; their methods are pure JAX.
 
-EnvConfig.terrain: "flat" keeps MuJoCo's plane. Any other kind builds one heightfield of legged_gym-
+EnvConfig.terrain.kind: "flat" keeps MuJoCo's plane. Any other kind builds one heightfield of legged_gym-
 style tiles (rows = difficulty levels, columns = types) for the whole batch; each robot is on one
 tile, `info["tile"]` = (level, column) int32 [2], chosen at reset (random, from [0,
 curriculum_init_level] with the curriculum, or passed as `tile=` to `reset_with` / `VmapEnv.reset`;
@@ -14,7 +14,7 @@ curriculum_init_level] with the curriculum, or passed as `tile=` to `reset_with`
 The robot spawns at its tile's centre. A robot whose base leaves its tile's square ends its episode
 as a truncation (done = 1, `info["truncation"] = 1`, `info["off_tile"] = 1`, not a fall) and is
 respawned at its tile's centre by the auto-reset (with auto_reset=False it walks on and the flag
-counts it). With EnvConfig.curriculum the level moves at each episode end by legged_gym's rule
+counts it). With EnvConfig.terrain.curriculum the level moves at each episode end by legged_gym's rule
 (`terrain.curriculum_level`). Metrics "off_tile" and "terrain_level" (legged_gym logs the mean
 level) are 0 on flat ground.
 """
@@ -34,7 +34,7 @@ from envs.a1 import terrain as terrain_lib
 
 
 def make(kind: str, levels: int, tile_size: float, scale: float, seed: int):
-    """The ground of EnvConfig.terrain `kind` ("flat" or a terrain_lib.KINDS grid)."""
+    """The ground of EnvConfig.terrain.kind `kind` ("flat" or a terrain_lib.KINDS grid)."""
     if kind == "flat":
         return Flat()
     return Tiled(terrain_lib.make_grid(kind, levels, tile_size, scale, seed))
@@ -66,7 +66,7 @@ class Flat:
         return qpos[2] - self.height(qpos[:2])
 
     def tile(self, type_name: str, level: int = -1) -> np.ndarray:
-        raise ValueError("EnvConfig.terrain='flat' has no tiles")
+        raise ValueError("EnvConfig.terrain.kind='flat' has no tiles")
 
     def sample_tile(self, key: jax.Array, max_level: Optional[int]) -> jax.Array:
         """Every robot stands on tile (0, 0)."""

@@ -28,17 +28,17 @@ legged_gym's `pyramid_sloped_terrain` / `pyramid_stairs_terrain`, edges at heigh
   simulation each is a roughness (amplitude, lattice spacing) plus a friction coefficient; none
   models compliance (sand), vegetation (lawn, shrubs) or loose stones. Difficulty is ignored.
 
-Terrain kinds (EnvConfig.terrain) name the columns: see KINDS. "flat" is not a kind here: the
+Terrain kinds (EnvConfig.terrain.kind) name the columns: see KINDS. "flat" is not a kind here: the
 flat env keeps MuJoCo's plane and never pays for hfield collisions.
 
 MJX notes (mujoco-mjx 3.17): the hfield replaces the plane geom "floor" (same name, contype 1,
 conaffinity 0), so the geoms that touch the plane touch it: the foot spheres and the knee spheres
-(EnvConfig.knee_collision), and `model.foot_contact` still matches foot vs floor. MJX collides a sphere with the prisms of a sub-grid around it (2 x 2 cells here: the
+(EnvConfig.sim.knee_collision), and `model.foot_contact` still matches foot vs floor. MJX collides a sphere with the prisms of a sub-grid around it (2 x 2 cells here: the
 foot's 0.04 m diameter is under one 0.05 m cell) and emits 4 contacts per foot (ncon = 16, not 4;
 duplicates carry dist = 1, no force). MJX has no margin on hfield pairs: the floor and feet keep
 margin 0. The calf between knee and foot and the thighs do not collide, so on stairs a shin can
 pass through a step's nosing instead of catching on it (legged_gym's A1 collides calves and
-thighs); the trunk's ground contact is the env's geometric check (EnvConfig.trunk_contact_height
+thighs); the trunk's ground contact is the env's geometric check (EnvConfig.termination.trunk_contact_height
 over the terrain under it), which ends the episode.
 
 Sampling (the critic's height scan, foot / knee / base heights): MJX has no ray cast against

@@ -17,7 +17,7 @@ its gradient is zero, so a fall enters the gradient only through the tilt and th
 before it (the differentiable part of "falling"); fall_cost makes the loss count it.
 
 Memory: with `remat` the policy step is a `jax.checkpoint` (its 20 substeps are recomputed in the
-backward pass) and so is each substep (EnvConfig.remat_substeps): the backward pass stores one
+backward pass) and so is each substep (EnvConfig.sim.remat_substeps): the backward pass stores one
 env state per policy step and one mjx.Data per substep of the step it is in, not every
 intermediate of every `mjx.step`. Contact makes long-horizon gradients unreliable (a foot
 touching down a millisecond earlier is a jump in the force, and over a longer horizon a jump in
@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.a1 import model as a1_model
-from envs.a1.env import A1Env, EnvConfig, VmapEnv
+from envs.a1.env import A1Env, EnvConfig, SimConfig, VmapEnv
 from eval import programs
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import policy as policy_lib
@@ -99,8 +99,8 @@ GRADIENT_SOLVER_ITERATIONS = 1
 def tuning_env(remat: bool = True, variant: str = "diagonal") -> A1Env:
     """The sweeps' env (RL2AC, no auto-reset, no time limit) with checkpointed substeps and the
     one-iteration contact solve that reverse mode can go through (built once per process)."""
-    return programs.env(EnvConfig(controller="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
-                                  remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS))
+    return programs.env(EnvConfig(law="rl2ac", variant=variant, auto_reset=False, episode_length=10**9,
+                                  sim=SimConfig(remat_substeps=remat, solver_iterations=GRADIENT_SOLVER_ITERATIONS)))
 
 
 def memo(kind: str, key: tuple, build):
