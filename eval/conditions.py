@@ -8,13 +8,13 @@ A grid point (`GridPoint`) is a disturbance's name and the point's coordinates i
 GridPoint("payload_10kg", (("kappa", 1.2), ("lambda0", 1.0), ("k0", 200.0), ("start", "fast")));
 `GridPoint.name` writes the condition name results.json carries ("payload_10kg|k1.2|l1.0|k0200.0|fast")
 and `GridPoint.of` reads the disturbance and the law back from one: the one place the names'
-format lives. `grid_points` spans a grid given as {axis: values}; a new axis is one more entry.
+format lives. A grid itself is a Condition's {axis: values} (eval/sweeps.py), spanned by
+eval/grid_axes.py, which names each point by its GridPoint.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from typing import Optional
 
 import numpy as np
@@ -193,12 +193,6 @@ class GridPoint:
             else:
                 coords.append(("tag", w))
         return cls(base, tuple(coords))
-
-
-def grid_points(base: str, axes: dict, prefix: tuple = ()) -> list[GridPoint]:
-    """Every point of the grid {axis: values} on the disturbance `base`, the first axis slowest
-    (itertools.product's order); `prefix` coordinates (e.g. (("law", "dob"),)) lead each point."""
-    return [GridPoint(base, tuple(prefix) + tuple(zip(axes, values))) for values in itertools.product(*axes.values())]
 
 
 def base_name(name: str) -> str:

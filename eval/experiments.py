@@ -16,8 +16,7 @@ from eval.conditions import (COMPENSATOR_DISTURBANCES, COMPENSATOR_MODES, DT, FA
                              GRID_LAMBDA0_LEAK, GRID_SIGMA, GRID_START, GRID_SWING_LEAK, GRID_TAU_I, INTEGRAL_LAWS,
                              LEAK_DISTURBANCES, LEG_TORQUE_ONSET, PAPER_SETTINGS, RF_TORQUE_HIP_MIRRORED,
                              ROBUST_SETTINGS, SLOW_COMMANDS, STAIRS, gamma0)
-from eval.grids import (_grid_key, _leak_key, _report_gains, _report_leakage, gain_sweep,  # noqa: F401
-                        leakage_sweep)
+from eval.grids import _report_gains, _report_leakage, gain_sweep, leakage_sweep  # noqa: F401
 from eval.paper import (_largest_climbed, _nominal, _report_heavy, _report_lateral, _report_leg,  # noqa: F401
                         _report_payload, _report_slow, _report_stairs, _report_terrains, heavy_load,
                         lateral_torque, leg_torque, payload_sweep, slow_motion, stairs_payload, terrains)

@@ -1,7 +1,9 @@
 """A sweep: conditions x modes x robots in one jitted rollout, and its statistics.
 
 A Condition is one disturbance (data, envs/a1/disturbance.py) with a command and the RL2AC
-settings (kappa, lambda0, k0) to use for it. Each condition runs some of the modes of Section VI:
+settings (kappa, lambda0, k0) to use for it; with a grid {axis: values} it runs at every point of
+the grid, each point a condition of its own (eval/grid_axes.py), and `grid_axes.grid_metrics`
+gives its metrics back with the grid's axes. Each condition runs some of the modes of Section VI:
 "original" (PD, no disturbance), "baseline" (PD, with the disturbance), "proposed" (RL2AC, with
 the disturbance), each over `num_robots` robots with randomized initial states (joint angles,
 heading) and Table II actuator factors. All robots of all groups go into one batch (split into
@@ -35,7 +37,7 @@ from tqdm.auto import tqdm
 
 from envs.a1 import disturbance as dist_lib
 from eval import batch as batch_lib
-from eval import metrics, programs
+from eval import grid_axes, metrics, programs
 from eval.batch import Row
 from rl2ac_jax import controller as ctrl_lib
 from rl2ac_jax import sharding
@@ -84,18 +86,25 @@ class Condition:
     # (grid kind, tile type, level) of envs/a1/terrain.py, e.g. ("stairs", "stairs_up", -1) for
     # Fig. 9's 0.15 m steps; None: flat ground. All conditions of one run share the grid kind.
     terrain: Optional[tuple[str, str, int]] = None
+    # {axis: values}, the first axis slowest: the condition runs at every point of the grid, each
+    # point named "NAME|<its coordinates>" (eval/grid_axes.py points). "start" sets Γ0 from the
+    # point's k0 (conditions.gamma0), "law" names the law the other axes set (default RL2AC), any
+    # other axis is a field of that law's settings, on top of `settings`. {}: one condition.
+    grid: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
 class Group:
     """The robots of one (condition, mode): metrics per robot and mean traces for the plots."""
 
-    condition: Condition
+    condition: Condition  # a grid's point: the point's own condition (its name, its settings)
     mode: str
     per_robot: dict  # name -> [R]
     mean_trace: dict  # name -> [T, ...] mean over robots
     sample: dict  # name -> [T, ...] of robot 0 (gait diagram, gains)
     path: np.ndarray  # [T, R, 2] in the start frame
+    grid_condition: Optional[Condition] = None  # the grid condition `condition` is a point of
+    grid_index: tuple = ()  # the point's place in that grid, one index per axis
 
 
 def mode_settings(cond: Condition, mode: str) -> dict:
@@ -108,10 +117,11 @@ def mode_settings(cond: Condition, mode: str) -> dict:
 
 
 def rows(conditions: Sequence[Condition], num_robots: int) -> tuple[list, list[Row]]:
-    """(groups [(condition, mode)], rows): num_robots Rows per group, group by group; row.robot is
-    the robot's index within its group (the same robot in every group)."""
+    """(groups [(condition, mode)], rows): num_robots Rows per group, group by group, a grid
+    condition's points (grid_axes.points) in its place; row.robot is the robot's index within its
+    group (the same robot in every group)."""
     groups, out = [], []
-    for cond in conditions:
+    for cond in (p for c in conditions for p, _ in grid_axes.points(c)):
         for mode in cond.modes:
             if mode not in MODES:
                 raise ValueError(f"condition {cond.name!r}: unknown mode {mode!r}; choose from {MODES}")
@@ -156,6 +166,8 @@ def run(
         raise ValueError(f"seconds={seconds}: must be > 0")
     kind = _terrain_kind(conditions)
     groups, rs = rows(conditions, num_robots)
+    # per group: the grid condition it is a point of (None: none) and its index there
+    where = [(c if c.grid else None, index) for c in conditions for p, index in grid_axes.points(c) for _ in p.modes]
     by_program = programs_of(groups, rs, variant, kind, env_overrides)  # each program's robots run in chunks
     dt = programs.env(next(iter(by_program))).dt  # an env the sweep builds anyway
     steps = int(round(seconds / dt))
@@ -168,7 +180,8 @@ def run(
     inverse = np.argsort(np.asarray(order))
     rec = jax.tree_util.tree_map(lambda x: x[:, inverse], rec)  # back to row order
     gidx = np.array([r.group for r in rs])
-    return [group(cond, mode, jax.tree_util.tree_map(lambda x: x[:, gidx == gi], rec), dt, warmup)
+    return [dataclasses.replace(group(cond, mode, jax.tree_util.tree_map(lambda x: x[:, gidx == gi], rec), dt, warmup),
+                                grid_condition=where[gi][0], grid_index=where[gi][1])
             for gi, (cond, mode) in enumerate(groups)]
 
 

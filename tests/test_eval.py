@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from eval import __main__ as cli
-from eval import experiments, io, metrics, sweeps
+from eval import experiments, grid_axes, io, metrics, sweeps
+from made_up_groups import made_up_groups
 
 # compensators: ~190 groups, minutes on 2 CPU cores; its report is tested on synthetic rows below
 SWEEPS = [n for n, e in experiments.REGISTRY.items() if e.run is None and n != "compensators"]
@@ -179,7 +180,9 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     from rl2ac_jax.controller import ROBUST_SETTINGS as ROBUST
 
     conds = experiments.compensators()
-    names = [c.name for c in conds]
+    points = [p for c in conds for p, _ in grid_axes.points(c)]
+    n_disturbances = 1 + len(experiments.COMPENSATOR_DISTURBANCES)  # the nominal robot runs the grids too
+    names = [c.name for c in points]
     assert len(names) == len(set(names))
     ki_tau = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
     leaks = {law: len(experiments.GRID_SWING_LEAK[law]) for law in experiments.INTEGRAL_LAWS}
@@ -187,8 +190,8 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     assert experiments.GRID_INERTIA_SCALE == (1.0, 0.0)  # the DOB with and without its stance damping
     per = 2 * len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) + ki_tau * sum(leaks.values()) + len(
         experiments.GRID_CUTOFF) * len(experiments.GRID_INERTIA_SCALE) + 1 + 1  # + default, robust
-    assert len(conds) == per * (1 + len(experiments.COMPENSATOR_DISTURBANCES))  # nominal runs the grids too
-    rows = _made_up_rows(conds, seed=0)
+    assert len(points) == per * n_disturbances
+    rows = _made_up_rows(points, seed=0)
     lines = experiments._report_compensators([], rows, tmp_path)
     text = "\n".join(lines)
     for name in experiments.COMPENSATOR_DISTURBANCES:
@@ -245,10 +248,12 @@ def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
     from rl2ac_jax import controller as ctrl
 
     conds = experiments.gain_sweep()
+    points = [p for c in conds for p, _ in grid_axes.points(c)]
     per = (len(experiments.GRID_KAPPA) * len(experiments.GRID_LAMBDA0) * len(experiments.GRID_K0)
            * len(experiments.GRID_START) + 1)
-    assert len(conds) == per * len(experiments.GAIN_DISTURBANCES)
-    assert len({c.name for c in conds}) == len(conds)
+    assert len(points) == per * len(experiments.GAIN_DISTURBANCES)
+    assert len(conds) == 2 * len(experiments.GAIN_DISTURBANCES)  # per disturbance: PD once, RL2AC's grid
+    assert len({c.name for c in points}) == len(points)
     groups, rows = sweeps.rows(conds, 1)
     prop = [r for r in rows if r.adapt]
     for r in prop:
@@ -256,8 +261,9 @@ def test_gain_sweep_grids_gamma0_and_its_report_picks_the_best_point(tmp_path):
     g0 = {(r.settings["k0"], r.settings["gamma0"]) for r in prop}
     for k0 in experiments.GRID_K0:
         assert (k0, 1.0) in g0 and (k0, experiments.FAST_START * k0) in g0, k0
-    out = _made_up_rows(conds, seed=1)
-    text = "\n".join(experiments._report_gains([], out, tmp_path))
+    groups = made_up_groups(conds, seed=1)
+    out = [sweeps.summary_row(g) for g in groups]
+    text = "\n".join(experiments._report_gains(groups, out, tmp_path))
     for name in experiments.GAIN_DISTURBANCES:
         mine = [r for r in out if r["mode"] == "proposed" and r["condition"].startswith(f"{name}|")]
         b = min(mine, key=lambda r: r["tracking_error"])["settings"]
@@ -276,22 +282,25 @@ def test_leakage_sweep_grids_sigma_and_its_report_picks_the_best_point(tmp_path)
     from rl2ac_jax import controller as ctrl
 
     conds = experiments.leakage_sweep()
+    points = [p for c in conds for p, _ in grid_axes.points(c)]
     per = (len(experiments.GRID_KAPPA_LEAK) * len(experiments.GRID_LAMBDA0_LEAK) * len(experiments.GRID_K0_LEAK)
            * len(experiments.GRID_SIGMA) + 1)
-    assert len(conds) == per * len(experiments.LEAK_DISTURBANCES) and "none" in experiments.LEAK_DISTURBANCES
-    assert len({c.name for c in conds}) == len(conds)
+    assert len(points) == per * len(experiments.LEAK_DISTURBANCES) and "none" in experiments.LEAK_DISTURBANCES
+    assert len({c.name for c in points}) == len(points)
     assert 0.0 in experiments.GRID_SIGMA and max(experiments.GRID_SIGMA) > 0
     groups, rows = sweeps.rows(conds, 1)
     prop = [r for r in rows if r.adapt]
     assert {float(r.settings["sigma"]) for r in prop} == set(experiments.GRID_SIGMA)
     for r in prop:
         ctrl.Params(**r.settings)  # raises on an invalid setting
-    out = _made_up_rows(conds, seed=2)
-    text = "\n".join(experiments._report_leakage([], out, tmp_path))
+    groups = made_up_groups(conds, seed=2)
+    out = [sweeps.summary_row(g) for g in groups]
+    text = "\n".join(experiments._report_leakage(groups, out, tmp_path))
     score = {}
     for r in out:
         if r["mode"] == "proposed":
-            score.setdefault(experiments._leak_key(r["settings"]), []).append(r["tracking_error"])
+            key = tuple(r["settings"][k] for k in ("kappa", "lambda0", "k0", "sigma"))
+            score.setdefault(key, []).append(r["tracking_error"])
     k = min(score, key=lambda k: np.mean(score[k]))
     assert f"the best-scoring setting (κ {k[0]:g}, λ0 {k[1]:g}, k0 {k[2]:g}, σ {k[3]:g})" in text
     for name in experiments.LEAK_DISTURBANCES:

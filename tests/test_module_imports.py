@@ -1,8 +1,8 @@
 """The eval/ and envs/ layers' structure: each module imports first in a fresh interpreter (no
 import circle hidden by the order of imports), eval/conditions.py depends on envs/ and rl2ac_jax/
 only, only the CLI and the video import the registry, condition names are read through their
-GridPoint (no text matching in eval/), a grid's new axis is one line, and the renamed CLI flags
-still take their old names with a warning."""
+GridPoint (no text matching in eval/), a grid's new axis is one line (its metrics with it:
+tests/test_grid_axes.py), and the renamed CLI flags still take their old names with a warning."""
 
 import ast
 import dataclasses
@@ -149,10 +149,10 @@ def test_no_condition_name_is_matched_as_text_in_eval():
 
 
 def test_grid_point_names_read_back_to_their_point():
-    from eval import compensators, conditions, grids
+    from eval import compensators, conditions, grid_axes, grids
 
     for conds in (grids.gain_sweep(), grids.leakage_sweep(), compensators.compensators()):
-        for c in conds:
+        for c in (p for c in conds for p, _ in grid_axes.points(c)):
             p = conditions.GridPoint.of(c.name)
             assert p.name == c.name and p.on(p.base).name == c.name
             assert p.base in {"nominal", "none"} | set(conditions.GAIN_DISTURBANCES) | set(
@@ -166,12 +166,15 @@ def test_grid_point_names_read_back_to_their_point():
 def test_a_new_grid_axis_is_one_line(monkeypatch):
     """leakage_sweep with one more axis (K̂'s bound): one entry in its grid's dict. Every point then
     sets it, the grid doubles, the names stay unique, and the PD rows are unchanged."""
-    from eval import grids
+    from eval import grid_axes, grids
     from rl2ac_jax import controller as ctrl
 
-    before = grids.leakage_sweep()
+    def points(conds):
+        return [p for c in conds for p, _ in grid_axes.points(c)]
+
+    before = points(grids.leakage_sweep())
     monkeypatch.setattr(grids, "LEAK_GRID", {**grids.LEAK_GRID, "k_hat_max": (30.0, 60.0)})  # the one line
-    after = grids.leakage_sweep()
+    after = points(grids.leakage_sweep())
     prop = [c for c in after if "proposed" in c.modes]
     assert len(prop) == 2 * sum("proposed" in c.modes for c in before)
     assert [c.name for c in after if "baseline" in c.modes] == [c.name for c in before if "baseline" in c.modes]

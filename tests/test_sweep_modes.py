@@ -5,12 +5,14 @@ program cache itself: tests/test_programs.py).
 CPU: 2 robots x 6 modes x 0.1 s with the untrained policy (four programs compile).
 """
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
 
 from envs.a1 import disturbance as D
-from eval import policies, programs, sweeps
+from eval import grid_axes, policies, programs, sweeps
 from rl2ac_jax import controller as C
 from rl2ac_jax import dob, integral
 
@@ -90,6 +92,50 @@ def test_each_law_ran_with_its_settings(swept):
     for law in ("integral", "dob", "rl2ac_ungated"):  # every robot (2, and the chunk's padding) carries the disturbance
         tau = np.asarray(finals[law].info["disturbance"].joint_torque)[:, :3]
         np.testing.assert_array_equal(tau, np.broadcast_to(np.asarray(cond.disturbance.joint_torque)[:3], tau.shape))
+
+
+def test_a_grid_condition_runs_its_points_and_gives_its_metrics_back_on_the_grid(swept, policy):
+    """swept's disturbance and settings on a κ × λ0 grid: one group per point in the grid's order
+    (κ slowest), each named by its point, knowing its place and run with its settings: its points
+    (0, 3) and (1.2, 3) are swept's no_composite and proposed (the same robots and settings in the
+    same program: their K̂ and tracking errors agree, to the float32 rounding a batch's other robots
+    move them by, and those of κ 0 and 1.2 do not). One more axis (σ) is one more entry: the metrics
+    gain its axis, at σ = 0 (the default) they are the 2-axis grid's, and the leak shrinks K̂.
+    8 robots a chunk: swept's RL2AC program."""
+    cond, ref, _, _ = swept
+    s = cond.settings  # the paper's leg_torque setting: κ 1.2, λ0 3, k0 20
+    grid = {"kappa": (0.0, s["kappa"]), "lambda0": (s["lambda0"], 1.0)}
+    gc = sweeps.Condition("lt", cond.disturbance, settings=dict(s), grid=grid, modes=("proposed",))
+    groups = sweeps.run([gc], policy, num_robots=2, seconds=0.1, warmup=0.02, progress=False)
+    assert [g.condition.name for g in groups] == ["lt|k0.0|l3.0", "lt|k0.0|l1.0", "lt|k1.2|l3.0", "lt|k1.2|l1.0"]
+    assert [g.grid_index for g in groups] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert all(g.grid_condition is gc and g.mode == "proposed" for g in groups)
+    assert [sweeps.summary_row(g)["settings"] for g in groups] == [
+        {**s, "kappa": k, "lambda0": lam} for k in grid["kappa"] for lam in grid["lambda0"]]
+    te, axes = grid_axes.grid_metrics(groups, "lt", "proposed", "tracking_error")
+    assert axes == grid and te.shape == (2, 2)
+    assert [te[g.grid_index] for g in groups] == [sweeps.summary_row(g)["tracking_error"] for g in groups]
+    by_mode = {g.mode: g for g in ref}
+
+    def k_hat(g):  # [T, 12] mean over robots
+        return np.asarray(g.mean_trace["k_hat"], np.float64)
+
+    for g, mode in ((groups[0], "no_composite"), (groups[2], "proposed")):
+        np.testing.assert_allclose(k_hat(g), k_hat(by_mode[mode]), rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(g.per_robot["tracking_error"], by_mode[mode].per_robot["tracking_error"], rtol=1e-5)
+    gap = np.abs(k_hat(groups[0]) - k_hat(groups[2])).max()
+    assert gap > 100 * np.abs(k_hat(groups[0]) - k_hat(by_mode["no_composite"])).max(), gap
+    gc3 = dataclasses.replace(gc, grid={**grid, "sigma": (0.0, 1.0)})  # the one line
+    groups3 = sweeps.run([gc3], policy, num_robots=2, seconds=0.1, warmup=0.02, max_batch=8, progress=False)
+    te3, axes3 = grid_axes.grid_metrics(groups3, "lt", "proposed", "tracking_error")
+    assert list(axes3) == ["kappa", "lambda0", "sigma"] and te3.shape == (2, 2, 2)
+    assert {g.grid_index: sweeps.mode_settings(g.condition, g.mode)["sigma"] for g in groups3} == {
+        (i, j, k): sigma for i in (0, 1) for j in (0, 1) for k, sigma in enumerate((0.0, 1.0))}
+    np.testing.assert_allclose(te3[..., 0], te, rtol=1e-5)
+    cells3, _ = grid_axes.grid_groups(groups3, "lt", "proposed")
+    for (i, j), g in np.ndenumerate(grid_axes.grid_groups(groups, "lt", "proposed")[0]):
+        np.testing.assert_allclose(k_hat(cells3[i, j, 0]), k_hat(g), rtol=1e-4, atol=1e-4)
+        assert np.abs(k_hat(cells3[i, j, 1])).sum() < np.abs(k_hat(g)).sum()  # σ > 0 leaks K̂ toward 0
 
 
 def test_unknown_mode_is_a_one_line_error():
@@ -301,12 +347,15 @@ def test_keep_modes_runs_one_laws_grid_and_bad_choices_are_one_line_errors(capsy
     from eval import __main__ as cli
     from eval import experiments
 
-    kept = experiments.keep_modes(experiments.compensators(), ["integral_now"])
+    def points(conds):  # a grid condition's points (eval/grid_axes.py)
+        return [p for c in conds for p, _ in grid_axes.points(c)]
+
+    kept = points(experiments.keep_modes(experiments.compensators(), ["integral_now"]))
     assert {m for c in kept for m in c.modes} == {"integral_now"}
     grid = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I) * len(experiments.GRID_SWING_LEAK["integral_now"])
     assert len(kept) == (grid + 1) * (1 + len(experiments.COMPENSATOR_DISTURBANCES))
     assert all(c.law_settings.get("integral_now") for c in kept if "|" in c.name)
-    both = experiments.keep_modes(experiments.compensators(), ["baseline", "integral_now"])
+    both = points(experiments.keep_modes(experiments.compensators(), ["baseline", "integral_now"]))
     assert [c.modes for c in both if "|" not in c.name][0] == ("baseline", "integral_now")
     for argv, want in ((["--keep-modes", "pid"], "error: --keep-modes: unknown mode 'pid'"),
                        (["--keep-modes", "dob_now"], "error: --keep-modes 'dob_now': heavy_load runs none of them")):
