@@ -1,9 +1,13 @@
 """The compensators experiment: every 1 kHz law (RL2AC, its ablations, the integral law, the DOB)
 on the same robots and seeds under the paper's disturbances, each law at its default and on its grid.
 
-Each condition is one GridPoint (eval/conditions.py): the disturbance, the law's word ("rl2ac",
-"integral", "integral_now", "dob") and the law's coordinates; the report reads a row's
-disturbance and law from its point, never from its name's text.
+Each condition, or each point of a condition's grid (the integral laws' Ki x tau_i,max,
+eval/grid_axes.py), is one GridPoint (eval/conditions.py): the disturbance, the law's word
+("rl2ac", "integral", "integral_now", "dob") and the law's coordinates; the report reads a row's
+disturbance and law from its point, never from its name's text. RL2AC's grid (Γ0 = 1 with
+k0 = 20, and a fast start with a larger k0, at each κ × λ0) and the DOB's (J_n x 1 leaves its
+coordinate out) are not products of one value per coordinate, so their points are conditions of
+their own.
 """
 
 from __future__ import annotations
@@ -44,12 +48,10 @@ def compensators():
             conds.append(Condition(point("rl2ac", ("kappa", kappa), ("lambda0", lam), ("start", "fast")), d,
                                    command=command, settings=dict(kappa=kappa, lambda0=lam, **FAST_START_19KG),
                                    modes=("proposed",)))
-        for law in INTEGRAL_LAWS:
-            for ki, tmax, mu in itertools.product(GRID_KI, GRID_TAU_I, GRID_SWING_LEAK[law]):
-                leak = {"swing_leak": mu} if len(GRID_SWING_LEAK[law]) > 1 else {}
-                conds.append(Condition(point(law, ("ki", ki), ("tau_i_max", tmax), *leak.items()), d,
-                                       command=command, law_settings={law: dict(ki=ki, tau_i_max=tmax, **leak)},
-                                       modes=(law,)))
+        for law in INTEGRAL_LAWS:  # Ki x tau_i,max (x the swing leak where it has more than one value)
+            leak = {"swing_leak": GRID_SWING_LEAK[law]} if len(GRID_SWING_LEAK[law]) > 1 else {}
+            conds.append(Condition(name, d, command=command, modes=(law,),
+                                   grid={"law": (law,), "ki": GRID_KI, "tau_i_max": GRID_TAU_I, **leak}))
         for wc, js in itertools.product(GRID_CUTOFF, GRID_INERTIA_SCALE):
             scale = {"inertia_scale": js} if js != 1.0 else {}  # J_n x 1: the classical observer
             conds.append(Condition(point("dob", ("cutoff", wc), *scale.items()), d, command=command,

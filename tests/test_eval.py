@@ -180,8 +180,9 @@ def test_compensators_report_picks_each_laws_best_grid_point(tmp_path):
     from rl2ac_jax.controller import ROBUST_SETTINGS as ROBUST
 
     conds = experiments.compensators()
-    points = [p for c in conds for p, _ in grid_axes.points(c)]
+    points = [p for c in conds for p, _ in grid_axes.points(c)]  # the integral laws' grids: one condition each
     n_disturbances = 1 + len(experiments.COMPENSATOR_DISTURBANCES)  # the nominal robot runs the grids too
+    assert sum(bool(c.grid) for c in conds) == len(experiments.INTEGRAL_LAWS) * n_disturbances
     names = [c.name for c in points]
     assert len(names) == len(set(names))
     ki_tau = len(experiments.GRID_KI) * len(experiments.GRID_TAU_I)
