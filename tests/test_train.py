@@ -326,12 +326,14 @@ def test_bad_config_values_raise(make, field):
     assert isinstance(error.value, ConfigError)
 
 
-def test_physics_preset_builds_the_a1_env_at_legged_gyms_5_ms_and_env_kwargs_win():
+def test_physics_preset_builds_the_a1_env_at_legged_gyms_5_ms_and_env_kwargs_win(capsys):
     env = environment.make_env(TrainConfig())  # the default: legged_gym's 5 ms x 4, 5 iterations
     assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.005, 4, 5)
     assert env.dt == pytest.approx(0.02)  # the policy still runs at 50 Hz
+    assert "deprecated" not in capsys.readouterr().err
     env = environment.make_env(TrainConfig(env_kwargs={"n_substeps": 2, "sim_dt": 0.01}))
     assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.01, 2, 5)
+    assert "--env-kwargs with rl2ac_a1's flat names is deprecated; use --env.<group>.<field>" in capsys.readouterr().err
     env = environment.make_env(TrainConfig(physics="env"))
     assert (env.config.sim.dt, env.config.sim.n_substeps) == (0.001, 20)
     assert TrainConfig(env_name="fake").env_arguments() == {}  # presets are the A1 env's only
