@@ -178,8 +178,8 @@ class NativeA1:
         """The env's termination rules on flat ground (A1Env.termination)."""
         cfg, d, ids = self.cfg, self.data, self.ids
         qpos = d.qpos
-        rules = {"height": qpos[2] < cfg.termination.fall_height,
-                 "tilt": rt.projected_gravity(qpos[3:7])[2] > -np.cos(cfg.termination.tilt_limit)}
+        rules = {"height": qpos[2] < cfg.termination.fall_height} if cfg.termination.fall_height > 0 else {}
+        rules["tilt"] = rt.projected_gravity(qpos[3:7])[2] > -np.cos(cfg.termination.tilt_limit)
         if cfg.termination.trunk_contact:
             rot = d.xmat[ids.trunk_body].reshape(3, 3)
             corners = d.xpos[ids.trunk_body] + self._local_corners @ rot.T

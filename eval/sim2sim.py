@@ -66,10 +66,12 @@ MODES = ("original", "baseline", "proposed") + tuple(law for law in LAWS if law 
 def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[str]] = None, seconds: float = 10.0,
         num_robots: int = 1, seed: int = 0, command=(0.5, 0.0, 0.0), settings: Optional[dict] = None,
         variant: str = "diagonal", obs_noise: Optional[float] = None, push_force=None, start: str = "native",
-        viewer=None, label: str = "", law_settings: Optional[dict] = None) -> dict:
+        viewer=None, label: str = "", law_settings: Optional[dict] = None,
+        fall_height: Optional[float] = None) -> dict:
     """Every mode x robot for one disturbance; returns {"rows": sweep summary rows, "settings": ...}.
-    settings: RL2AC's (proposed); law_settings: the other laws' (their Params fields)."""
-    from eval import sweeps
+    settings: RL2AC's (proposed); law_settings: the other laws' (their Params fields); fall_height:
+    None the evaluation's fall rule (eval/programs.py EVAL_FALL_HEIGHT, as `python -m eval`)."""
+    from eval import programs, sweeps
     from eval.rollout import Record
 
     if disturbance not in DISTURBANCES:
@@ -85,7 +87,8 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         raise ValueError(f"unknown mode {bad[0]!r}; choose from {', '.join(MODES)}")
     law_settings = dict(law_settings or {})
     per_mode = _per_mode_settings(law_settings, [mo for mo in modes if mo in LAWS])
-    cfg = env_lib.EnvConfig(law="rl2ac", variant=variant, auto_reset=False)
+    # the sweeps' evaluation env: no auto-reset, the evaluation's fall rule
+    cfg = programs.eval_config("rl2ac", variant, **({} if fall_height is None else {"fall_height": fall_height}))
     starts = _starts(start, num_robots, seed, command, cfg)
     cond = sweeps.Condition(disturbance, dist, command=tuple(float(x) for x in command), settings=settings, modes=modes)
     warmup = min(1.0, seconds / 4)
@@ -113,6 +116,7 @@ def run(policy: rt.Policy, disturbance: str = "none", modes: Optional[Sequence[s
         "simulator": f"MuJoCo C {mujoco.__version__}, mj_step at {cfg.sim.dt * 1e3:g} ms, flat ground",
         "policy": label, "disturbance": disturbance, "push_force": None if push_force is None else list(push_force),
         "seconds": seconds, "num_robots": num_robots, "seed": seed, "variant": variant, "start": start,
+        "fall_height": cfg.termination.fall_height,
         "law_settings": law_settings,
         "obs_noise": cfg.obs_noise if obs_noise is None else obs_noise, "randomize_actuator": cfg.randomize_actuator,
         "wall_s": round(sum(t["wall_s"] for t in timings), 3), "real_time_factor": mean("real_time_factor"),
@@ -173,6 +177,9 @@ class Args:
     """A constant world-frame force on the trunk (N), added to the disturbance."""
     start: str = "native"
     """native (numpy draws, the env's distributions) or mjx (the MJX env's reset, needs jax)."""
+    fall_height: Optional[float] = None
+    """m: also count a robot as fallen when its trunk origin sinks below this (the training env's
+    rule, 0.12); default the evaluation's rule, as `python -m eval` (trunk contact or tilt)."""
     viewer: bool = False
     """Watch in mujoco.viewer (needs a display)."""
     out: Optional[str] = None
@@ -236,6 +243,8 @@ def main(argv=None) -> int:
         return _error(f"--seconds must be > 0 (got {args.seconds})")
     if args.num_robots < 1:
         return _error(f"--num-robots must be >= 1 (got {args.num_robots})")
+    if args.fall_height is not None and not args.fall_height >= 0:
+        return _error(f"--fall-height must be >= 0 m (got {args.fall_height}); 0.12 is the training env's rule")
     if args.variant not in rt.VARIANTS:
         return _error(f"--variant must be one of {rt.VARIANTS} (got {args.variant!r})")
     if args.viewer and not has_display():
@@ -262,7 +271,7 @@ def main(argv=None) -> int:
     try:
         payload = run(policy, args.disturbance, modes, args.seconds, args.num_robots, args.seed, args.command,
                       settings, args.variant, args.obs_noise, args.push_force, args.start, viewer, label,
-                      law_settings=law_settings)
+                      law_settings=law_settings, fall_height=args.fall_height)
     except ValueError as e:
         return _error(str(e).splitlines()[0])
     from eval import io, tables

@@ -404,8 +404,28 @@ def test_history_is_newest_first():
     np.testing.assert_array_equal(h.newest, o[2])
 
 
+def test_native_fall_rules_are_the_envs_and_sim2sim_takes_the_evaluations():
+    """MuJoCo C's fall rules are the env's for the same EnvConfig (termination.rule_names); a trunk
+    origin at 0.10 m is down under the training rule (0.12 m) and not under the evaluation's."""
+    from envs.a1 import termination
+    from eval import native_a1, programs
+
+    nodist = native_a1.numpy_disturbance(D.none())
+    for config in (programs.eval_config("rl2ac"), programs.eval_config("rl2ac", fall_height=0.12)):
+        sim = native_a1.NativeA1(nodist, config)
+        mujoco.mj_resetDataKeyframe(sim.model, sim.data, 0)
+        sim.data.qpos[2] = 0.10
+        mujoco.mj_forward(sim.model, sim.data)
+        rules = sim.fall_rules()
+        assert tuple(rules) == termination.rule_names(config)
+        assert rules.get("height", False) == (config.termination.fall_height > 0)
+    assert programs.eval_config("rl2ac").termination.fall_height == programs.EVAL_FALL_HEIGHT == 0.0
+
+
 def test_sim2sim_run_untrained_is_finite(numpy_policy, tmp_path, capsys):
     payload = sim2sim.run(numpy_policy, "heavy_load", seconds=0.2, label="test")
+    assert payload["settings"]["fall_height"] == 0.0  # the evaluation's rule, as python -m eval
+    assert sim2sim.run(numpy_policy, "heavy_load", seconds=0.04, fall_height=0.12)["settings"]["fall_height"] == 0.12
     rows = payload["rows"]
     assert [r["mode"] for r in rows] == ["baseline", "proposed"]
     for r in rows:
