@@ -15,8 +15,9 @@
 # builds in 1.7 s since 2026-12-21, benchmarks/sweep_setup.py): expect the long ones to be shorter now.
 #
 # EXPERIMENT@a,b,c runs only those conditions (`--only a,b,c`), into OUT_DIR/only_a_b_c/ so that
-# two parts of one experiment (e.g. compensators@nominal,payload_19kg,payload_10kg and
-# compensators@rf_torque,rf_torque_hip_mirrored,dumbbell_3kg_right,sim_to_real_0.2) keep both.
+# parts of one experiment keep each other's results; `python -m eval.merge OUT_DIR/only_*/NAME --out DIR`
+# joins them into one. compensators one disturbance at a time on one H200 (2026-12-24, 256 robots,
+# 79 rows): 130-136 s each with its programs in the compilation cache, more than 245 s for the first.
 #
 # Default list: heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
 # compensators gain_sweep (the flat-ground ones), 90 s each unless NAME:LIMIT says otherwise.

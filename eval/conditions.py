@@ -26,7 +26,8 @@ from rl2ac_jax.controller import PAPER_SETTINGS, ROBUST_SETTINGS  # noqa: F401  
 DT = 0.02  # s: the policy step (50 Hz) of every experiment's traces and plots
 FORWARD = (0.5, 0.0, 0.0)  # the paper's command [0.5, 0, 0] m/s
 
-# The RF torque with its hip part mirrored (+10.3 Nm), the one leg torque a policy walks under here.
+# The RF torque with its hip part mirrored (+10.3 Nm): the 12.3M policy walks under it and falls under
+# the torque as written; the paper-scale policy the other way round (RESULTS.md, leg_torque).
 RF_TORQUE_HIP_MIRRORED = (-disturbance_lib.RF_LEG_TORQUE[0],) + tuple(disturbance_lib.RF_LEG_TORQUE[1:])
 LEG_TORQUE_ONSET = 1.0  # s: leg_torque's "rf_torque_from_1s"
 
@@ -35,9 +36,9 @@ LEG_TORQUE_ONSET = 1.0  # s: leg_torque's "rf_torque_from_1s"
 DISTURBANCES = {
     "none": (disturbance_lib.none(), "heavy_load"),
     "payload_19kg": (disturbance_lib.payload(19.0), "heavy_load"),  # Fig. 6-8
-    "payload_10kg": (disturbance_lib.payload(10.0), "heavy_load"),  # the shipped policy's margin (Fig. 10)
+    "payload_10kg": (disturbance_lib.payload(10.0), "heavy_load"),  # within the policy's margin (Fig. 10)
     "rf_torque": (disturbance_lib.leg_torque("FR"), "leg_torque"),  # Fig. 11-14
-    # the one leg torque a policy can walk under here (leg_torque's "rf_torque_hip_mirrored")
+    # leg_torque's "rf_torque_hip_mirrored": the torque with its hip part mirrored
     "rf_torque_hip_mirrored": (disturbance_lib.leg_torque("FR", RF_TORQUE_HIP_MIRRORED), "leg_torque"),
     # "a 3 kg dumbbell on the right side of the shelf about 0.3 m away from its base origin" (Fig. 15-18)
     "dumbbell_3kg_right": (disturbance_lib.payload(3.0, (0.0, -0.3, 0.0)), "lateral_torque"),

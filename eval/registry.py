@@ -1,5 +1,6 @@
 """The registry `python -m eval` runs: every experiment by name, its conditions and report or its
-own runner. It imports every experiment; only eval/__main__.py and eval/video.py import it.
+own runner. It imports every experiment; only the CLIs (eval/__main__.py, eval/merge.py) and eval/video.py
+import it.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ REGISTRY: dict[str, Experiment] = {
                    run=_mechanism, default_seconds=6.0,
                    paper="qualitative: normalized Kp(a - q) approximates normalized J^T F in stance (Fig. 3)"),
         Experiment("compensators", "every 1 kHz law (RL2AC, its ablations, integral, DOB) under five disturbances, "
-                   "each tuned on a grid", compensators_lib.compensators, compensators_lib._report_compensators, "not in the paper"),
+                   "each tuned on a grid", compensators_lib.compensators, compensators_lib._report_compensators, "not in the paper",
+                   rows_report=True),
         Experiment("gain_sweep", "κ x λ0 x k0 grid under three disturbances (sensitivity, robust default)",
                    grids.gain_sweep, grids._report_gains, "not in the paper"),
         Experiment("leakage_sweep", "κ x λ0 x k0 x leakage σ grid over 10 s, undisturbed and under three disturbances "

@@ -27,6 +27,7 @@ class Experiment:
     default_seconds: float = 10.0
     run: Optional[Callable] = None  # a custom runner (args) -> dict, for non-sweep experiments
     terrain: bool = False  # on terrain: runs the rough-terrain policy by default (eval.policies)
+    rows_report: bool = False  # its report reads only the rows (groups may be None): eval.merge redraws it
 
 
 
@@ -111,8 +112,17 @@ def run_experiment(exp: Experiment, policy, policy_label: str, args) -> dict:
     payload = {"experiment": exp.name, "rows": rows, "settings": settings}
     io.write_json(out / "results.json", payload)  # before the report: a report's error loses no rollout
     extra = exp.report(groups, rows, out) or []
-    md = [f"# {exp.name}: {exp.description}", "", f"Policy: {policy_label}. {args.num_robots} robots per row, "
-          f"{seconds:g} s each, seed {args.seed}, on {io.device_label(settings['device'])}." + (f" RL2AC settings {args.rl2ac_settings} (--rl2ac-settings), "
-          "not the paper's." if getattr(args, "rl2ac_settings", None) else ""), "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + extra
-    io.write_text(out / "table.md", "\n".join(md) + "\n")
+    io.write_text(out / "table.md", table_md(exp, rows, settings, extra))
     return payload
+
+
+def table_md(exp: Experiment, rows, settings: dict, extra=(), note: str = "") -> str:
+    """table.md: the experiment's title, its policy, robots, seconds, seed and device line, the
+    paper's claim, the results table of `rows` and the report's `extra` lines."""
+    rl2ac = settings.get("rl2ac_settings")
+    head = (f"Policy: {settings['policy']}. {settings['num_robots']} robots per row, {settings['seconds']:g} s each, "
+            f"seed {settings['seed']}, on {io.device_label(settings['device'])}."
+            + (f" RL2AC settings {rl2ac} (--rl2ac-settings), not the paper's." if rl2ac else "")
+            + (f" {note}" if note else ""))
+    md = [f"# {exp.name}: {exp.description}", "", head, "", f"Paper: {exp.paper or '—'}", ""] + table(rows) + list(extra)
+    return "\n".join(md) + "\n"

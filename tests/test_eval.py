@@ -398,3 +398,77 @@ def test_group_metrics_of_two_robots_by_hand():
     assert row["mean_vx"] == pytest.approx((1.0 + 2.0 / 3.0) / 2) and row["fall_rate"] == 0.5
     assert row["time_to_fall"] == pytest.approx(1.5) and row["num_robots"] == 2
     assert row["yaw_drift"] == pytest.approx((2 * np.pi - 6.0) / 2) and row["climb_rate"] == 0.0
+
+
+def test_merge_of_two_parts_gives_the_rows_of_one_run(all_outputs, tmp_path, capsys):
+    """eval.merge: heavy_load run as two parts (--conditions) merges to the rows of the one run of
+    all its conditions (paired robots: a robot's reset key is not a function of its batch); the
+    parts' order does not matter; each mismatch is a one-line error."""
+    from eval import merge
+
+    common = ["--experiment", "heavy_load", "--checkpoint", "untrained", "--num-robots", "2", "--seconds", "0.04",
+              "--max-batch", "32"]
+    for part, conds in (("p1", "nominal"), ("p2", "payload_19kg,payload_19kg_fast_start")):
+        assert cli.main(common + ["--conditions", conds, "--out", str(tmp_path / part)]) == 0
+    p1, p2 = (merge.load_part(tmp_path / p / "heavy_load") for p in ("p1", "p2"))
+    merged = merge.merge([p2, p1])
+    one = json.loads((all_outputs / "heavy_load" / "results.json").read_text())
+    assert [(r["condition"], r["mode"]) for r in merged["rows"]] == [(r["condition"], r["mode"]) for r in one["rows"]]
+    for got, want in zip(merged["rows"], one["rows"]):
+        for key in ("mean_vx", "fall_rate", "tracking_error", "vx_ci95"):
+            assert got[key] == pytest.approx(want[key], rel=1e-5, abs=1e-7), (got["condition"], key)
+    s = merged["settings"]
+    assert s["only"] == "nominal,payload_19kg,payload_19kg_fast_start"
+    assert s["wall_s"] == pytest.approx(p1[1]["settings"]["wall_s"] + p2[1]["settings"]["wall_s"], abs=0.02)
+    assert [p["conditions"] for p in s["parts"]] == ["nominal", "payload_19kg,payload_19kg_fast_start"]
+    assert merge.main([str(tmp_path / "p2" / "heavy_load"), str(p1[0]), "--out", str(tmp_path / "m")]) == 0
+    written = json.loads((tmp_path / "m" / "heavy_load" / "results.json").read_text())
+    assert written["rows"] == json.loads(json.dumps(merged["rows"], default=float))
+    md = (tmp_path / "m" / "heavy_load" / "table.md").read_text()
+    assert "Merged from 2 runs: nominal (" in md and "| payload_19kg_fast_start | proposed | 2 |" in md
+    assert "need the rollouts' traces" in md  # heavy_load's figures are not redrawn from rows
+
+    def refused(parts, match):
+        with pytest.raises(ValueError, match=match):
+            merge.merge(parts)
+
+    refused([p1, p1], "also in")
+    refused([p1], "at least two")
+    other = (p2[0], dict(p2[1], settings=dict(p2[1]["settings"], num_robots=4)))
+    refused([p1, other], "settings.num_robots is 4")
+    gpu = (p2[0], dict(p2[1], settings=dict(p2[1]["settings"], device=dict(p2[1]["settings"]["device"], platform="gpu"))))
+    refused([p1, gpu], "mix devices")
+    refused([p1, (p2[0], dict(p2[1], experiment="payload_sweep"))], "merge one experiment's parts")
+    with pytest.raises(ValueError, match="no results.json there"):
+        merge.load_part(tmp_path / "nowhere")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable results.json"):
+        merge.load_part(tmp_path / "bad.json")
+    capsys.readouterr()
+    assert merge.main([str(p1[0]), str(p1[0])]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err
+
+
+def test_merge_redraws_the_compensators_report_from_the_parts_rows(tmp_path):
+    """A report that reads only rows (compensators) is rebuilt on the merged rows: the undisturbed
+    price needs the nominal part beside the disturbed ones, which neither part has alone."""
+    from eval import merge
+
+    points = [p for c in experiments.compensators() for p, _ in grid_axes.points(c)]
+    rows = [dict(r, time_to_fall=None) for r in _made_up_rows(points, seed=1)]
+    nominal = [r for r in rows if r["condition"].startswith("nominal")]
+    rest = [r for r in rows if not r["condition"].startswith("nominal")]
+    settings = {"seconds": 10.0, "num_robots": 4, "seed": 0, "variant": "diagonal", "keep_modes": None,
+                "rl2ac_settings": None, "fall_height": 0.0, "policy": "made up", "paper": "not in the paper",
+                "device": io.device_info()}
+    parts = [(tmp_path / f"{n}.json", {"experiment": "compensators", "rows": r,
+                                       "settings": dict(settings, only=n, wall_s=1.5)})
+             for n, r in (("rest", rest), ("nominal", nominal))]
+    for part in (nominal, rest):  # alone, neither part prices the winners on the undisturbed robots
+        assert not any("costs undisturbed" in ln for ln in experiments._report_compensators([], part, tmp_path))
+    folder = merge.write(merge.merge(parts), tmp_path / "m")
+    md = (folder / "table.md").read_text()
+    assert "costs undisturbed" in md and "Which law wins" in md and "Merged from 2 runs: nominal (1.5 s); rest" in md
+    assert (folder / "payload_19kg.png").exists() and (folder / "compensators.csv").exists()
+    assert json.loads((folder / "results.json").read_text())["rows"][0]["condition"] == "nominal"

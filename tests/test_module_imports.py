@@ -1,7 +1,7 @@
 """The eval/ and envs/ layers' structure: each module imports first in a fresh interpreter (no
 import circle hidden by the order of imports), eval/conditions.py depends on envs/ and rl2ac_jax/
-only, only the CLI and the video import the registry, condition names are read through their
-GridPoint (no text matching in eval/), a grid's new axis is one line (its metrics with it:
+only, only the CLIs (eval/__main__, eval/merge) and the video import the registry, condition
+names are read through their GridPoint (no text matching in eval/), a grid's new axis is one line (its metrics with it:
 tests/test_grid_axes.py), and the renamed CLI flags still take their old names with a warning."""
 
 import ast
@@ -135,7 +135,7 @@ def test_eval_has_no_import_circle_and_conditions_imports_only_envs_and_rl2ac_ja
     deps = {m.split(".")[0] for m in _top_level_imports(ROOT / "eval" / "conditions.py")}
     assert not {d for d in deps if d in first_party} - {"envs", "rl2ac_jax"}, deps
     importers = {m for m, deps in graph.items() if "registry" in deps}
-    assert importers <= {"__main__", "video", "experiments"}, importers  # experiments: the old names
+    assert importers <= {"__main__", "merge", "video", "experiments"}, importers  # experiments: the old names
 
 
 def test_no_condition_name_is_matched_as_text_in_eval():
