@@ -19,6 +19,10 @@ then timed over `--iterations` calls (mean; the compile is reported apart):
 - `walk_eval`: one in-training walking check (train/evaluate.py; every --eval-interval
   iterations in training) and `checkpoint`: one full checkpoint write.
 
+`--solvers 4:3 5:3` also times each size with those Newton : line-search iterations in the training
+physics (iteration, loop and raw_mjx; keyed "N@4:3"), beside the default's in the same run:
+studies/solver_convergence.py says which of them still converge at 5 ms.
+
 env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
 `fraction_of_raw` = a program's physics steps/s over raw_mjx's. Prints and writes JSON.
 Not a test.
@@ -38,7 +42,8 @@ from mujoco import mjx
 
 from benchmarks._common import device_info, write_json
 from train import checkpoint, evaluate, loop, rollout
-from train.config import EnvKwargValue, PPOConfig, TrainConfig
+from envs.a1 import config as env_config_lib
+from train.config import TRAIN_ENV, EnvKwargValue, PPOConfig, TrainConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +56,9 @@ class Args:
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
+    # "ITER:LS": also time every size with these Newton and line-search iterations (the phases
+    # are timed at the default physics only)
+    solvers: tuple[str, ...] = ()
     seed: int = 0
     out: str = "benchmarks/out/train.json"
 
@@ -68,9 +76,23 @@ def _timed(fn, *args, repeats: int):
     return first, float(np.mean(times)), out
 
 
-def bench(num_envs: int, args: Args) -> dict:
+def parse_solver(spec: str) -> tuple[int, int]:
+    """'4:3' -> (4, 3): Newton iterations and line-search iterations; a one-line error otherwise."""
+    it, sep, ls = spec.partition(":")
+    try:
+        out = (int(it), int(ls))
+    except ValueError:
+        out = None
+    if not sep or out is None or min(out) < 1:
+        raise ValueError(f"--solvers entry {spec!r}: write ITER:LS with two positive integers, e.g. 4:3")
+    return out
+
+
+def bench(num_envs: int, args: Args, solver: tuple[int, int] | None = None) -> dict:
+    env = TRAIN_ENV if solver is None else env_config_lib.replace(
+        TRAIN_ENV, sim=dict(solver_iterations=solver[0], ls_iterations=solver[1]))
     config = TrainConfig(
-        num_envs=num_envs, seed=args.seed, env_kwargs=dict(args.env_kwargs),
+        num_envs=num_envs, seed=args.seed, env=env, env_kwargs=dict(args.env_kwargs),
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
         ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=args.num_minibatches),
     )
@@ -84,7 +106,7 @@ def bench(num_envs: int, args: Args) -> dict:
     env_state = trainer.reset(jax.random.split(jax.random.PRNGKey(args.seed), num_envs))
     out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
            "sim_dt": float(env_config.sim.dt), "solver_iterations": int(env_config.sim.solver_iterations),
-           "setup_s": round(setup_s, 2)}
+           "ls_iterations": int(env_config.sim.ls_iterations), "setup_s": round(setup_s, 2)}
 
     def rates(name: str, seconds: float, first: float) -> None:
         out[name] = {"seconds": round(seconds, 5), "first_call_s": round(first, 2),
@@ -109,7 +131,7 @@ def bench(num_envs: int, args: Args) -> dict:
     run.close()
 
     state, env_state, ppo = carry[0], carry[1], config.ppo
-    phases = not args.phases_at or num_envs in args.phases_at
+    phases = solver is None and (not args.phases_at or num_envs in args.phases_at)
     if phases:
         def collect(state, env_state):
             policy = rollout.make_behaviour_policy(trainer.networks, state.params, state.normalizer, ppo)
@@ -175,11 +197,21 @@ def main(args: Args) -> dict:
     results = {}
     payload = {"benchmark": "train", "args": dataclasses.asdict(args), "device": device_info(),
                "results": results}
+    solvers = [parse_solver(spec) for spec in args.solvers]  # checked before anything compiles
     for n in args.num_envs:  # written after each size: a run cut by its limit keeps what finished
         results[str(n)] = bench(n, args)
         write_json(args.out, payload)
+        for it, ls in solvers:
+            r = results[f"{n}@{it}:{ls}"] = bench(n, args, (it, ls))
+            r["iteration_vs_default"] = round(results[str(n)]["iteration"]["seconds"] / r["iteration"]["seconds"], 4)
+            write_json(args.out, payload)
     return payload
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    cli_args = tyro.cli(Args)
+    try:
+        [parse_solver(spec) for spec in cli_args.solvers]
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    main(cli_args)
