@@ -16,7 +16,8 @@
 #
 # EXPERIMENT@a,b,c runs only those conditions (`--only a,b,c`), into OUT_DIR/only_a_b_c/ so that
 # parts of one experiment keep each other's results; `python -m eval.merge OUT_DIR/only_*/NAME --out DIR`
-# joins them into one. compensators one disturbance at a time on one H200 (2026-12-24, 256 robots,
+# joins them into one, as this script does at its end for every experiment with two parts or more
+# (into OUT_DIR/merged/NAME/; parts that disagree are reported and left apart). compensators one disturbance at a time on one H200 (2026-12-24, 256 robots,
 # 79 rows): 130-136 s each with its programs in the compilation cache, more than 245 s for the first.
 #
 # Default list: heavy_load leg_torque lateral_torque slow_motion payload_sweep mechanism
@@ -59,3 +60,10 @@ for item in "${list[@]}"; do
   echo "== $head (rc $rc, $(( $(date +%s) - start )) s)"; tail -n 14 /tmp/log_one
   tar czf "$out/results.tgz" "$dir"
 done
+# parts of one experiment (EXPERIMENT@... runs) joined into OUT_DIR/merged/NAME/ (eval.merge)
+for name in $(for d in "$dir"/only_*/*/; do [ -f "$d/results.json" ] && basename "$d"; done | sort -u); do
+  parts=(); for d in "$dir"/only_*/"$name"; do [ -f "$d/results.json" ] && parts+=("$d"); done
+  [ ${#parts[@]} -ge 2 ] || continue
+  python -m eval.merge "${parts[@]}" --out "$dir/merged" 2>&1 | grep -v -i warp | tee -a "$out/log"
+done
+tar czf "$out/results.tgz" "$dir"
