@@ -110,6 +110,7 @@ def _report_compensators(groups, rows, out):
 
 # The compared laws: each at the best of its default, its grid (and, for RL2AC, the leaky robust row).
 # The ablations are parts of RL2AC, not alternatives to it: the table above has them.
+MOST_FALL = 0.5  # a winner with more of its robots down than this gets the fewest-falls note
 LAW_FAMILIES = {"PD": "baseline", "RL2AC": "proposed", "integral": "integral", "integral_now": "integral_now",
                 "DOB": "dob"}
 
@@ -119,17 +120,21 @@ def _law_winners(rows) -> list[str]:
     setting (default, grid, robust); the winner against the runner-up with both 95% CIs on the
     tracking error, and whether they are apart. The pick is made on the robots it is reported on,
     so a margin inside the CIs is no win."""
-    lines = []
+    lines, falling = [], []
     for name in COMPENSATOR_DISTURBANCES:
-        best = {}
+        best, steadiest = {}, {}
         for family, mode in LAW_FAMILIES.items():
             grid_law = {"proposed": "rl2ac", "baseline": "pd"}.get(mode, mode)
             cand = [r for r in rows if r["mode"] == mode and (r["condition"] == name or _in_grid(r, name, grid_law))]
             if cand:
                 best[family] = min(cand, key=lambda r: r["tracking_error"])
+                steadiest[family] = min(cand, key=lambda r: (r["fall_rate"], r["tracking_error"]))
         if len(best) < 2:
             continue
         (w, rw), (u, ru) = sorted(best.items(), key=lambda kv: kv[1]["tracking_error"])[:2]
+        if rw["fall_rate"] > MOST_FALL:  # a fallen robot's error is about the command: no ranking
+            f, rf = min(steadiest.items(), key=lambda kv: (kv[1]["fall_rate"], kv[1]["tracking_error"]))
+            falling.append(f"{name} ({w} {rw['fall_rate']:.0%} down; fewest falls: {f}, {rf['fall_rate']:.0%})")
         wci, uci = rw.get("tracking_error_ci95"), ru.get("tracking_error_ci95")
         apart = "—" if wci is None or uci is None else ("yes" if wci[1] < uci[0] else "no")
 
@@ -142,9 +147,11 @@ def _law_winners(rows) -> list[str]:
                      f"{apart} |")
     if not lines:
         return []
+    note = ["", "Most of the winner's robots fall under " + "; ".join(falling) + ": there the least tracking "
+            "error does not rank the laws (a fallen robot's error is about the command's)."] if falling else []
     return ["", "Which law wins (least tracking error, each law at its best setting; ablations left out):", "",
             "| disturbance | winner | its tracking error [95% CI] | its v_x, falls | runner-up | its tracking error "
-            "[95% CI] | its v_x, falls | margin (m/s) | CIs apart |", "|---|---|---|---|---|---|---|---:|---|"] + lines
+            "[95% CI] | its v_x, falls | margin (m/s) | CIs apart |", "|---|---|---|---|---|---|---|---:|---|"] + lines + note
 
 
 def _undisturbed_price(rows) -> list[str]:

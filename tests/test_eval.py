@@ -329,8 +329,8 @@ def test_rl2ac_settings_word_robust_is_the_leaky_default_and_later_entries_overr
 def test_compensators_report_names_each_disturbances_winner_and_margin():
     """The winners table takes each law at its best setting (default, grid or robust), ranks them by
     tracking error, and says whether the winner's CI is apart from the runner-up's (made-up rows)."""
-    def row(cond, mode, err, half=0.01, **kw):
-        return dict(condition=cond, mode=mode, mean_vx=0.5 - err, vx_ci95=[0.4, 0.6], fall_rate=0.0,
+    def row(cond, mode, err, half=0.01, fall_rate=0.0, **kw):
+        return dict(condition=cond, mode=mode, mean_vx=0.5 - err, vx_ci95=[0.4, 0.6], fall_rate=fall_rate,
                     tracking_error=err, tracking_error_ci95=[err - half, err + half], settings=None, **kw)
 
     rows = [row("payload_10kg", "baseline", 0.20), row("payload_10kg", "proposed", 0.15),
@@ -348,6 +348,14 @@ def test_compensators_report_names_each_disturbances_winner_and_margin():
     dumb = next(ln for ln in lines if ln.startswith("| dumbbell_3kg_right |"))
     assert dumb.startswith("| dumbbell_3kg_right | RL2AC | 0.080") and "| PD | 0.085" in dumb and dumb.endswith("| 0.005 | no |")
     assert experiments._law_winners([row("payload_10kg", "baseline", 0.2)]) == []  # one law: nothing to rank
+    assert not any("fewest falls" in ln for ln in lines)  # nobody falls here
+    # where most of the winner's robots fall, the note names the law with the fewest falls
+    down = [row("rf_torque_hip_mirrored", "baseline", 0.70, fall_rate=0.85),
+            row("rf_torque_hip_mirrored|integral_now|ki100|t5", "integral_now", 0.47, fall_rate=0.75),
+            row("rf_torque_hip_mirrored|dob|wc80", "dob", 0.49, fall_rate=0.98),
+            row("rf_torque_hip_mirrored|integral|ki400|t15", "integral", 0.52, fall_rate=0.60)]
+    note = experiments._law_winners(down)[-1]
+    assert "rf_torque_hip_mirrored (integral_now 75% down; fewest falls: integral, 60%)" in note
 
 
 def test_group_metrics_of_two_robots_by_hand():
