@@ -197,7 +197,10 @@ def main(args: Args) -> dict:
     results = {}
     payload = {"benchmark": "train", "args": dataclasses.asdict(args), "device": device_info(),
                "results": results}
-    solvers = [parse_solver(spec) for spec in args.solvers]  # checked before anything compiles
+    try:  # checked before anything compiles
+        solvers = [parse_solver(spec) for spec in args.solvers]
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
     for n in args.num_envs:  # written after each size: a run cut by its limit keeps what finished
         results[str(n)] = bench(n, args)
         write_json(args.out, payload)
@@ -209,9 +212,4 @@ def main(args: Args) -> dict:
 
 
 if __name__ == "__main__":
-    cli_args = tyro.cli(Args)
-    try:
-        [parse_solver(spec) for spec in cli_args.solvers]
-    except ValueError as e:
-        raise SystemExit(f"error: {e}") from None
-    main(cli_args)
+    main(tyro.cli(Args))

@@ -92,7 +92,10 @@ def bench(m, impl: str, n: int, args: Args) -> dict:
 
 
 def main(args: Args) -> dict:
-    m = mj_model(args.physics)
+    try:
+        m = mj_model(args.physics)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
     results = {}
     payload = {"benchmark": "warp_step", "args": dataclasses.asdict(args), "device": device_info(),
                "results": results}
@@ -111,9 +114,4 @@ def main(args: Args) -> dict:
 
 
 if __name__ == "__main__":
-    cli_args = tyro.cli(Args)
-    try:
-        mj_model(cli_args.physics)
-    except ValueError as e:
-        raise SystemExit(f"error: {e}") from None
-    main(cli_args)
+    main(tyro.cli(Args))
