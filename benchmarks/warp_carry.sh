@@ -2,13 +2,13 @@
 # warp-lang for the GPU machine, in parts small enough to travel beside the working tree.
 #
 # mujoco-mjx vendors MuJoCo Warp (mujoco.mjx.third_party.mujoco_warp); `impl="warp"` needs only
-# the warp-lang package, whose wheel (about 145 MiB) is larger than a device call carries. Here:
+# the warp-lang package, whose wheel (1.18.0: 142 MiB) is larger than a device call carries. Here:
 #
 #   bash benchmarks/warp_carry.sh pack [PART_MIB]      # -> .warp_parts/p0, p1, ... (git-ignored)
 #
 # downloads warp-lang (WARP_VERSION, default 1.18.0: the version the GPU wheels' mujoco-mjx 3.17.0
 # pins; mujoco-mjx 4.2.0 pins 1.20.0), the Python 3.12 x86-64 wheel, unpacks it, and splits its
-# xz-compressed tar (about 100 MiB) into parts of PART_MIB (default 21: a 41 MiB tree
+# xz-compressed tar (1.18.0: 96 MiB) into parts of PART_MIB (default 21: a 41 MiB tree
 # plus one part stays under the 64 MiB a call carries). Carry one part per call, `.warp_parts/p0`
 # then `.warp_parts/p1` ..., back to back (a warm machine keeps the ignored parts already there).
 # Then, in the call that runs the benchmark (on the GPU machine, after the install line):
