@@ -19,9 +19,11 @@ then timed over `--iterations` calls (mean; the compile is reported apart):
 - `walk_eval`: one in-training walking check (train/evaluate.py; every --eval-interval
   iterations in training) and `checkpoint`: one full checkpoint write.
 
-`--solvers 4:3 5:3` also times each size with those Newton : line-search iterations in the training
-physics (iteration, loop and raw_mjx; keyed "N@4:3"), beside the default's in the same run:
-studies/solver_convergence.py says which of them still converge at 5 ms.
+`--variants 4:3 mb16 4:3+mb16` also times each size (or those in `--variants-at`) with other
+settings beside the defaults, in the same run (iteration, loop and raw_mjx; keyed "N@4:3"):
+`ITER:LS` Newton : line-search iterations in the training physics (studies/solver_convergence.py
+says which of them still converge at 5 ms), `mbM` M minibatches per epoch (at more envs, the
+count that keeps the default's minibatch size keeps its SGD steps per env step), joined by `+`.
 
 env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
 `fraction_of_raw` = a program's physics steps/s over raw_mjx's. Prints and writes JSON.
@@ -56,9 +58,10 @@ class Args:
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
-    # "ITER:LS": also time every size with these Newton and line-search iterations (the phases
-    # are timed at the default physics only)
-    solvers: tuple[str, ...] = ()
+    # "ITER:LS", "mbM" or both joined by "+": also time the sizes with these Newton and
+    # line-search iterations and / or M minibatches (the phases are timed at the defaults only)
+    variants: tuple[str, ...] = ()
+    variants_at: tuple[int, ...] = ()  # sizes that get the variants; () : all of them
     seed: int = 0
     out: str = "benchmarks/out/train.json"
 
@@ -76,25 +79,44 @@ def _timed(fn, *args, repeats: int):
     return first, float(np.mean(times)), out
 
 
-def parse_solver(spec: str) -> tuple[int, int]:
-    """'4:3' -> (4, 3): Newton iterations and line-search iterations; a one-line error otherwise."""
-    it, sep, ls = spec.partition(":")
-    try:
-        out = (int(it), int(ls))
-    except ValueError:
-        out = None
-    if not sep or out is None or min(out) < 1:
-        raise ValueError(f"--solvers entry {spec!r}: write ITER:LS with two positive integers, e.g. 4:3")
-    return out
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """Settings timed beside the defaults: Newton : line-search iterations and / or minibatches."""
+    solver: tuple[int, int] | None = None
+    num_minibatches: int | None = None
 
 
-def bench(num_envs: int, args: Args, solver: tuple[int, int] | None = None) -> dict:
+def parse_variant(spec: str) -> Variant:
+    """'4:3' / 'mb16' / '4:3+mb16' -> a Variant; a one-line error otherwise."""
+    solver, minibatches = None, None
+    for part in spec.split("+"):
+        try:
+            if part.startswith("mb") and minibatches is None:
+                minibatches = int(part[2:])
+                ok = minibatches >= 1
+            elif ":" in part and solver is None:
+                it, _, ls = part.partition(":")
+                solver = (int(it), int(ls))
+                ok = min(solver) >= 1
+            else:
+                ok = False
+        except ValueError:
+            ok = False
+        if not ok:
+            raise ValueError(f"--variants entry {spec!r}: write ITER:LS (two positive integers, e.g. 4:3), "
+                             "mbM (a positive minibatch count, e.g. mb16) or both joined by '+'")
+    return Variant(solver, minibatches)
+
+
+def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
+    solver = variant.solver
     env = TRAIN_ENV if solver is None else env_config_lib.replace(
         TRAIN_ENV, sim=dict(solver_iterations=solver[0], ls_iterations=solver[1]))
+    num_minibatches = variant.num_minibatches or args.num_minibatches
     config = TrainConfig(
         num_envs=num_envs, seed=args.seed, env=env, env_kwargs=dict(args.env_kwargs),
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
-        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=args.num_minibatches),
+        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=num_minibatches),
     )
     tic = time.perf_counter()
     trainer = loop.make_trainer(config)
@@ -106,7 +128,8 @@ def bench(num_envs: int, args: Args, solver: tuple[int, int] | None = None) -> d
     env_state = trainer.reset(jax.random.split(jax.random.PRNGKey(args.seed), num_envs))
     out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
            "sim_dt": float(env_config.sim.dt), "solver_iterations": int(env_config.sim.solver_iterations),
-           "ls_iterations": int(env_config.sim.ls_iterations), "setup_s": round(setup_s, 2)}
+           "ls_iterations": int(env_config.sim.ls_iterations), "num_minibatches": num_minibatches,
+           "setup_s": round(setup_s, 2)}
 
     def rates(name: str, seconds: float, first: float) -> None:
         out[name] = {"seconds": round(seconds, 5), "first_call_s": round(first, 2),
@@ -131,7 +154,7 @@ def bench(num_envs: int, args: Args, solver: tuple[int, int] | None = None) -> d
     run.close()
 
     state, env_state, ppo = carry[0], carry[1], config.ppo
-    phases = solver is None and (not args.phases_at or num_envs in args.phases_at)
+    phases = variant == Variant() and (not args.phases_at or num_envs in args.phases_at)
     if phases:
         def collect(state, env_state):
             policy = rollout.make_behaviour_policy(trainer.networks, state.params, state.normalizer, ppo)
@@ -198,14 +221,22 @@ def main(args: Args) -> dict:
     payload = {"benchmark": "train", "args": dataclasses.asdict(args), "device": device_info(),
                "results": results}
     try:  # checked before anything compiles
-        solvers = [parse_solver(spec) for spec in args.solvers]
+        variants = {spec: parse_variant(spec) for spec in args.variants}
+        for n in args.num_envs:
+            for v in variants.values():
+                batch = n * args.unroll_length
+                if v.num_minibatches and batch % v.num_minibatches:
+                    raise ValueError(f"--variants mb{v.num_minibatches}: {n} envs x {args.unroll_length} steps "
+                                     f"({batch}) must be divisible by the minibatch count")
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
     for n in args.num_envs:  # written after each size: a run cut by its limit keeps what finished
         results[str(n)] = bench(n, args)
         write_json(args.out, payload)
-        for it, ls in solvers:
-            r = results[f"{n}@{it}:{ls}"] = bench(n, args, (it, ls))
+        if args.variants_at and n not in args.variants_at:
+            continue
+        for spec, v in variants.items():
+            r = results[f"{n}@{spec}"] = bench(n, args, v)
             r["iteration_vs_default"] = round(results[str(n)]["iteration"]["seconds"] / r["iteration"]["seconds"], 4)
             write_json(args.out, payload)
     return payload
