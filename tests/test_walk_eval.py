@@ -74,3 +74,28 @@ def test_walk_figures_of_a_batch_of_conditions_by_hand():
     # robot 0: steps 1-3 (mean 2), robot 1: step 1 only (11); robots 2, 3: 22 and 32
     assert got["a"] == dict(vx=6.5, vy=1.0, yaw_rate=-6.5, fall_rate=0.5)
     assert got["b"] == dict(vx=27.0, vy=1.0, yaw_rate=-27.0, fall_rate=0.0)
+
+
+def test_curves_of_two_runs_share_panels_and_a_table_at_the_same_env_steps(tmp_path):
+    def run(name, vx, steps):
+        d = tmp_path / name
+        d.mkdir()
+        rows = [{"iteration": i, "env_steps": s, "wall_time_s": 10.0 * i, "episode/reward": float(i),
+                 "walk/vx05/vx": v, "walk/vx05/fall": 0.0} for i, (s, v) in enumerate(zip(steps, vx), 1)]
+        (d / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        return str(d)
+
+    old = run("old", [0.1, 0.3, 0.45], [25e6, 50e6, 100e6])
+    new = run("new", [0.2, 0.48], [50e6, 100e6])  # logs less often, starts later
+    png = tmp_path / "cmp.png"
+    assert curves.main([old, new, "--labels", "4096", "16384", "--out", str(png), "--at-steps", "25", "100"]) == 0
+    assert png.stat().st_size > 1000
+    table = (tmp_path / "cmp.md").read_text().splitlines()
+    assert table[0].startswith("| env steps | run | vx at cmd 0.5 |")
+    body = table[2:]
+    # 25M: the new run has nothing logged that early, so it has no row; 100M: both, each its own value
+    assert [r.split(" | ")[1] for r in body] == ["4096", "4096", "16384"]
+    assert body[1].split(" | ")[2] == "0.450" and body[2].split(" | ")[2] == "0.480"
+    assert curves.main([old, new, "--labels", "one"]) == 2  # one label for two runs
+    assert curves.main([old, "--at-steps", "x", new]) == 2
+    assert curves.main([old, "--bogus"]) == 2

@@ -1,9 +1,12 @@
-"""Learning-curve plot of a training run: `python -m train.curves RUN_DIR [--out PNG]`.
+"""Learning curves of training runs: `python -m train.curves RUN_DIR [RUN_DIR ...] [--out PNG]`.
 
-Reads RUN_DIR/metrics.jsonl (written by `python -m train`; on a resumed run the later row of an
-iteration wins) and plots, against env steps: the episode reward, vx at the (0.5, 0, 0) command
+Reads each RUN_DIR/metrics.jsonl (written by `python -m train`; on a resumed run the later row of
+an iteration wins) and plots, against env steps: the episode reward, vx at the (0.5, 0, 0) command
 and the fall rate of the walking check (train/evaluate.py), and the CENet's KL per latent
-dimension and v̂'s explained variance.
+dimension and v̂'s explained variance. Several runs (e.g. two trainer settings) share the panels,
+one line each (`--labels`), and get a table beside the plot: each run's walking check, episode
+reward and trainer wall time at the same env steps (`--at-steps`, in millions), written as
+Markdown (`--table`, default the PNG's name with .md) and printed.
 """
 
 from __future__ import annotations
@@ -47,14 +50,19 @@ def panels_of(rows: list[dict]) -> tuple[tuple[str, str], ...]:
     return PANELS + ((TERRAIN_PANEL,) if terrain else ())
 
 
-def plot(rows: list[dict], out: str | pathlib.Path, title: str = "") -> None:
-    panels = panels_of(rows)
+def plot(rows: list[dict] | dict[str, list[dict]], out: str | pathlib.Path, title: str = "") -> None:
+    """One run's rows, or {label: rows} for several runs on the same panels."""
+    runs = rows if isinstance(rows, dict) else {"": rows}
+    panels = panels_of([r for run in runs.values() for r in run])
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
     for ax, (key, label) in zip(axes, panels):
-        pts = [(r["env_steps"] / 1e6, r[key]) for r in rows if key in r]
-        if pts:
-            x, y = zip(*pts)
-            ax.plot(x, y, marker="." if len(pts) < 40 else None)
+        for name, run in runs.items():
+            pts = [(r["env_steps"] / 1e6, r[key]) for r in run if key in r]
+            if pts:
+                x, y = zip(*pts)
+                ax.plot(x, y, marker="." if len(pts) < 40 else None, label=name or None)
+        if len(runs) > 1 and ax is axes[0]:
+            ax.legend(fontsize=8)
         if key == "walk/vx05/vx":
             ax.axhline(0.5, color="grey", lw=0.8, ls="--")
         ax.set_xlabel("env steps (M)")
@@ -67,20 +75,85 @@ def plot(rows: list[dict], out: str | pathlib.Path, title: str = "") -> None:
     plt.close(fig)
 
 
+# the table's columns: (metrics.jsonl key, header, format)
+TABLE = (
+    ("walk/vx05/vx", "vx at cmd 0.5", "{:.3f}"),
+    ("walk/vx05/fall", "falls at 0.5", "{:.2f}"),
+    ("walk/vx02/vx", "vx at cmd 0.2", "{:.3f}"),
+    ("episode/reward", "episode reward", "{:.2f}"),
+    ("wall_time_s", "trainer wall (s)", "{:.0f}"),
+)
+
+
+def at_steps(rows: list[dict], key: str, steps: float) -> tuple[float, float] | None:
+    """(env steps, value) of the last row at or before `steps` that logged `key`; None if none."""
+    pts = [(r["env_steps"], r[key]) for r in rows if key in r and r["env_steps"] <= steps]
+    return pts[-1] if pts else None
+
+
+def compare_table(runs: dict[str, list[dict]], steps_m: tuple[float, ...]) -> str:
+    """Markdown: one row per (env steps, run), each column the last logged value at or before it."""
+    head = "| env steps | run | " + " | ".join(h for _, h, _ in TABLE) + " |"
+    lines = [head, "|" + "---:|" * 2 + "---:|" * len(TABLE)]
+    for m in steps_m:
+        for name, rows in runs.items():
+            if not rows or rows[-1]["env_steps"] < m * 1e6 * 0.98 or rows[0]["env_steps"] > m * 1e6 * 1.02:
+                continue  # the run never got this far, or logged nothing this early
+            cells = []
+            for key, _, fmt in TABLE:
+                got = at_steps(rows, key, m * 1e6 * 1.02)  # a logged point within 2% counts as this one
+                cells.append("-" if got is None else fmt.format(got[1]))
+            lines.append(f"| {m:g}M | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0].startswith("-"):
-        print("usage: python -m train.curves RUN_DIR [--out PNG]", file=sys.stderr)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    usage = ("usage: python -m train.curves RUN_DIR [RUN_DIR ...] [--labels NAME ...] [--out PNG] "
+             "[--table MD] [--at-steps M ...]")
+    options = {"--labels": [], "--out": [], "--table": [], "--at-steps": []}
+    run_dirs, current = [], None
+    for a in argv:
+        if a in options:
+            current = options[a]
+        elif a.startswith("-"):
+            print(f"error: unknown option {a}\n{usage}", file=sys.stderr)
+            return 2
+        else:
+            (run_dirs if current is None else current).append(a)
+    if not run_dirs:
+        print(usage, file=sys.stderr)
         return 2
-    run_dir = argv[0]
-    out = argv[argv.index("--out") + 1] if "--out" in argv else str(pathlib.Path(run_dir) / "learning_curve.png")
+    labels = options["--labels"] or [str(d) for d in run_dirs]
+    if len(labels) != len(run_dirs) or len(options["--out"]) > 1 or len(options["--table"]) > 1:
+        print(f"error: give one --labels name per RUN_DIR ({len(run_dirs)}), and at most one --out and "
+              f"--table\n{usage}", file=sys.stderr)
+        return 2
     try:
-        rows = read_rows(run_dir)
+        steps_m = tuple(float(m) for m in options["--at-steps"]) or (25, 50, 100, 200, 400, 576)
+    except ValueError:
+        print(f"error: --at-steps takes env steps in millions, e.g. 50 576; got {options['--at-steps']}",
+              file=sys.stderr)
+        return 2
+    out = options["--out"][0] if options["--out"] else str(pathlib.Path(run_dirs[0]) / "learning_curve.png")
+    try:
+        runs = {label: read_rows(d) for label, d in zip(labels, run_dirs)}
     except FileNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    plot(rows, out, title=str(run_dir))
+    if len(runs) == 1:
+        plot(next(iter(runs.values())), out, title=str(run_dirs[0]))
+        print(out)
+        return 0
+    plot(runs, out, title=" vs ".join(labels))
+    table = compare_table(runs, steps_m)
+    table_path = pathlib.Path(options["--table"][0] if options["--table"] else pathlib.Path(out).with_suffix(".md"))
+    tmp = table_path.with_name(table_path.name + ".tmp")
+    tmp.write_text(table)
+    tmp.replace(table_path)  # atomic: a reader never sees half a table
+    print(table, end="")
     print(out)
+    print(table_path)
     return 0
 
 
