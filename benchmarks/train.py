@@ -23,7 +23,8 @@ then timed over `--iterations` calls (mean; the compile is reported apart):
 settings beside the defaults, in the same run (iteration, loop and raw_mjx; keyed "N@4:3"):
 `ITER:LS` Newton : line-search iterations in the training physics (studies/solver_convergence.py
 says which of them still converge at 5 ms), `mbM` M minibatches per epoch (at more envs, the
-count that keeps the default's minibatch size keeps its SGD steps per env step), joined by `+`.
+count that keeps the default's minibatch size keeps its SGD steps per env step), `bf16` the
+networks computed in bfloat16 (PPOConfig.network_dtype; the physics stays float32), joined by `+`.
 
 env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
 `fraction_of_raw` = a program's physics steps/s over raw_mjx's. Prints and writes JSON.
@@ -58,8 +59,8 @@ class Args:
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
-    # "ITER:LS", "mbM" or both joined by "+": also time the sizes with these Newton and
-    # line-search iterations and / or M minibatches (the phases are timed at the defaults only)
+    # "ITER:LS", "mbM", "bf16", or several joined by "+": also time the sizes with these Newton and
+    # line-search iterations, M minibatches, bfloat16 networks (the phases: at the defaults only)
     variants: tuple[str, ...] = ()
     variants_at: tuple[int, ...] = ()  # sizes that get the variants; () : all of them
     seed: int = 0
@@ -81,17 +82,20 @@ def _timed(fn, *args, repeats: int):
 
 @dataclasses.dataclass(frozen=True)
 class Variant:
-    """Settings timed beside the defaults: Newton : line-search iterations and / or minibatches."""
+    """Settings timed beside the defaults: Newton : line-search iterations, minibatches, dtype."""
     solver: tuple[int, int] | None = None
     num_minibatches: int | None = None
+    bf16: bool = False
 
 
 def parse_variant(spec: str) -> Variant:
-    """'4:3' / 'mb16' / '4:3+mb16' -> a Variant; a one-line error otherwise."""
-    solver, minibatches = None, None
+    """'4:3' / 'mb16' / 'bf16' / '4:3+mb16+bf16' -> a Variant; a one-line error otherwise."""
+    solver, minibatches, bf16 = None, None, False
     for part in spec.split("+"):
         try:
-            if part.startswith("mb") and minibatches is None:
+            if part == "bf16" and not bf16:
+                bf16 = ok = True
+            elif part.startswith("mb") and minibatches is None:
                 minibatches = int(part[2:])
                 ok = minibatches >= 1
             elif ":" in part and solver is None:
@@ -104,8 +108,8 @@ def parse_variant(spec: str) -> Variant:
             ok = False
         if not ok:
             raise ValueError(f"--variants entry {spec!r}: write ITER:LS (two positive integers, e.g. 4:3), "
-                             "mbM (a positive minibatch count, e.g. mb16) or both joined by '+'")
-    return Variant(solver, minibatches)
+                             "mbM (a positive minibatch count, e.g. mb16), bf16, or several joined by '+'")
+    return Variant(solver, minibatches, bf16)
 
 
 def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
@@ -116,7 +120,8 @@ def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
     config = TrainConfig(
         num_envs=num_envs, seed=args.seed, env=env, env_kwargs=dict(args.env_kwargs),
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
-        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=num_minibatches),
+        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=num_minibatches,
+                      network_dtype="bfloat16" if variant.bf16 else "float32"),
     )
     tic = time.perf_counter()
     trainer = loop.make_trainer(config)
@@ -129,6 +134,7 @@ def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
     out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
            "sim_dt": float(env_config.sim.dt), "solver_iterations": int(env_config.sim.solver_iterations),
            "ls_iterations": int(env_config.sim.ls_iterations), "num_minibatches": num_minibatches,
+           "network_dtype": config.ppo.network_dtype,
            "setup_s": round(setup_s, 2)}
 
     def rates(name: str, seconds: float, first: float) -> None:

@@ -23,7 +23,7 @@ that ends an episode, brax's auto-reset replaces the next observation with a pos
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from typing import Any, Sequence
 
 import flax.linen as nn
 import jax
@@ -95,18 +95,22 @@ class MLP(nn.Module):
 
     out_scale: the output layer's initial weights are LeCun-normal times this (1: flax's
     default). A policy head starts near 0 with 0.01 (networks.ActorCriticConfig).
+    dtype: the layers' compute dtype (None: float32 like the parameters; jnp.bfloat16 for mixed
+    precision in training, train/config.py PPOConfig.network_dtype). Parameters stay float32 and
+    the output is float32 either way.
     """
 
     hidden: Sequence[int]
     out_size: int
     out_scale: float = 1.0
+    dtype: Any = None
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for width in self.hidden:
-            x = nn.elu(nn.Dense(width)(x))
+            x = nn.elu(nn.Dense(width, dtype=self.dtype)(x))
         init = nn.initializers.variance_scaling(self.out_scale**2, "fan_in", "truncated_normal")
-        return nn.Dense(self.out_size, kernel_init=init)(x)
+        return nn.Dense(self.out_size, kernel_init=init, dtype=self.dtype)(x).astype(jnp.float32)
 
 
 class CENet(nn.Module):
@@ -115,15 +119,17 @@ class CENet(nn.Module):
     Attributes:
         config: sizes.
         obs_size: size of one observation o_t (the decoder's output), 45 for the A1.
+        dtype: the MLPs' compute dtype (None: float32).
     """
 
     config: CENetConfig
     obs_size: int = 45
+    dtype: Any = None  # compute dtype of the MLPs (MLP.dtype)
 
     def setup(self):
         c = self.config
-        self.encoder = MLP(c.encoder_hidden, 2 * c.latent_size + c.velocity_size + c.q_size)
-        self.decoder = MLP(c.decoder_hidden, self.obs_size)
+        self.encoder = MLP(c.encoder_hidden, 2 * c.latent_size + c.velocity_size + c.q_size, dtype=self.dtype)
+        self.decoder = MLP(c.decoder_hidden, self.obs_size, dtype=self.dtype)
 
     def encode(self, history: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
         """o_t^H [..., 225] -> μ_z [..., 16], log σ_z² [..., 16], v̂ [..., 3], q_r [..., 12]."""

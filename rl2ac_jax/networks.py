@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import flax.linen as nn
 import jax
@@ -59,13 +60,14 @@ class Actor(nn.Module):
     action_size: int = 12
     init_std: float = 1.0
     init_output_scale: float = 1.0
+    dtype: Any = None  # the MLP's compute dtype (None: float32); log_std stays float32
 
     @nn.compact
     def __call__(
         self, obs: jax.Array, v_hat: jax.Array, z: jax.Array
     ) -> tuple[jax.Array, jax.Array]:
         """o_t [..., 45], v̂_t [..., 3], z_t [..., 16] -> (loc [..., 12], scale [..., 12])."""
-        loc = MLP(self.hidden, self.action_size, self.init_output_scale)(
+        loc = MLP(self.hidden, self.action_size, self.init_output_scale, dtype=self.dtype)(
             jnp.concatenate([obs, v_hat, z], axis=-1)
         )
         log_std = self.param(
@@ -78,21 +80,23 @@ class Critic(nn.Module):
     """V(o_t, v_t, d_t, h_t)."""
 
     hidden: tuple[int, ...]
+    dtype: Any = None  # the MLP's compute dtype (None: float32)
 
     @nn.compact
     def __call__(self, obs: jax.Array, privileged: jax.Array) -> jax.Array:
         """o_t [..., 45], privileged [..., P] -> V [...]."""
         x = jnp.concatenate([obs, privileged], axis=-1)
-        return jnp.squeeze(MLP(self.hidden, 1)(x), axis=-1)
+        return jnp.squeeze(MLP(self.hidden, 1, dtype=self.dtype)(x), axis=-1)
 
 
-def make_actor(config: ActorCriticConfig, action_size: int = 12) -> Actor:
+def make_actor(config: ActorCriticConfig, action_size: int = 12, dtype: Any = None) -> Actor:
+    """dtype: compute dtype in training (None: float32; a deployed policy is always float32)."""
     return Actor(hidden=config.actor_hidden, action_size=action_size, init_std=config.init_std,
-                 init_output_scale=config.init_output_scale)
+                 init_output_scale=config.init_output_scale, dtype=dtype)
 
 
-def make_critic(config: ActorCriticConfig) -> Critic:
-    return Critic(hidden=config.critic_hidden)
+def make_critic(config: ActorCriticConfig, dtype: Any = None) -> Critic:
+    return Critic(hidden=config.critic_hidden, dtype=dtype)
 
 
 def action_distribution(action_size: int = 12) -> distribution.NormalDistribution:

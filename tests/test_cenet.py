@@ -254,3 +254,33 @@ def test_output_scale_one_is_flax_default_init():
     for a, b in zip(ours_leaves, plain_leaves):
         assert a.shape == b.shape
         np.testing.assert_array_equal(a, b)
+
+
+def test_bfloat16_compute_keeps_float32_parameters_and_outputs_near_float32s():
+    """Mixed precision (train/config.py PPOConfig.network_dtype): the same parameters, the layers
+    computed in bfloat16, the outputs cast back to float32 and within bfloat16's rounding."""
+    config = ActorCriticConfig(init_output_scale=1.0)
+    obs, v_hat, z, privileged = (jax.random.normal(jax.random.PRNGKey(n), (B, m)) for n, m in
+                                 enumerate((OBS, 3, LATENT, 23)))
+    actor32, actor16 = make_actor(config), make_actor(config, dtype=jnp.bfloat16)
+    critic32, critic16 = make_critic(config), make_critic(config, dtype=jnp.bfloat16)
+    a_params = actor32.init(jax.random.PRNGKey(0), obs, v_hat, z)
+    assert jax.tree.structure(a_params) == jax.tree.structure(actor16.init(jax.random.PRNGKey(0), obs, v_hat, z))
+    assert all(x.dtype == jnp.float32 for x in jax.tree.leaves(actor16.init(jax.random.PRNGKey(0), obs, v_hat, z)))
+    loc32, _ = actor32.apply(a_params, obs, v_hat, z)
+    loc16, scale16 = actor16.apply(a_params, obs, v_hat, z)
+    assert loc16.dtype == scale16.dtype == jnp.float32
+    assert not np.array_equal(loc16, loc32)  # it did compute in bfloat16
+    np.testing.assert_allclose(loc16, loc32, atol=0.05 * float(jnp.abs(loc32).max()))
+    c_params = critic32.init(jax.random.PRNGKey(1), obs, privileged)
+    v16 = critic16.apply(c_params, obs, privileged)
+    assert v16.dtype == jnp.float32
+    np.testing.assert_allclose(v16, critic32.apply(c_params, obs, privileged), atol=0.05)
+    cenet32, cenet16 = CENet(CENetConfig(), obs_size=OBS), CENet(CENetConfig(), obs_size=OBS, dtype=jnp.bfloat16)
+    history = jax.random.normal(jax.random.PRNGKey(5), (B, HISTORY))
+    e_params = cenet32.init(jax.random.PRNGKey(2), history, jax.random.normal(jax.random.PRNGKey(3), (B, LATENT)))
+    out32 = cenet32.apply(e_params, history, method=CENet.encode)
+    out16 = cenet16.apply(e_params, history, method=CENet.encode)
+    for a, b in zip(out16, out32):
+        assert a.dtype == jnp.float32
+        np.testing.assert_allclose(a, b, atol=0.05 * float(jnp.abs(b).max()) + 1e-3)

@@ -317,6 +317,7 @@ def test_cli_bad_arguments_exit_2_with_one_line(argv, expected, tmp_path, capsys
         (lambda: PPOConfig(gae_lambda=1.5), "gae_lambda"),
         (lambda: TrainConfig(num_envs=3, ppo=PPOConfig(unroll_length=1)), "num_minibatches"),
         (lambda: TrainConfig(physics="isaac"), "physics"),
+        (lambda: PPOConfig(network_dtype="float16"), "network_dtype"),
     ],
 )
 def test_bad_config_values_raise(make, field):
@@ -517,3 +518,23 @@ def test_snapshots_keep_the_policy_at_the_first_iteration_past_each_step_count(t
     assert cli.main(cli_args(out, 4, "--resume", *flags), env=fake_env()) == 0
     assert sorted(p.name for p in (out / checkpoint.SNAPSHOTS_SUBDIR).iterdir()) == snaps
     assert cli.main(cli_args(tmp_path / "bad", 1, "--snapshot-steps", "0"), env=fake_env()) == 2
+
+
+def test_one_iteration_in_bfloat16_networks_keeps_float32_state_and_learns_close_to_float32(trained):
+    """ppo.network_dtype "bfloat16": the same start, the same rollout keys; parameters and
+    optimizer state stay float32, and one iteration moves them about as far as float32 does."""
+    initial, progress32 = trained
+    trainer16 = loop.make_trainer(small_config(ppo=dataclasses.replace(small_config().ppo, network_dtype="bfloat16")),
+                                  fake_env())
+    start = loop.fresh_start(trainer16)
+    assert leaves_equal(loop.host_copy(start.state.params), initial)  # init does not depend on the dtype
+    progress16 = next(loop.run(trainer16, start))
+    p16, p32 = (jax.tree.leaves(loop.host_copy(p.state.params)) for p in (progress16, progress32))
+    assert all(x.dtype == np.float32 for x in p16)
+    assert all(x.dtype == np.float32 for x in jax.tree.leaves(loop.host_copy(progress16.state.opt_state))
+               if np.issubdtype(x.dtype, np.floating))
+    step16 = np.concatenate([np.ravel(a - b) for a, b in zip(p16, jax.tree.leaves(initial))])
+    step32 = np.concatenate([np.ravel(a - b) for a, b in zip(p32, jax.tree.leaves(initial))])
+    assert not np.array_equal(step16, step32)
+    cos = step16 @ step32 / (np.linalg.norm(step16) * np.linalg.norm(step32))
+    assert cos > 0.9, cos

@@ -58,6 +58,9 @@ class PPOConfig:
     obs_clip: float = 10.0  # clip of the normalised inputs
     sample_latent: bool = True  # actor sees z = μ + σ·ε in training (DreamWaQ); μ when deployed
     oracle_velocity: bool = False  # ablation: actor sees the true body velocity, not v̂ (legged_gym)
+    # compute dtype of the networks' layers in training: "bfloat16" is mixed precision (parameters,
+    # optimizer, losses and the physics stay float32); the shipped policy runs in float32 either way
+    network_dtype: Literal["float32", "bfloat16"] = "float32"
 
     def __post_init__(self):
         _check_positive(
@@ -74,6 +77,10 @@ class PPOConfig:
                 raise ConfigError(f"ppo.{name} must be >= 0, got {getattr(self, name)!r}")
         _check_range("ppo", "discount", self.discount, 0.0, 1.0, low_open=True)
         _check_range("ppo", "gae_lambda", self.gae_lambda, 0.0, 1.0)
+        if self.network_dtype not in ("float32", "bfloat16"):
+            raise ConfigError(
+                f"ppo.network_dtype must be 'float32' or 'bfloat16', got {self.network_dtype!r}"
+            )
         if self.lr_schedule not in ("adaptive", "fixed"):
             raise ConfigError(
                 f"ppo.lr_schedule must be 'adaptive' or 'fixed', got {self.lr_schedule!r}"

@@ -76,10 +76,13 @@ def check_observation_size(config: TrainConfig, observation_size: Any) -> dict[s
 
 
 def make_networks(config: TrainConfig, sizes: Mapping[str, int], action_size: int) -> Networks:
+    """The trained networks; ppo.network_dtype "bfloat16" computes their layers in bfloat16
+    (parameters, losses and the physics stay float32)."""
+    dtype = jnp.bfloat16 if config.ppo.network_dtype == "bfloat16" else None
     return Networks(
-        cenet=CENet(config.cenet, obs_size=sizes["state"]),
-        actor=make_actor(config.networks, action_size),
-        critic=make_critic(config.networks),
+        cenet=CENet(config.cenet, obs_size=sizes["state"], dtype=dtype),
+        actor=make_actor(config.networks, action_size, dtype),
+        critic=make_critic(config.networks, dtype),
         action_dist=action_distribution(action_size),
     )
 
