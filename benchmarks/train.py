@@ -24,7 +24,8 @@ settings beside the defaults, in the same run (iteration, loop and raw_mjx; keye
 `ITER:LS` Newton : line-search iterations in the training physics (studies/solver_convergence.py
 says which of them still converge at 5 ms), `mbM` M minibatches per epoch (at more envs, the
 count that keeps the default's minibatch size keeps its SGD steps per env step), `bf16` the
-networks computed in bfloat16 (PPOConfig.network_dtype; the physics stays float32), joined by `+`.
+networks computed in bfloat16 (PPOConfig.network_dtype; the physics stays float32), `unrollK` the
+substep scan unrolled K times (SimConfig.scan_unroll), several joined by `+`.
 
 env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
 `fraction_of_raw` = a program's physics steps/s over raw_mjx's. Prints and writes JSON.
@@ -59,8 +60,9 @@ class Args:
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
-    # "ITER:LS", "mbM", "bf16", or several joined by "+": also time the sizes with these Newton and
-    # line-search iterations, M minibatches, bfloat16 networks (the phases: at the defaults only)
+    # "ITER:LS", "mbM", "bf16", "unrollK", or several joined by "+": also time the sizes with these
+    # Newton and line-search iterations, M minibatches, bfloat16 networks, the substep scan
+    # unrolled K times (the phases are timed at the defaults only)
     variants: tuple[str, ...] = ()
     variants_at: tuple[int, ...] = ()  # sizes that get the variants; () : all of them
     seed: int = 0
@@ -86,15 +88,19 @@ class Variant:
     solver: tuple[int, int] | None = None
     num_minibatches: int | None = None
     bf16: bool = False
+    scan_unroll: int | None = None
 
 
 def parse_variant(spec: str) -> Variant:
-    """'4:3' / 'mb16' / 'bf16' / '4:3+mb16+bf16' -> a Variant; a one-line error otherwise."""
-    solver, minibatches, bf16 = None, None, False
+    """'4:3' / 'mb16' / 'bf16' / 'unroll4' / '4:3+mb16+bf16' -> a Variant; a one-line error otherwise."""
+    solver, minibatches, bf16, unroll = None, None, False, None
     for part in spec.split("+"):
         try:
             if part == "bf16" and not bf16:
                 bf16 = ok = True
+            elif part.startswith("unroll") and unroll is None:
+                unroll = int(part[6:])
+                ok = unroll >= 1
             elif part.startswith("mb") and minibatches is None:
                 minibatches = int(part[2:])
                 ok = minibatches >= 1
@@ -108,14 +114,18 @@ def parse_variant(spec: str) -> Variant:
             ok = False
         if not ok:
             raise ValueError(f"--variants entry {spec!r}: write ITER:LS (two positive integers, e.g. 4:3), "
-                             "mbM (a positive minibatch count, e.g. mb16), bf16, or several joined by '+'")
-    return Variant(solver, minibatches, bf16)
+                             "mbM (a positive minibatch count, e.g. mb16), bf16, unrollK (e.g. unroll4), "
+                             "or several joined by '+'")
+    return Variant(solver, minibatches, bf16, unroll)
 
 
 def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
-    solver = variant.solver
-    env = TRAIN_ENV if solver is None else env_config_lib.replace(
-        TRAIN_ENV, sim=dict(solver_iterations=solver[0], ls_iterations=solver[1]))
+    sim = {}
+    if variant.solver is not None:
+        sim.update(solver_iterations=variant.solver[0], ls_iterations=variant.solver[1])
+    if variant.scan_unroll is not None:
+        sim.update(scan_unroll=variant.scan_unroll)
+    env = env_config_lib.replace(TRAIN_ENV, sim=sim) if sim else TRAIN_ENV
     num_minibatches = variant.num_minibatches or args.num_minibatches
     config = TrainConfig(
         num_envs=num_envs, seed=args.seed, env=env, env_kwargs=dict(args.env_kwargs),
@@ -133,7 +143,8 @@ def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
     env_state = trainer.reset(jax.random.split(jax.random.PRNGKey(args.seed), num_envs))
     out = {"num_envs": num_envs, "env_steps_per_iteration": steps, "n_substeps": substeps,
            "sim_dt": float(env_config.sim.dt), "solver_iterations": int(env_config.sim.solver_iterations),
-           "ls_iterations": int(env_config.sim.ls_iterations), "num_minibatches": num_minibatches,
+           "ls_iterations": int(env_config.sim.ls_iterations), "scan_unroll": int(env_config.sim.scan_unroll),
+           "num_minibatches": num_minibatches,
            "network_dtype": config.ppo.network_dtype,
            "setup_s": round(setup_s, 2)}
 

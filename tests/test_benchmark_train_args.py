@@ -11,9 +11,10 @@ def test_variant_entries_parse_to_solver_and_minibatches():
     assert bench_train.parse_variant("4:3+mb16") == bench_train.Variant((4, 3), 16)
     assert bench_train.parse_variant("bf16") == bench_train.Variant(bf16=True)
     assert bench_train.parse_variant("mb16+bf16+5:3") == bench_train.Variant((5, 3), 16, True)
+    assert bench_train.parse_variant("unroll4+4:3") == bench_train.Variant((4, 3), scan_unroll=4)
 
 
-@pytest.mark.parametrize("spec", ["4", "4:0", "mb0", "mbx", "4:3+5:3", "mb4+mb8", "bf16+bf16", "fast"])
+@pytest.mark.parametrize("spec", ["4", "4:0", "mb0", "mbx", "4:3+5:3", "mb4+mb8", "bf16+bf16", "unroll0", "unroll", "fast"])
 def test_bad_variant_entry_is_a_one_line_error(spec):
     with pytest.raises(ValueError, match="--variants entry") as e:
         bench_train.parse_variant(spec)

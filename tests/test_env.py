@@ -424,3 +424,20 @@ def test_config_groups_flat_names_and_the_deprecated_controller_keyword(capsys):
     assert "controller= is deprecated; use law=" in capsys.readouterr().err
     for flat, (group, field) in config_lib.FLAT_NAMES.items():  # every flat name reaches its field
         assert hasattr(getattr(base, group), field), flat
+
+
+def test_scan_unroll_reaches_the_substep_scan():
+    """SimConfig.scan_unroll is the substep loop's lax.scan unroll (traced, not compiled: the
+    arithmetic is the same, only XLA's program differs)."""
+    def substep_scans(env):
+        state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+        jaxpr = jax.make_jaxpr(env.step)(state, jnp.zeros(12))
+        return [e.params for e in jaxpr.jaxpr.eqns if e.primitive.name == "scan"
+                and e.params["length"] == env.config.sim.n_substeps]
+
+    for unroll in (1, 2):
+        env = A1Env(sim=dict(n_substeps=2, scan_unroll=unroll), **QUIET)
+        (params,) = substep_scans(env)
+        assert params["unroll"] == unroll
+    with pytest.raises(ValueError, match=r"EnvConfig\.sim\.scan_unroll=0"):
+        A1Env(sim=dict(scan_unroll=0))

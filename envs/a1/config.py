@@ -61,9 +61,12 @@ class SimConfig:
     # jax.checkpoint each 1 kHz substep: reverse-mode gradients through a rollout store one
     # mjx.Data per substep and recompute the step's internals (eval/tune/); no effect forward.
     remat_substeps: bool = False
+    # lax.scan's unroll of the substep loop (1: a loop; n_substeps: straight-line code, which XLA
+    # may fuse across substeps, at a longer compile). The same arithmetic either way.
+    scan_unroll: int = 1
 
     def __post_init__(self):
-        for f in ("n_substeps", "solver_iterations", "ls_iterations"):
+        for f in ("n_substeps", "solver_iterations", "ls_iterations", "scan_unroll"):
             if int(getattr(self, f)) <= 0:
                 _bad("sim.", self, f, "must be a positive integer")
         for f in ("dt", "impratio"):
@@ -227,7 +230,7 @@ FLAT_NAMES = {
     "sim_dt": ("sim", "dt"), "n_substeps": ("sim", "n_substeps"),
     "solver_iterations": ("sim", "solver_iterations"), "ls_iterations": ("sim", "ls_iterations"),
     "impratio": ("sim", "impratio"), "knee_collision": ("sim", "knee_collision"),
-    "remat_substeps": ("sim", "remat_substeps"),
+    "remat_substeps": ("sim", "remat_substeps"), "scan_unroll": ("sim", "scan_unroll"),
     "command_x": ("commands", "x"), "command_y": ("commands", "y"), "command_yaw": ("commands", "yaw"),
     "stairs_command_x": ("commands", "stairs_x"), "stairs_command_y": ("commands", "stairs_y"),
     "command_resample_steps": ("commands", "resample_steps"), "command_mode": ("commands", "mode"),

@@ -459,7 +459,8 @@ class A1Env(Env):
         if cfg.sim.remat_substeps:
             substep = jax.checkpoint(substep)
         carry = (data, info["ctrl"], info["tau_meas"])
-        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.sim.n_substeps)
+        (data, ctrl, tau_meas), _ = jax.lax.scan(substep, carry, None, cfg.sim.n_substeps,
+                                                 unroll=int(cfg.sim.scan_unroll))
         return data, ctrl, tau_meas
 
     def reward_terms(self, data, info, raw, tau, feet, air_time, first_contact, height=None) -> dict:
