@@ -14,7 +14,8 @@
 #                snapshots of this link, tarred every 60 s and at the end. Unpack it, move
 #                $RUN/snapshots/* to checkpoints/scale/ and $RUN over $STATE. Another chain (e.g. other
 #                trainer settings as extra args) takes its own STATE and RUN, so a warm machine
-#                never resumes one chain from the other's run.
+#                never resumes one chain from the other's run, and its snapshots a folder of their
+#                own (they are named by env steps, as this chain's are).
 set -u
 limit=${1:?usage: paper_train.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}

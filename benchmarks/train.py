@@ -239,7 +239,13 @@ def main(args: Args) -> dict:
                "results": results}
     try:  # checked before anything compiles
         variants = {spec: parse_variant(spec) for spec in args.variants}
+        stray = sorted(set(args.variants_at) - set(args.num_envs))
+        if stray:
+            raise ValueError(f"--variants-at {' '.join(map(str, stray))}: not among --num-envs "
+                             f"({' '.join(map(str, args.num_envs))})")
         for n in args.num_envs:
+            if args.variants_at and n not in args.variants_at:
+                continue
             for v in variants.values():
                 batch = n * args.unroll_length
                 if v.num_minibatches and batch % v.num_minibatches:

@@ -95,9 +95,9 @@ class MLP(nn.Module):
 
     out_scale: the output layer's initial weights are LeCun-normal times this (1: flax's
     default). A policy head starts near 0 with 0.01 (networks.ActorCriticConfig).
-    dtype: the layers' compute dtype (None: float32 like the parameters; jnp.bfloat16 for mixed
-    precision in training, train/config.py PPOConfig.network_dtype). Parameters stay float32 and
-    the output is float32 either way.
+    dtype: the hidden layers' compute dtype (None: that of the parameters, float32; jnp.bfloat16
+    for mixed precision in training, train/config.py PPOConfig.network_dtype). Parameters stay
+    float32, and with a dtype set the output layer computes in float32.
     """
 
     hidden: Sequence[int]
@@ -110,7 +110,10 @@ class MLP(nn.Module):
         for width in self.hidden:
             x = nn.elu(nn.Dense(width, dtype=self.dtype)(x))
         init = nn.initializers.variance_scaling(self.out_scale**2, "fan_in", "truncated_normal")
-        return nn.Dense(self.out_size, kernel_init=init, dtype=self.dtype)(x).astype(jnp.float32)
+        # the output layer in float32 whenever the hidden ones are not: V, the action mean and the
+        # CENet's heads feed GAE, the PPO ratio and the losses, where bfloat16's 8 bits would round
+        out_dtype = None if self.dtype is None else jnp.float32
+        return nn.Dense(self.out_size, kernel_init=init, dtype=out_dtype)(x)
 
 
 class CENet(nn.Module):

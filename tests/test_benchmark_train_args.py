@@ -26,3 +26,16 @@ def test_minibatch_count_that_does_not_divide_the_batch_stops_before_compiling(t
     with pytest.raises(SystemExit, match="must be divisible"):
         bench_train.main(args)
     assert not (tmp_path / "t.json").exists()
+
+
+def test_variants_at_a_size_not_run_is_refused_and_only_its_sizes_are_checked(tmp_path, monkeypatch):
+    out = str(tmp_path / "t.json")
+    with pytest.raises(SystemExit, match="--variants-at 32: not among --num-envs"):
+        bench_train.main(bench_train.Args(num_envs=(16,), variants=("mb2",), variants_at=(32,), out=out))
+    # mb7 divides 14 x 24 but not 10 x 24: only the 14-env size gets it, so the run goes ahead
+    # (the timing itself stubbed: it compiles the trainer)
+    monkeypatch.setattr(bench_train, "bench", lambda n, args, variant=None: {"iteration": {"seconds": 1.0}})
+    got = bench_train.main(bench_train.Args(num_envs=(10, 14), variants=("mb7",), variants_at=(14,), out=out))
+    assert set(got["results"]) == {"10", "14", "14@mb7"}
+    with pytest.raises(SystemExit, match="10 envs"):
+        bench_train.main(bench_train.Args(num_envs=(10, 14), variants=("mb7",), out=out))

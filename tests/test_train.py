@@ -538,3 +538,12 @@ def test_one_iteration_in_bfloat16_networks_keeps_float32_state_and_learns_close
     assert not np.array_equal(step16, step32)
     cos = step16 @ step32 / (np.linalg.norm(step16) * np.linalg.norm(step32))
     assert cos > 0.9, cos
+    # the in-training walking check acts as the shipped policy does: in float32, exactly
+    from train import evaluate
+
+    obs = trainer16.reset(jax.random.split(jax.random.PRNGKey(3), NUM_ENVS)).obs
+    policy_params = (progress16.state.params, progress16.state.normalizer)
+    act16 = evaluate.make_eval_policy(trainer16)(policy_params)(obs, None)[0]
+    act32 = evaluate.make_eval_policy(loop.make_trainer(small_config(), fake_env()))(policy_params)(obs, None)[0]
+    assert act16.dtype == jnp.float32
+    np.testing.assert_array_equal(act16, act32)

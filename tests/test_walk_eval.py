@@ -96,6 +96,11 @@ def test_curves_of_two_runs_share_panels_and_a_table_at_the_same_env_steps(tmp_p
     # 25M: the new run has nothing logged that early, so it has no row; 100M: both, each its own value
     assert [r.split(" | ")[1] for r in body] == ["4096", "4096", "16384"]
     assert body[1].split(" | ")[2] == "0.450" and body[2].split(" | ")[2] == "0.480"
+    # a check logged earlier than the asked steps says where it is from
+    assert curves.main([old, new, "--labels", "a", "b", "--out", str(png), "--at-steps", "75"]) == 0
+    row_a = (tmp_path / "cmp.md").read_text().splitlines()[2].split(" | ")
+    assert row_a[1] == "a" and row_a[2] == "0.300 (at 50M)"
     assert curves.main([old, new, "--labels", "one"]) == 2  # one label for two runs
+    assert curves.main([old, new, "--labels", "x", "x"]) == 2  # two runs under one label
     assert curves.main([old, "--at-steps", "x", new]) == 2
     assert curves.main([old, "--bogus"]) == 2

@@ -5,8 +5,9 @@ an iteration wins) and plots, against env steps: the episode reward, vx at the (
 and the fall rate of the walking check (train/evaluate.py), and the CENet's KL per latent
 dimension and v̂'s explained variance. Several runs (e.g. two trainer settings) share the panels,
 one line each (`--labels`), and get a table beside the plot: each run's walking check, episode
-reward and trainer wall time at the same env steps (`--at-steps`, in millions), written as
-Markdown (`--table`, default the PNG's name with .md) and printed.
+reward and trainer wall time at the same env steps (`--at-steps`, in millions; a value logged
+more than 2% earlier says where from), written as Markdown (`--table`, default the PNG's name
+with .md; the PNG defaults to learning_curves.png here) and printed.
 """
 
 from __future__ import annotations
@@ -102,8 +103,13 @@ def compare_table(runs: dict[str, list[dict]], steps_m: tuple[float, ...]) -> st
             cells = []
             for key, _, fmt in TABLE:
                 got = at_steps(rows, key, m * 1e6 * 1.02)  # a logged point within 2% counts as this one
-                cells.append("-" if got is None else fmt.format(got[1]))
-            lines.append(f"| {m:g}M | {name} | " + " | ".join(cells) + " |")
+                if got is None:
+                    cells.append("-")
+                else:  # an older point says where it is from (checks logged every K iterations)
+                    when = "" if got[0] >= m * 1e6 * 0.98 else f" (at {got[0] / 1e6:.3g}M)"
+                    cells.append(fmt.format(got[1]) + when)
+            label = name.replace("|", "\\|")
+            lines.append(f"| {m:g}M | {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -125,9 +131,10 @@ def main(argv=None) -> int:
         print(usage, file=sys.stderr)
         return 2
     labels = options["--labels"] or [str(d) for d in run_dirs]
-    if len(labels) != len(run_dirs) or len(options["--out"]) > 1 or len(options["--table"]) > 1:
-        print(f"error: give one --labels name per RUN_DIR ({len(run_dirs)}), and at most one --out and "
-              f"--table\n{usage}", file=sys.stderr)
+    if (len(labels) != len(run_dirs) or len(set(labels)) != len(labels) or len(options["--out"]) > 1
+            or len(options["--table"]) > 1):
+        print(f"error: give one --labels name per RUN_DIR ({len(run_dirs)}), each its own, and at most "
+              f"one --out and --table\n{usage}", file=sys.stderr)
         return 2
     try:
         steps_m = tuple(float(m) for m in options["--at-steps"]) or (25, 50, 100, 200, 400, 576)
@@ -135,7 +142,8 @@ def main(argv=None) -> int:
         print(f"error: --at-steps takes env steps in millions, e.g. 50 576; got {options['--at-steps']}",
               file=sys.stderr)
         return 2
-    out = options["--out"][0] if options["--out"] else str(pathlib.Path(run_dirs[0]) / "learning_curve.png")
+    default_out = pathlib.Path(run_dirs[0]) / "learning_curve.png" if len(run_dirs) == 1 else "learning_curves.png"
+    out = options["--out"][0] if options["--out"] else str(default_out)
     try:
         runs = {label: read_rows(d) for label, d in zip(labels, run_dirs)}
     except FileNotFoundError as e:

@@ -16,8 +16,10 @@ from train.state import TrainingState
 
 
 def make_eval_policy(trainer: Trainer):
-    """(params, normalizer) -> brax Policy taking the actor's mean with z = μ_z."""
+    """(params, normalizer) -> brax Policy taking the actor's mean with z = μ_z, in float32 as
+    the shipped policy runs (also when training computes the networks in bfloat16)."""
     networks, clip = trainer.networks, trainer.config.ppo.obs_clip
+    networks = networks._replace(cenet=networks.cenet.clone(dtype=None), actor=networks.actor.clone(dtype=None))
     oracle = trainer.config.ppo.oracle_velocity
 
     def eval_policy_fn(policy_params):
