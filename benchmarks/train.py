@@ -119,20 +119,26 @@ def parse_variant(spec: str) -> Variant:
     return Variant(solver, minibatches, bf16, unroll)
 
 
-def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
+def bench_config(num_envs: int, args: Args, variant: Variant = Variant()) -> TrainConfig:
+    """The trainer's config of one timed program (validated: a ConfigError if it can't run)."""
     sim = {}
     if variant.solver is not None:
         sim.update(solver_iterations=variant.solver[0], ls_iterations=variant.solver[1])
     if variant.scan_unroll is not None:
         sim.update(scan_unroll=variant.scan_unroll)
     env = env_config_lib.replace(TRAIN_ENV, sim=sim) if sim else TRAIN_ENV
-    num_minibatches = variant.num_minibatches or args.num_minibatches
-    config = TrainConfig(
+    return TrainConfig(
         num_envs=num_envs, seed=args.seed, env=env, env_kwargs=dict(args.env_kwargs),
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
-        ppo=PPOConfig(unroll_length=args.unroll_length, num_minibatches=num_minibatches,
+        ppo=PPOConfig(unroll_length=args.unroll_length,
+                      num_minibatches=variant.num_minibatches or args.num_minibatches,
                       network_dtype="bfloat16" if variant.bf16 else "float32"),
     )
+
+
+def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
+    config = bench_config(num_envs, args, variant)
+    num_minibatches = config.ppo.num_minibatches
     tic = time.perf_counter()
     trainer = loop.make_trainer(config)
     setup_s = time.perf_counter() - tic
@@ -243,20 +249,21 @@ def main(args: Args) -> dict:
         if stray:
             raise ValueError(f"--variants-at {' '.join(map(str, stray))}: not among --num-envs "
                              f"({' '.join(map(str, args.num_envs))})")
+        with_variants = [n for n in args.num_envs if not args.variants_at or n in args.variants_at]
         for n in args.num_envs:
-            if args.variants_at and n not in args.variants_at:
-                continue
-            for v in variants.values():
-                batch = n * args.unroll_length
-                if v.num_minibatches and batch % v.num_minibatches:
-                    raise ValueError(f"--variants mb{v.num_minibatches}: {n} envs x {args.unroll_length} steps "
-                                     f"({batch}) must be divisible by the minibatch count")
+            bench_config(n, args)
+        for n in with_variants:
+            for spec, v in variants.items():
+                try:
+                    bench_config(n, args, v)
+                except ValueError as e:
+                    raise ValueError(f"--variants {spec} at {n} envs: {e}") from None
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
     for n in args.num_envs:  # written after each size: a run cut by its limit keeps what finished
         results[str(n)] = bench(n, args)
         write_json(args.out, payload)
-        if args.variants_at and n not in args.variants_at:
+        if n not in with_variants:
             continue
         for spec, v in variants.items():
             r = results[f"{n}@{spec}"] = bench(n, args, v)

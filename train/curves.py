@@ -21,6 +21,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from eval import io  # noqa: E402  (atomic writers)
+
 PANELS = (
     ("episode/reward", "episode reward"),
     ("walk/vx05/vx", "vx at cmd 0.5 m/s"),
@@ -156,9 +158,7 @@ def main(argv=None) -> int:
     plot(runs, out, title=" vs ".join(labels))
     table = compare_table(runs, steps_m)
     table_path = pathlib.Path(options["--table"][0] if options["--table"] else pathlib.Path(out).with_suffix(".md"))
-    tmp = table_path.with_name(table_path.name + ".tmp")
-    tmp.write_text(table)
-    tmp.replace(table_path)  # atomic: a reader never sees half a table
+    io.write_text(table_path, table)  # atomic: a reader never sees half a table
     print(table, end="")
     print(out)
     print(table_path)
