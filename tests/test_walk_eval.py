@@ -4,6 +4,7 @@ import dataclasses
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -12,13 +13,84 @@ from train.config import PPOConfig, TrainConfig
 
 
 @pytest.fixture(scope="module")
-def walk_out():
+def walk_trainer():
     config = TrainConfig(num_envs=2, num_timesteps=8, num_eval_envs=2, output_dir="unused",
                          ppo=PPOConfig(unroll_length=4, num_minibatches=2))
     trainer = loop.make_trainer(config)
+    return trainer, trainer.init(jax.random.PRNGKey(0))
+
+
+@pytest.fixture(scope="module")
+def walk_out(walk_trainer):
+    trainer, state = walk_trainer
     walker = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)  # 6 steps, 4 averaged
-    state = trainer.init(jax.random.PRNGKey(0))
     return walker, evaluate.walk(walker, state, jax.random.PRNGKey(1))
+
+
+class _Compiles:
+    """Counts XLA backend compiles (jax.monitoring events) while `on`."""
+
+    def __init__(self):
+        self.on, self.count = False, 0
+        jax.monitoring.register_event_duration_secs_listener(self._event)
+
+    def _event(self, name, secs, **kwargs):
+        self.count += self.on and name == "/jax/core/compile/backend_compile_duration"
+
+    def during(self, fn, *args):
+        self.on, before = True, self.count
+        try:
+            return fn(*args), self.count - before
+        finally:
+            self.on = False
+
+
+@pytest.fixture(scope="module")
+def compiles():
+    return _Compiles()
+
+
+def test_a_precompiled_walk_check_compiles_nothing_and_matches(walk_trainer, walk_out, compiles):
+    trainer, state = walk_trainer
+    fresh = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)
+    pre = evaluate.precompile(fresh, state)
+    assert pre.compiled is not None and fresh.compiled is None
+    pre.compiled.result()
+    out, n = compiles.during(evaluate.walk, pre, state, jax.random.PRNGKey(1))
+    assert n == 0  # the jitted run found the background executable
+    assert out == pytest.approx(walk_out[1])
+    other = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)
+    _, n = compiles.during(evaluate.walk, other, state, jax.random.PRNGKey(1))
+    assert n == 1  # without it, the check compiles (what the count would miss)
+
+
+def test_train_compiles_the_walk_check_while_it_trains(tmp_path, monkeypatch, compiles):
+    from fake_env import FakeA1Env
+    from train import __main__ as cli
+
+    names = [name for name, _ in evaluate.WALK_COMMANDS]
+
+    def run(params, normalizer, key):  # a stand-in check: the fake env has no fixed commands
+        s = sum(jnp.sum(x) for x in jax.tree.leaves(params)) * 0.0 + jax.random.uniform(key)
+        return {f"walk/{n}/{m}": s for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+
+    monkeypatch.setattr(evaluate, "make_walk_evaluator", lambda trainer: evaluate.WalkEvaluator(jax.jit(run), 1, 1))
+    checks, real_walk = [], evaluate.walk
+
+    def spy(walker, state, key):  # waits for the background compile, then counts the check's own
+        done = walker.compiled is not None and walker.compiled.result() is not None
+        out, n = compiles.during(real_walk, walker, state, key)
+        checks.append((done, n))
+        return out
+
+    monkeypatch.setattr(evaluate, "walk", spy)
+    args = ["--num-envs", "4", "--ppo.unroll-length", "4", "--ppo.num-minibatches", "2",
+            "--ppo.num-epochs", "1", "--episode-length", "6", "--num-timesteps", str(3 * 16),
+            "--output-dir", str(tmp_path / "run"), "--eval-interval", "2", "--log-interval", "1"]
+    assert cli.main(args, env=FakeA1Env(episode_length=6)) == 0
+    assert checks == [(True, 0), (True, 0)]  # iterations 2 and 3 (the last), both precompiled
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [("walk/vx05/vx" in r) for r in rows] == [False, True, True]
 
 
 def test_walk_check_reports_every_command(walk_out):

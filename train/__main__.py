@@ -159,6 +159,8 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
             bar.update(config.steps_per_iteration)
             bar.set_postfix(reward=f"{reward:.3g}", sps=f"{steps_per_s:.3g}", refresh=False)
 
+            if walker is not None and walker.compiled is None:  # compiles while training runs
+                walker = evaluate.precompile(walker, progress.state)
             out_of_time = 0 < config.time_limit_s <= _clock() - run_start
             done = progress.env_steps >= config.num_timesteps or out_of_time
             if config.eval_interval and (progress.iteration % config.eval_interval == 0 or done):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -10,6 +12,7 @@ from brax.training import acting
 
 from eval import walk as walk_lib
 from rl2ac_jax import policy as rl2ac_policy
+from rl2ac_jax import sharding
 from train import loop
 from train.loop import Trainer
 from train.state import TrainingState
@@ -77,6 +80,7 @@ class WalkEvaluator:
     run: callable  # (params, normalizer, key) -> {metric: []}
     num_envs: int
     steps: int
+    compiled: Optional[concurrent.futures.Future] = None  # `precompile`'s background compile
 
 
 def make_walk_evaluator(trainer: Trainer, seconds: float = 5.0, settle_s: float = 1.0):
@@ -128,7 +132,43 @@ def make_walk_evaluator(trainer: Trainer, seconds: float = 5.0, settle_s: float 
     return WalkEvaluator(jax.jit(run), n, steps)
 
 
+def _spec(x: Any) -> Any:
+    """The abstract value of a leaf as the training loop hands it over (replicated on several devices)."""
+    if not hasattr(x, "shape"):
+        return x
+    if jax.device_count() == 1:  # no sharding: a committed one would miss the jitted call's cache
+        return jax.ShapeDtypeStruct(x.shape, x.dtype)
+    whole = jax.sharding.NamedSharding(sharding.mesh(), jax.sharding.PartitionSpec())
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=whole)
+
+
+def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
+    """The evaluator with its program traced here and compiled in a background thread.
+
+    `python -m train` calls it after the first iteration, so the walk check compiles while
+    training runs (not while the iteration compiles: both would autotune on the GPU at once) and
+    the first check does not stop training for it (the compile: 23 s on one H100 at the default
+    128 robots per command, without a compilation cache; on a 2-core CPU it competes with training
+    for the cores: 20 s against 22 s from the first iteration to the end of a check at iteration
+    50, 8 envs).
+    The jitted `run` finds the executable in its cache (the abstract arguments carry no sharding
+    on one device, as the loop's arrays); if the background compile fails, the check compiles as
+    without it.
+    """
+    args = jax.tree.map(_spec, (state.params, state.normalizer, jax.random.PRNGKey(0)))
+    lowered = evaluator.run.lower(*args)  # tracing holds the GIL: here; XLA's compile does not
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="walk-compile")
+    future = pool.submit(lowered.compile)
+    pool.shutdown(wait=False)
+    return dataclasses.replace(evaluator, compiled=future)
+
+
 def walk(evaluator: WalkEvaluator, state: TrainingState, key: jax.Array) -> dict[str, float]:
     """walk/<command>/{vx, vy, yaw_rate, fall} of the current policy."""
+    if evaluator.compiled is not None:  # wait for the background compile rather than start a second one
+        try:
+            evaluator.compiled.result()
+        except Exception:  # noqa: BLE001 (the jitted call below compiles and raises what is wrong)
+            pass
     out = evaluator.run(state.params, state.normalizer, key)
     return {k: float(v) for k, v in jax.device_get(out).items()}
