@@ -22,6 +22,7 @@ out=${OUT:?set OUT to the folder whose files come back}
 state=${STATE:-checkpoints/train_state/rl2ac_a1_paper}
 run=${RUN:-runs/paper}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+export RL2AC_JAX_CACHE=${RL2AC_JAX_CACHE:-$PWD/.jax_cache}  # the next link on a warm machine loads its programs
 mkdir -p "$(dirname "$run")"
 if [ -d "$run/checkpoints" ]; then rm -rf "$run/snapshots"; start_from=(--resume)  # a warm machine's own
 elif [ -d "$state/checkpoints" ]; then rm -rf "$run"; cp -r "$state" "$run"; rm -rf "$run/snapshots"; start_from=(--resume)

@@ -13,6 +13,7 @@ set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
+export RL2AC_JAX_CACHE=${RL2AC_JAX_CACHE:-off}  # from scratch means compiled from cold too
 rm -rf runs/s
 (while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
 start=$(date +%s)

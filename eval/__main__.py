@@ -22,6 +22,7 @@ import tyro
 from tqdm.auto import tqdm
 
 from eval import experiments, registry, runner, tables
+from rl2ac_jax import compile_cache
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,6 +124,7 @@ def _renamed(args: Args) -> Args:
 
 def main(argv=None) -> int:
     args = _renamed(tyro.cli(Args, args=argv))
+    compile_cache.enable()  # the next sweep at the same shapes loads its programs
     reg = registry.REGISTRY
     names = list(reg)
     if args.list:

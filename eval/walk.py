@@ -166,4 +166,8 @@ def main(args: Args) -> dict:
 if __name__ == "__main__":
     import tyro
 
-    main(tyro.cli(Args))
+    from rl2ac_jax import compile_cache
+
+    args = tyro.cli(Args)
+    compile_cache.enable()
+    main(args)

@@ -28,6 +28,7 @@ import tyro
 from brax import envs
 from tensorboardX import SummaryWriter
 
+from rl2ac_jax import compile_cache
 from train import checkpoint, curriculum_state, environment, evaluate, loop
 from train.checkpoint import CheckpointError
 from train.config import COMMANDS_FILE, ConfigError, TrainConfig
@@ -234,6 +235,7 @@ def main(
     wrap_fn: Optional[environment.WrapFn] = None,
 ) -> int:
     """The CLI; `env` and `wrap_fn` let tests and scripts pass an env instance."""
+    compile_cache.enable()  # a --resume or rerun loads its programs (rl2ac_jax/compile_cache.py)
     try:
         config = parse_args(argv)
         trainer, start, wall_time = setup(config, env, wrap_fn)
