@@ -8,7 +8,7 @@
 # $OUT/log_s: the trainer's console, each line stamped "[Ns]" with the seconds since the script
 # started (compile included: the figure reported; grep is line-buffered so the stamps are the
 # lines' own); the trainer's own "wall ...s" counts iteration time only. $OUT/s.tgz: the run folder, tarred every 60 s
-# and at the end. WALK_S (default 120; four conditions need about 105 s on an H100) cuts the walk eval; $OUT/walk_s.json its figures.
+# and at the end. WALK_S (default 120; four conditions need about 105 s on an H100) cuts the walk eval, 0 skips it; $OUT/walk_s.json its figures.
 set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
@@ -22,7 +22,9 @@ timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$lim
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_s"
 kill $t
 tar czf "$out/s.tgz" runs/s
-timeout "${WALK_S:-120}" python -m eval.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
-  --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
+if [ "${WALK_S:-120}" != 0 ]; then
+  timeout "${WALK_S:-120}" python -m eval.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
+    --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
+fi
 grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
-tail -n 5 "$out/log_walk_s"
+[ -f "$out/log_walk_s" ] && tail -n 5 "$out/log_walk_s"
