@@ -13,7 +13,7 @@ set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
-export RL2AC_JAX_CACHE=${RL2AC_JAX_CACHE:-off}  # from scratch means compiled from cold too
+export RL2AC_JAX_CACHE=${RL2AC_JAX_CACHE:-off}; unset JAX_COMPILATION_CACHE_DIR  # from scratch: compiled from cold too
 rm -rf runs/s
 (while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
 start=$(date +%s)
@@ -27,4 +27,4 @@ if [ "${WALK_S:-120}" != 0 ]; then
     --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
 fi
 grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
-[ -f "$out/log_walk_s" ] && tail -n 5 "$out/log_walk_s"
+if [ -f "$out/log_walk_s" ]; then tail -n 5 "$out/log_walk_s"; fi

@@ -9,11 +9,14 @@ Where the cache goes, first match wins:
   $JAX_COMPILATION_CACHE_DIR (JAX's own variable), or a directory the caller already set;
   $RL2AC_JAX_CACHE, a path, or `off` for no cache (for timings that must compile from cold);
   $XDG_CACHE_HOME/rl2ac_jax/xla, by default ~/.cache/rl2ac_jax/xla.
-Delete the folder to clear it.
+Where the filelock package is installed (JAX evicts only under its lock), the folder is capped at
+MAX_BYTES (4 GiB; the least recently used programs go first) unless jax_compilation_cache_max_size
+is set otherwise; without it the folder grows. Delete the folder to clear it.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from typing import Optional
 
@@ -21,6 +24,7 @@ import jax
 
 ENV_VAR = "RL2AC_JAX_CACHE"
 OFF = ("0", "off", "none", "false", "no")
+MAX_BYTES = 4 << 30  # an MJX training or sweep program takes tens of MB
 
 
 def default_dir() -> str:
@@ -41,4 +45,6 @@ def enable() -> Optional[str]:
         return None
     path = os.path.expanduser(value) if value else default_dir()
     jax.config.update("jax_compilation_cache_dir", path)
+    if jax.config.jax_compilation_cache_max_size == -1 and importlib.util.find_spec("filelock"):
+        jax.config.update("jax_compilation_cache_max_size", MAX_BYTES)
     return path

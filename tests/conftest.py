@@ -43,7 +43,12 @@ for _name, _value in _FLAGS.items():
 
 import jax  # noqa: E402
 
-jax.config.update("jax_compilation_cache_dir", os.environ.get("RL2AC_JAX_CACHE", os.path.join(tempfile.gettempdir(), "rl2ac_jax_cache")))
+from rl2ac_jax.compile_cache import OFF  # noqa: E402
+
+# the suite's own cache (RL2AC_JAX_CACHE as in rl2ac_jax/compile_cache.py: a path, or off for none)
+_cache = os.environ.get("RL2AC_JAX_CACHE", "").strip() or os.path.join(tempfile.gettempdir(), "rl2ac_jax_cache")
+if _cache.lower() not in OFF:
+    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(_cache))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 

@@ -33,6 +33,7 @@ def test_two_devices_match_one_and_really_shard(sweep_policy):
     diff = max(float(np.max(np.abs(one[m] - np.asarray(out["sweep_mean_vx"][m])))) for m in one)
     assert diff < 2e-3, (diff, out)
     assert out["train_max_diff"] < 1e-4, out
+    assert out["walk_check_compiles"] == 0, out  # the background executable fits the replicated state
 
 
 def test_batch_not_divisible_by_devices_is_a_one_line_error():

@@ -32,7 +32,6 @@ class _Compiles:
 
     def __init__(self):
         self.on, self.count = False, 0
-        jax.monitoring.register_event_duration_secs_listener(self._event)
 
     def _event(self, name, secs, **kwargs):
         self.count += self.on and name == "/jax/core/compile/backend_compile_duration"
@@ -47,7 +46,10 @@ class _Compiles:
 
 @pytest.fixture(scope="module")
 def compiles():
-    return _Compiles()
+    counter = _Compiles()
+    jax.monitoring.register_event_duration_secs_listener(counter._event)
+    yield counter
+    jax.monitoring.unregister_event_duration_listener(counter._event)
 
 
 def test_a_precompiled_walk_check_compiles_nothing_and_matches(walk_trainer, walk_out, compiles):
@@ -62,6 +64,25 @@ def test_a_precompiled_walk_check_compiles_nothing_and_matches(walk_trainer, wal
     other = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)
     _, n = compiles.during(evaluate.walk, other, state, jax.random.PRNGKey(1))
     assert n == 1  # without it, the check compiles (what the count would miss)
+    # a check called while the background compile still runs waits for it: one compile in all
+    third = evaluate.make_walk_evaluator(trainer, seconds=0.12, settle_s=0.04)
+    out, n = compiles.during(lambda: evaluate.walk(evaluate.precompile(third, state), state, jax.random.PRNGKey(1)))
+    assert n == 1 and out == pytest.approx(walk_out[1])
+
+
+def test_a_failed_background_compile_is_reported_once_and_the_check_still_runs(walk_out, walk_trainer, capsys, monkeypatch):
+    import concurrent.futures
+
+    walker, expected = walk_out
+    failed = concurrent.futures.Future()
+    failed.set_exception(RuntimeError("out of memory while autotuning"))
+    monkeypatch.setattr(evaluate, "_warned", [])
+    broken = dataclasses.replace(walker, compiled=failed)
+    state = walk_trainer[1]
+    assert evaluate.walk(broken, state, jax.random.PRNGKey(1)) == pytest.approx(expected)
+    assert evaluate.walk(broken, state, jax.random.PRNGKey(1)) == pytest.approx(expected)
+    err = capsys.readouterr().err
+    assert err.count("background compile failed") == 1 and "out of memory while autotuning" in err
 
 
 def test_train_compiles_the_walk_check_while_it_trains(tmp_path, monkeypatch, compiles):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import sys
 from typing import Any, Optional
 
 import jax
@@ -133,10 +134,11 @@ def make_walk_evaluator(trainer: Trainer, seconds: float = 5.0, settle_s: float 
 
 
 def _spec(x: Any) -> Any:
-    """The abstract value of a leaf as the training loop hands it over (replicated on several devices)."""
+    """The abstract value of a parameter or normaliser leaf as the training loop hands it over
+    (replicated on several devices; on one, no sharding: a committed one would miss the cache)."""
     if not hasattr(x, "shape"):
         return x
-    if jax.device_count() == 1:  # no sharding: a committed one would miss the jitted call's cache
+    if jax.device_count() == 1:
         return jax.ShapeDtypeStruct(x.shape, x.dtype)
     whole = jax.sharding.NamedSharding(sharding.mesh(), jax.sharding.PartitionSpec())
     return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=whole)
@@ -151,11 +153,12 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     128 robots per command, without a compilation cache; on a 2-core CPU it competes with training
     for the cores: 20 s against 22 s from the first iteration to the end of a check at iteration
     50, 8 envs).
-    The jitted `run` finds the executable in its cache (the abstract arguments carry no sharding
-    on one device, as the loop's arrays); if the background compile fails, the check compiles as
-    without it.
+    The jitted `run` finds the executable in its cache: the abstract arguments carry the shardings
+    of the loop's arrays (none on one device; parameters replicated on several, the key
+    uncommitted). If the background compile fails, `walk` says so once and compiles at the check.
     """
-    args = jax.tree.map(_spec, (state.params, state.normalizer, jax.random.PRNGKey(0)))
+    key = jax.random.PRNGKey(0)  # as the loop's keys: uncommitted, so no sharding in its spec
+    args = (*jax.tree.map(_spec, (state.params, state.normalizer)), jax.ShapeDtypeStruct(key.shape, key.dtype))
     lowered = evaluator.run.lower(*args)  # tracing holds the GIL: here; XLA's compile does not
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="walk-compile")
     future = pool.submit(lowered.compile)
@@ -163,12 +166,16 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     return dataclasses.replace(evaluator, compiled=future)
 
 
+_warned: list = []  # the failed background compile is reported once per process
+
+
 def walk(evaluator: WalkEvaluator, state: TrainingState, key: jax.Array) -> dict[str, float]:
     """walk/<command>/{vx, vy, yaw_rate, fall} of the current policy."""
-    if evaluator.compiled is not None:  # wait for the background compile rather than start a second one
-        try:
-            evaluator.compiled.result()
-        except Exception:  # noqa: BLE001 (the jitted call below compiles and raises what is wrong)
-            pass
+    if evaluator.compiled is not None:  # waits for the background compile rather than start a second
+        error = evaluator.compiled.exception()
+        if error is not None and not _warned:  # the jitted call below compiles and raises what is wrong
+            _warned.append(True)
+            print(f"warning: the walking check's background compile failed ({type(error).__name__}: "
+                  f"{error}); compiling it at the check", file=sys.stderr)
     out = evaluator.run(state.params, state.normalizer, key)
     return {k: float(v) for k, v in jax.device_get(out).items()}

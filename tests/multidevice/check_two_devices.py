@@ -51,6 +51,28 @@ sharded = next(loop.run(trainer, start)).state
 params_sharded = loop.host_copy(sharded.params)
 out["train_params_devices"] = len(jax.tree.leaves(sharded.params)[0].sharding.device_set)
 
+# ---- the walking check compiled in the background (train/evaluate.py precompile) on 2 devices ----
+import jax.numpy as jnp  # noqa: E402
+
+from train import evaluate  # noqa: E402
+
+compiles = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda name, secs, **kw: compiles.append(name) if name == "/jax/core/compile/backend_compile_duration" else None)
+names = [name for name, _ in evaluate.WALK_COMMANDS]
+
+
+def stand_in(params, normalizer, key):  # the fake env has no fixed commands: a check of the same signature
+    s = sum(jnp.sum(x) for x in jax.tree.leaves(params)) * 0.0 + jax.random.uniform(key)
+    return {f"walk/{n}/{m}": s for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+
+
+walker = evaluate.precompile(evaluate.WalkEvaluator(jax.jit(stand_in), 1, 1), sharded)
+walker.compiled.result()
+before = len(compiles)
+evaluate.walk(walker, sharded, jax.random.PRNGKey(2))  # the key as train/__main__.py makes it
+out["walk_check_compiles"] = len(compiles) - before
+
 orig = sharding.shard_batch, sharding.replicate
 sharding.shard_batch, sharding.replicate = (lambda t, b: t), (lambda t: t)  # one device
 loop.sharding = sharding
