@@ -13,7 +13,11 @@ set -u
 limit=${1:?usage: time_to_walk.sh TIME_LIMIT_S [extra train args]}; shift
 out=${OUT:?set OUT to the folder whose files come back}
 export PYTHONUNBUFFERED=1 TQDM_DISABLE=1
-export RL2AC_JAX_CACHE=${RL2AC_JAX_CACHE:-off}; unset JAX_COMPILATION_CACHE_DIR  # from scratch: compiled from cold too
+# From scratch means compiled from cold: the repo's compilation cache (.jax_cache, git-ignored, as
+# benchmarks/paper_train.sh uses it) is emptied first, then filled, so a training run with the
+# same settings after this one on the same machine loads its programs. RL2AC_JAX_CACHE=off: none.
+unset JAX_COMPILATION_CACHE_DIR
+if [ "${RL2AC_JAX_CACHE:-}" != off ]; then export RL2AC_JAX_CACHE=$PWD/.jax_cache; rm -rf .jax_cache; fi
 rm -rf runs/s
 (while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
 start=$(date +%s)
