@@ -20,6 +20,11 @@ def mesh() -> Mesh:
     return Mesh(jax.devices(), ("batch",))
 
 
+def replicated() -> NamedSharding:
+    """The sharding of a leaf held whole on every device."""
+    return NamedSharding(mesh(), P())
+
+
 def check_divisible(name: str, size: int) -> None:
     """One-line error when a batch cannot be split evenly over the devices."""
     n = jax.device_count()
@@ -32,7 +37,7 @@ def shard_batch(tree: Any, batch: int) -> Any:
     if jax.device_count() == 1:
         return tree
     m = mesh()
-    split, whole = NamedSharding(m, P("batch")), NamedSharding(m, P())
+    split, whole = NamedSharding(m, P("batch")), replicated()
 
     def put(x):
         if not hasattr(x, "shape"):
@@ -45,5 +50,5 @@ def shard_batch(tree: Any, batch: int) -> Any:
 def replicate(tree: Any) -> Any:
     if jax.device_count() == 1:
         return tree
-    whole = NamedSharding(mesh(), P())
+    whole = replicated()
     return jax.tree_util.tree_map(lambda x: jax.device_put(x, whole) if hasattr(x, "shape") else x, tree)

@@ -43,12 +43,12 @@ for _name, _value in _FLAGS.items():
 
 import jax  # noqa: E402
 
-from rl2ac_jax.compile_cache import OFF  # noqa: E402
+from rl2ac_jax import compile_cache  # noqa: E402
 
-# the suite's own cache (RL2AC_JAX_CACHE as in rl2ac_jax/compile_cache.py: a path, or off for none)
-_cache = os.environ.get("RL2AC_JAX_CACHE", "").strip() or os.path.join(tempfile.gettempdir(), "rl2ac_jax_cache")
-if _cache.lower() not in OFF:
-    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(_cache))
+# the suite's own cache, chosen as the CLIs choose theirs (RL2AC_JAX_CACHE: a path, or off), by
+# default in the temp folder; set in the environment, so the CLIs run in subprocesses share it
+os.environ.setdefault(compile_cache.ENV_VAR, os.path.join(tempfile.gettempdir(), "rl2ac_jax_cache"))
+compile_cache.enable()
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 

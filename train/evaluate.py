@@ -138,9 +138,7 @@ def _spec(x: Any) -> Any:
     (replicated on several devices; on one, no sharding: a committed one would miss the cache)."""
     if not hasattr(x, "shape"):
         return x
-    if jax.device_count() == 1:
-        return jax.ShapeDtypeStruct(x.shape, x.dtype)
-    whole = jax.sharding.NamedSharding(sharding.mesh(), jax.sharding.PartitionSpec())
+    whole = sharding.replicated() if jax.device_count() > 1 else None
     return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=whole)
 
 
