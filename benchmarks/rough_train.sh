@@ -18,7 +18,9 @@
 # (default "0.3 1"), vy in $STAIRS_Y (default "-0.3 0.3"): on ±1 everywhere the blind policy learnt
 # to climb backward, not forward (docs/studies/rough_terrain.md). The contact solve
 # takes $SOLVER_ITERS (default 10) Newton iterations: with the legged_gym physics' 5 it is not
-# converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). Later runs
+# converged on stairs, and the same policy climbs half as well (docs/studies/rough_terrain.md). The
+# rest is the shipped chain's recipe, not the trainer's defaults: line search $LS_ITERS (default 5),
+# $NUM_ENVS (default 8192) robots, $MINIBATCHES (default 4) minibatches, float32 networks. Later runs
 # --resume runs/rough. $OUT/log_rough: the trainer's console stamped "[Ns]" since the
 # script started;# $OUT/rough.tgz: the run folder, tarred every 60 s and at the end; then eval.terrain_walk
 # on it (TERRAIN_S seconds at most, default 150, 0 skips it; 256 robots; TERRAIN_CONDITIONS, default the three terrain
@@ -37,7 +39,9 @@ timeout $((limit + 90)) python -m train --output-dir runs/rough "${start_from[@]
   --time-limit-s "$limit" --eval-interval "${EVAL:-25}" --keep-checkpoints 1 \
   --env.reward.tracking-sigma 0.1 --env.terrain.curriculum --env.terrain.curriculum-init-level "${INIT_LEVEL:-5}" \
   --env.commands.stairs-x ${STAIRS_X:-0.3 1} --env.commands.stairs-y ${STAIRS_Y:--0.3 0.3} \
-  --env.sim.solver-iterations "${SOLVER_ITERS:-10}" "$@" 2>&1 | grep --line-buffered -v -i warp \
+  --env.sim.solver-iterations "${SOLVER_ITERS:-10}" --env.sim.ls-iterations "${LS_ITERS:-5}" \
+  --num-envs "${NUM_ENVS:-8192}" --ppo.num-minibatches "${MINIBATCHES:-4}" --ppo.network-dtype float32 \
+  "$@" 2>&1 | grep --line-buffered -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_rough"
 kill $t
 tar czf "$out/rough.tgz" runs/rough

@@ -23,8 +23,8 @@ then timed over `--iterations` calls (mean; the compile is reported apart):
 settings beside the defaults, in the same run (iteration, loop and raw_mjx; keyed "N@4:3"):
 `ITER:LS` Newton : line-search iterations in the training physics (studies/solver_convergence.py
 says which of them still converge at 5 ms), `mbM` M minibatches per epoch (at more envs, the
-count that keeps the default's minibatch size keeps its SGD steps per env step), `bf16` the
-networks computed in bfloat16 (PPOConfig.network_dtype; the physics stays float32), `unrollK` the
+count that keeps the default's minibatch size keeps its SGD steps per env step), `bf16` / `f32` the
+networks computed in bfloat16 / float32 (PPOConfig.network_dtype; the physics stays float32), `unrollK` the
 substep scan unrolled K times (SimConfig.scan_unroll), several joined by `+`.
 
 env steps/s = num_envs x unroll_length / seconds; physics steps/s = env steps/s x n_substeps;
@@ -55,13 +55,13 @@ class Args:
     num_envs: tuple[int, ...] = (4096,)
     iterations: int = 5  # timed calls per program, after the compiling one
     unroll_length: int = 24
-    num_minibatches: int = 4
+    num_minibatches: int = PPOConfig.num_minibatches  # the trainer's default
     env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # as `python -m train --env-kwargs`
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
     # fraction_of_raw are measured at every size); () : all of them
     phases_at: tuple[int, ...] = ()
-    # "ITER:LS", "mbM", "bf16", "unrollK", or several joined by "+": also time the sizes with these
-    # Newton and line-search iterations, M minibatches, bfloat16 networks, the substep scan
+    # "ITER:LS", "mbM", "bf16" or "f32", "unrollK", or several joined by "+": also time the sizes with these
+    # Newton and line-search iterations, M minibatches, bfloat16 or float32 networks, the substep scan
     # unrolled K times (the phases are timed at the defaults only)
     variants: tuple[str, ...] = ()
     variants_at: tuple[int, ...] = ()  # sizes that get the variants; () : all of them
@@ -82,22 +82,25 @@ def _timed(fn, *args, repeats: int):
     return first, float(np.mean(times)), out
 
 
+DTYPES = {"bf16": "bfloat16", "f32": "float32"}  # --variants tokens of the networks' compute dtype
+
+
 @dataclasses.dataclass(frozen=True)
 class Variant:
     """Settings timed beside the defaults: Newton : line-search iterations, minibatches, dtype."""
     solver: tuple[int, int] | None = None
     num_minibatches: int | None = None
-    bf16: bool = False
+    network_dtype: str | None = None  # "bfloat16" (bf16) or "float32" (f32); None: the trainer's default
     scan_unroll: int | None = None
 
 
 def parse_variant(spec: str) -> Variant:
-    """'4:3' / 'mb16' / 'bf16' / 'unroll4' / '4:3+mb16+bf16' -> a Variant; a one-line error otherwise."""
-    solver, minibatches, bf16, unroll = None, None, False, None
+    """'4:3' / 'mb16' / 'bf16' / 'f32' / 'unroll4' / '4:3+mb16+bf16' -> a Variant; a one-line error otherwise."""
+    solver, minibatches, dtype, unroll = None, None, None, None
     for part in spec.split("+"):
         try:
-            if part == "bf16" and not bf16:
-                bf16 = ok = True
+            if part in DTYPES and dtype is None:
+                dtype, ok = DTYPES[part], True
             elif part.startswith("unroll") and unroll is None:
                 unroll = int(part[6:])
                 ok = unroll >= 1
@@ -114,9 +117,9 @@ def parse_variant(spec: str) -> Variant:
             ok = False
         if not ok:
             raise ValueError(f"--variants entry {spec!r}: write ITER:LS (two positive integers, e.g. 4:3), "
-                             "mbM (a positive minibatch count, e.g. mb16), bf16, unrollK (e.g. unroll4), "
+                             "mbM (a positive minibatch count, e.g. mb16), bf16 or f32, unrollK (e.g. unroll4), "
                              "or several joined by '+'")
-    return Variant(solver, minibatches, bf16, unroll)
+    return Variant(solver, minibatches, dtype, unroll)
 
 
 def bench_config(num_envs: int, args: Args, variant: Variant = Variant()) -> TrainConfig:
@@ -132,7 +135,7 @@ def bench_config(num_envs: int, args: Args, variant: Variant = Variant()) -> Tra
         num_timesteps=num_envs * args.unroll_length * (args.iterations + 2),
         ppo=PPOConfig(unroll_length=args.unroll_length,
                       num_minibatches=variant.num_minibatches or args.num_minibatches,
-                      network_dtype="bfloat16" if variant.bf16 else "float32"),
+                      network_dtype=variant.network_dtype or PPOConfig.network_dtype),
     )
 
 

@@ -52,3 +52,14 @@ def replicate(tree: Any) -> Any:
         return tree
     whole = replicated()
     return jax.tree_util.tree_map(lambda x: jax.device_put(x, whole) if hasattr(x, "shape") else x, tree)
+
+
+def place(tree: Any) -> Any:
+    """A training state placed as a restored checkpoint holds it: on one device committed to it
+    (SingleDeviceSharding, as orbax restores), on several replicated. A fresh run and a --resume
+    then feed the jitted programs the same arguments, so the second finds the first's executables
+    in the compilation cache instead of compiling its own (a fresh state is uncommitted otherwise)."""
+    if jax.device_count() > 1:
+        return replicate(tree)
+    device = jax.local_devices()[0]
+    return jax.tree_util.tree_map(lambda x: jax.device_put(x, device) if hasattr(x, "shape") else x, tree)

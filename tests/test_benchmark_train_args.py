@@ -9,12 +9,21 @@ def test_variant_entries_parse_to_solver_and_minibatches():
     assert bench_train.parse_variant("4:3") == bench_train.Variant(solver=(4, 3))
     assert bench_train.parse_variant("mb16") == bench_train.Variant(num_minibatches=16)
     assert bench_train.parse_variant("4:3+mb16") == bench_train.Variant((4, 3), 16)
-    assert bench_train.parse_variant("bf16") == bench_train.Variant(bf16=True)
-    assert bench_train.parse_variant("mb16+bf16+5:3") == bench_train.Variant((5, 3), 16, True)
+    assert bench_train.parse_variant("bf16") == bench_train.Variant(network_dtype="bfloat16")
+    assert bench_train.parse_variant("mb16+bf16+5:3") == bench_train.Variant((5, 3), 16, "bfloat16")
     assert bench_train.parse_variant("unroll4+4:3") == bench_train.Variant((4, 3), scan_unroll=4)
+    # the earlier defaults beside today's (16 minibatches, Newton 4 : 3, bfloat16): 5:5, 4 minibatches, float32
+    old = bench_train.parse_variant("5:5+mb4+f32")
+    assert old == bench_train.Variant((5, 5), 4, "float32")
+    config = bench_train.bench_config(4096, bench_train.Args(), old)
+    assert (config.ppo.num_minibatches, config.ppo.network_dtype) == (4, "float32")
+    assert (config.env.sim.solver_iterations, config.env.sim.ls_iterations) == (5, 5)
+    default = bench_train.bench_config(16384, bench_train.Args())
+    assert (default.ppo.num_minibatches, default.ppo.network_dtype) == (16, "bfloat16")
+    assert (default.env.sim.solver_iterations, default.env.sim.ls_iterations) == (4, 3)
 
 
-@pytest.mark.parametrize("spec", ["4", "4:0", "mb0", "mbx", "4:3+5:3", "mb4+mb8", "bf16+bf16", "unroll0", "unroll", "fast"])
+@pytest.mark.parametrize("spec", ["4", "4:0", "mb0", "mbx", "4:3+5:3", "mb4+mb8", "bf16+bf16", "bf16+f32", "unroll0", "unroll", "fast"])
 def test_bad_variant_entry_is_a_one_line_error(spec):
     with pytest.raises(ValueError, match="--variants entry") as e:
         bench_train.parse_variant(spec)

@@ -32,7 +32,7 @@ def small_config(**overrides) -> TrainConfig:
         output_dir="unused",
         checkpoint_interval=1,
         log_interval=1,
-        ppo=PPOConfig(unroll_length=UNROLL, num_minibatches=2, num_epochs=2),
+        ppo=PPOConfig(unroll_length=UNROLL, num_minibatches=2, num_epochs=2, network_dtype="float32"),
     )
     return dataclasses.replace(config, **overrides)
 
@@ -328,12 +328,13 @@ def test_bad_config_values_raise(make, field):
 
 
 def test_physics_preset_builds_the_a1_env_at_legged_gyms_5_ms_and_env_kwargs_win(capsys):
-    env = environment.make_env(TrainConfig())  # the default: legged_gym's 5 ms x 4, 5 iterations
-    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.005, 4, 5)
+    env = environment.make_env(TrainConfig())  # the default: legged_gym's 5 ms x 4, Newton 4, line search 3
+    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.005, 4, 4)
+    assert env.config.sim.ls_iterations == 3
     assert env.dt == pytest.approx(0.02)  # the policy still runs at 50 Hz
     assert "deprecated" not in capsys.readouterr().err
     env = environment.make_env(TrainConfig(env_kwargs={"n_substeps": 2, "sim_dt": 0.01}))
-    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.01, 2, 5)
+    assert (env.config.sim.dt, env.config.sim.n_substeps, env.config.sim.solver_iterations) == (0.01, 2, 4)
     assert "--env-kwargs with rl2ac_a1's flat names is deprecated; use --env.<group>.<field>" in capsys.readouterr().err
     env = environment.make_env(TrainConfig(physics="env"))
     assert (env.config.sim.dt, env.config.sim.n_substeps) == (0.001, 20)
@@ -347,7 +348,7 @@ def test_env_flags_follow_the_config_groups_and_the_shorthands_do_not_conflict_w
                              "--env.terrain.kind", "rough", "--env.terrain.curriculum", "--env.commands.x", "-0.5", "0.5",
                              "--env.law", "pd"])
     env_config = config.env_config()
-    assert (env_config.sim.dt, env_config.sim.n_substeps, env_config.sim.solver_iterations) == (0.01, 2, 5)
+    assert (env_config.sim.dt, env_config.sim.n_substeps, env_config.sim.solver_iterations) == (0.01, 2, 4)
     assert env_config.reward.tracking_sigma == 0.1 and env_config.commands.x == (-0.5, 0.5)
     assert env_config.terrain.kind == "rough" and env_config.terrain.curriculum
     assert config.env_arguments() == {"config": env_config}
@@ -547,3 +548,22 @@ def test_one_iteration_in_bfloat16_networks_keeps_float32_state_and_learns_close
     act32 = evaluate.make_eval_policy(loop.make_trainer(small_config(), fake_env()))(policy_params)(obs, None)[0]
     assert act16.dtype == jnp.float32
     np.testing.assert_array_equal(act16, act32)
+
+
+def test_a_resumed_run_calls_the_fresh_runs_programs(tmp_path, trainer):
+    """sharding.place puts a fresh state where a restored one is (committed to the device), so
+    --resume lowers the iteration to the fresh run's program and finds it in the compilation
+    cache (an uncommitted fresh state lowers to another: a resumed link compiled anew)."""
+    from rl2ac_jax import sharding
+
+    assert cli.main(cli_args(tmp_path / "run", 1), env=fake_env()) == 0
+    resumed = dataclasses.replace(trainer, config=small_config(output_dir=str(tmp_path / "run"), resume=True))
+    restored, _ = cli.prepare_start(resumed)
+    fresh = loop.fresh_start(trainer)
+
+    def program(state):
+        env_state = trainer.reset(jax.random.split(state.key, NUM_ENVS))
+        return trainer.iteration.lower(state, env_state).as_text()
+
+    assert program(sharding.place(fresh.state)) == program(sharding.place(restored.state))
+    assert program(fresh.state) != program(restored.state)  # what place is for

@@ -141,6 +141,11 @@ def test_curves_plot_and_resume_rows(tmp_path):
     (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     got = curves.read_rows(tmp_path)
     assert [r["episode/reward"] for r in got] == [1.0, 3.0]  # a resumed run's later row wins
+    # a metrics file named directly, plain or gzipped (as kept under benchmarks/results/)
+    import gzip
+
+    (tmp_path / "kept.jsonl.gz").write_bytes(gzip.compress((tmp_path / "metrics.jsonl").read_bytes()))
+    assert curves.read_rows(tmp_path / "kept.jsonl.gz") == got == curves.read_rows(tmp_path / "metrics.jsonl")
     assert curves.main([str(tmp_path)]) == 0
     assert (tmp_path / "learning_curve.png").stat().st_size > 1000
     assert curves.main([str(tmp_path / "nothing")]) == 2

@@ -50,7 +50,8 @@ class PPOConfig:
     clip_value_loss: bool = True  # rsl_rl's clipped value loss
     cenet_loss_coef: float = 1.0  # weight of L_CE (Eq. 6) in the joint loss
     num_epochs: int = 5  # passes over each rollout
-    num_minibatches: int = 4  # per epoch
+    # per epoch: 16 at the default 16384 envs x 24 is rsl_rl's minibatch of 24,576 steps (4 at 4096 envs)
+    num_minibatches: int = 16
     unroll_length: int = 24  # policy steps per env per iteration
     max_grad_norm: float = 1.0  # global-norm gradient clip
     normalize_advantage: bool = True  # over the whole rollout
@@ -60,7 +61,7 @@ class PPOConfig:
     oracle_velocity: bool = False  # ablation: actor sees the true body velocity, not v̂ (legged_gym)
     # compute dtype of the networks' layers in training: "bfloat16" is mixed precision (parameters,
     # optimizer, losses and the physics stay float32); the shipped policy runs in float32 either way
-    network_dtype: Literal["float32", "bfloat16"] = "float32"
+    network_dtype: Literal["float32", "bfloat16"] = "bfloat16"
 
     def __post_init__(self):
         _check_positive(
@@ -89,11 +90,12 @@ class PPOConfig:
 
 # Physics presets of the project's A1 env (env_name "rl2ac_a1") for training, merged under
 # env_kwargs (which win). "legged_gym": legged_gym's A1 sim (dt 5 ms, decimation 4: PD at 200 Hz)
-# with a converged contact solve (5 Newton iterations); the first policy that walked trained so
-# (benchmarks/RESULTS.md, 2026-12-17) and walks the same at the sweeps' 1 ms x 20. "env": the
-# env's own defaults (1 ms x 20 substeps, 3 iterations), 5x the physics work per policy step.
+# with a contact solve of 4 Newton and 3 line-search iterations (within 0.008 m/s of 5 and 5 at
+# 5 ms, docs/studies/training.md; 1.14x the env steps/s; a 576M policy trained so meets the five
+# walking criteria at the sweeps' 1 ms x 20 as the shipped one, trained at 5 and 5, does). "env":
+# the env's own defaults (1 ms x 20 substeps, 3 iterations), 5x the physics work per policy step.
 TRAIN_PHYSICS = {
-    "legged_gym": {"sim_dt": 0.005, "n_substeps": 4, "solver_iterations": 5},
+    "legged_gym": {"sim_dt": 0.005, "n_substeps": 4, "solver_iterations": 4, "ls_iterations": 3},
     "env": {},
 }
 A1_ENV_NAME = "rl2ac_a1"
@@ -120,7 +122,9 @@ class TrainConfig:
     physics: Literal["legged_gym", "env"] = "legged_gym"
     wrapper: Literal["auto", "brax", "env"] = "auto"  # batching: train/environment.py
     episode_length: int = 1000  # policy steps (20 s at 50 Hz, legged_gym)
-    num_envs: int = 4096  # robots simulated in parallel
+    # robots simulated in parallel: on one H100 16384 runs 1.67x the env steps/s of 4096 and learns
+    # as well per env step from 100M on (docs/performance.md); a CPU run wants far fewer (--num-envs 256)
+    num_envs: int = 16384
     num_timesteps: int = 576_000_000  # env steps: the paper's 8000 iterations x 3000 envs x 24
     seed: int = 0
     output_dir: str = "runs/rl2ac_a1"  # checkpoints/, tensorboard/ and config.json go here

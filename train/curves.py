@@ -1,6 +1,6 @@
 """Learning curves of training runs: `python -m train.curves RUN_DIR [RUN_DIR ...] [--out PNG]`.
 
-Reads each RUN_DIR/metrics.jsonl (written by `python -m train`; on a resumed run the later row of
+Reads each RUN_DIR/metrics.jsonl (or a metrics file named as RUN_DIR: .jsonl or .jsonl.gz) (written by `python -m train`; on a resumed run the later row of
 an iteration wins) and plots, against env steps: the episode reward, vx at the (0.5, 0, 0) command
 and the fall rate of the walking check (train/evaluate.py), and the CENet's KL per latent
 dimension and v̂'s explained variance. Several runs (e.g. two trainer settings) share the panels,
@@ -12,6 +12,7 @@ with .md; the PNG defaults to learning_curves.png here) and printed.
 
 from __future__ import annotations
 
+import gzip
 import json
 import pathlib
 import sys
@@ -35,12 +36,16 @@ TERRAIN_PANEL = ("terrain/level", "terrain curriculum: mean level")
 
 
 def read_rows(run_dir: str | pathlib.Path) -> list[dict]:
-    """metrics.jsonl rows, one per iteration (the last written), ordered by iteration."""
-    path = pathlib.Path(run_dir) / "metrics.jsonl"
+    """metrics.jsonl rows, one per iteration (the last written), ordered by iteration. run_dir is
+    a `python -m train` output folder or such a metrics file itself (.jsonl, or .jsonl.gz as kept
+    under benchmarks/results/)."""
+    path = pathlib.Path(run_dir)
+    path = path / "metrics.jsonl" if path.is_dir() or not path.name.endswith((".jsonl", ".jsonl.gz")) else path
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: is {run_dir} a `python -m train` output folder?")
     rows = {}
-    for line in path.read_text().splitlines():
+    text = gzip.decompress(path.read_bytes()).decode() if path.name.endswith(".gz") else path.read_text()
+    for line in text.splitlines():
         if line.strip():
             row = json.loads(line)
             rows[row.get("iteration", row["env_steps"])] = row

@@ -13,7 +13,6 @@ from brax.training import acting
 
 from eval import walk as walk_lib
 from rl2ac_jax import policy as rl2ac_policy
-from rl2ac_jax import sharding
 from train import loop
 from train.loop import Trainer
 from train.state import TrainingState
@@ -134,12 +133,12 @@ def make_walk_evaluator(trainer: Trainer, seconds: float = 5.0, settle_s: float 
 
 
 def _spec(x: Any) -> Any:
-    """The abstract value of a parameter or normaliser leaf as the training loop hands it over
-    (replicated on several devices; on one, no sharding: a committed one would miss the cache)."""
+    """The abstract value of a parameter or normaliser leaf as the check will be called with it:
+    its own sharding where it is committed (the training loop's, sharding.place: to the one device,
+    or replicated on several), none where it is not (a jitted call keys its cache on that too)."""
     if not hasattr(x, "shape"):
         return x
-    whole = sharding.replicated() if jax.device_count() > 1 else None
-    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=whole)
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding if getattr(x, "committed", False) else None)
 
 
 def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
@@ -152,7 +151,7 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     for the cores: 20 s against 22 s from the first iteration to the end of a check at iteration
     50, 8 envs).
     The jitted `run` finds the executable in its cache: the abstract arguments carry the shardings
-    of the loop's arrays (none on one device; parameters replicated on several, the key
+    of the arrays it is given (the loop's: committed to the one device, or replicated on several; the key
     uncommitted). If the background compile fails, `walk` says so once and compiles at the check.
     """
     key = jax.random.PRNGKey(0)  # as the loop's keys: uncommitted, so no sharding in its spec

@@ -150,8 +150,9 @@ def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
     the curriculum's tiles, which `start.env_tiles` puts each robot back on).
     """
     config = trainer.config
-    key, k_reset = jax.random.split(start.state.key)
-    state = sharding.replicate(start.state.replace(key=key))
+    state = sharding.place(start.state)  # fresh or restored: the same arguments, the same programs
+    key, k_reset = jax.random.split(state.key)
+    state = state.replace(key=key)
     keys = jax.random.split(k_reset, config.num_envs)
     if start.env_tiles is None:
         env_state = trainer.reset(keys)
