@@ -307,6 +307,24 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert start == pytest.approx(tune.positive_start(payload["grid_best"]), rel=1e-5)
     best = min(payload["grid"], key=lambda r: r["loss"])
     assert payload["grid_best"] == {k: best[k] for k in ("kappa", "lambda0", "k0", "gamma0")}
+    # each stage names the device it ran on; the validation robots' scores are kept in progress.json
+    from eval import io
+
+    here = io.device_label(io.device_info())
+    assert payload["settings"]["stage_devices"] == dict.fromkeys(("grid", "gradient", "selection", "held_out"), here)
+    # interrupted in the held-out sweep: the rerun scores no iterate again (other losses there would show it)
+    progress = json.loads((out / "progress.json").read_text())
+    assert progress["selection"]["losses"] == sel["validation_losses"]
+    progress["selection"]["losses"] = [7.0, 8.0, 9.0]
+    progress["devices"]["selection"] = "another card"
+    (out / "progress.json").write_text(json.dumps(progress))
+    assert main(argv) == 0
+    rerun = json.loads((out / "results.json").read_text())
+    assert rerun["selection"]["validation_losses"] == [7.0, 8.0, 9.0]
+    assert [r["loss"] for r in rerun["curve"]] == [r["loss"] for r in payload["curve"]]  # not rerun either
+    assert rerun["settings"]["stage_devices"]["selection"] == "another card"
+    progress["selection"]["losses"] = sel["validation_losses"]
+    (out / "progress.json").write_text(json.dumps(progress))
     # interrupted after its first gradient step: the same command resumes from progress.json
     progress = json.loads((out / "progress.json").read_text())
     assert len(progress["gradient"]["curve"]) == 2 and progress["grid"]["rows"] == payload["grid"]
@@ -323,6 +341,7 @@ def test_tune_experiment_end_to_end(tmp_path):
     assert len(again["curve"]) == 2 and "compile_s" in again["curve"][1]  # step 1 ran in this process
     assert again["curve"][1]["loss"] == pytest.approx(payload["curve"][1]["loss"], rel=1e-4, abs=1e-6)
     assert again["curve"][1]["settings"] == pytest.approx(after_first, rel=1e-5)  # it resumed from that theta
+    assert "selection" in json.loads((out / "progress.json").read_text())  # scored anew after the new step
     # another start (a gradient setting): the grid's scores are kept, the gradient starts over
     assert main(argv[:-2] + ["--tune-from", "paper", "--out", str(tmp_path)]) == 0
     fresh = json.loads((out / "results.json").read_text())
@@ -345,9 +364,13 @@ def test_tune_progress_file_errors_in_one_line(tmp_path):
     path.write_text('{"key": {"a": 1}, "grid": {"best": 1}, "gradient": null}')
     assert tune._load_progress(path, {"a": 1})["grid"] == {"best": 1}
     # only a gradient setting differs: the grid is kept, the gradient dropped; another setting: neither
-    path.write_text('{"key": {"a": 1, "lr": 0.1}, "grid": {"best": 1}, "gradient": {"theta": [0]}}')
-    assert tune._load_progress(path, {"a": 1, "lr": 0.2}) == {"key": {"a": 1, "lr": 0.2}, "grid": {"best": 1}, "gradient": None}
-    assert tune._load_progress(path, {"a": 1, "lr": 0.1})["gradient"] == {"theta": [0]}
+    path.write_text('{"key": {"a": 1, "lr": 0.1}, "grid": {"best": 1}, "gradient": {"theta": [0]}, '
+                    '"selection": {"losses": [1]}, "devices": {"grid": "G", "gradient": "D", "selection": "S"}}')
+    assert tune._load_progress(path, {"a": 1, "lr": 0.2}) == {"key": {"a": 1, "lr": 0.2}, "grid": {"best": 1},
+                                                             "gradient": None, "devices": {"grid": "G"}}
+    same = tune._load_progress(path, {"a": 1, "lr": 0.1})
+    assert same["gradient"] == {"theta": [0]} and same["selection"] == {"losses": [1]}
+    assert same["devices"] == {"grid": "G", "gradient": "D", "selection": "S"}
     assert tune._load_progress(path, {"a": 2, "lr": 0.1})["grid"] is None
 
 

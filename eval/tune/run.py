@@ -4,6 +4,7 @@ for one disturbance, resumable from progress.json."""
 from __future__ import annotations
 
 import itertools
+import json
 import time
 from pathlib import Path
 from typing import Sequence
@@ -41,10 +42,14 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
            "start": start, "grid": [list(g) for g in grid]}
     progress_path = out / "progress.json"
     progress = _load_progress(progress_path, key)
+    # the device label of the run that computed each stage (a run resumed on another machine mixes them)
+    here = io.device_label(io.device_info())
+    devices = progress.setdefault("devices", {})
     if progress["grid"] is None:
         grid_best, grid_rows, grid_cost, grid_compile = grid_tuning(env, params_loss, policy, cond, num_robots, grid,
                                                                     seed)
         progress["grid"] = {"best": grid_best, "rows": grid_rows, "cost": grid_cost, "compile_s": grid_compile}
+        devices["grid"] = here
         io.write_json(progress_path, progress)
     else:
         print(f"tune: the grid's scores from {progress_path}", flush=True)
@@ -55,6 +60,8 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
 
     def save(state):
         progress["gradient"] = state
+        progress.pop("selection", None)  # scored for the iterates before this step
+        devices["gradient"] = here
         io.write_json(progress_path, progress)
 
     theta, curve, grad_cost, skipped = gradient_tuning(
@@ -63,8 +70,17 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
     tuned = tune_loss.settings_of(theta, float(env.ctrl_params.dt), variant)
     # every iterate (the start, each step's, the last) on fixed validation robots; "selected" is select_iterate's pick
     iterates = [r["settings"] for r in curve] + [tuned]
-    val_losses, pick, val_cost, val_compile = validate_iterates(
-        env, params_loss, policy, cond, num_robots, iterates, seed + VALIDATION_SEED_OFFSET)
+    done = progress.get("selection")
+    if done is not None and done["iterates"] == json.loads(json.dumps(iterates)):  # the same iterates scored
+        print(f"tune: the validation robots' scores from {progress_path}", flush=True)
+        val_losses, pick, val_cost, val_compile = (done[k] for k in ("losses", "pick", "cost", "compile_s"))
+    else:
+        val_losses, pick, val_cost, val_compile = validate_iterates(
+            env, params_loss, policy, cond, num_robots, iterates, seed + VALIDATION_SEED_OFFSET)
+        progress["selection"] = {"iterates": iterates, "losses": val_losses, "pick": pick, "cost": val_cost,
+                                 "compile_s": val_compile}
+        devices["selection"] = here
+        io.write_json(progress_path, progress)
     val_index = pick["step"]
     for row, v in zip(curve, val_losses):
         row["validation_loss"] = v
@@ -92,7 +108,7 @@ def run(policy, policy_label: str, cond: sweeps.Condition, disturbance: str, out
                      "lr": lr, "window": window, "method": method, "sigma": sigma, "pairs": pairs, "seed": seed,
                      "start": start, "held_out_seed": seed + HELD_OUT_SEED_OFFSET,
                      "validation_seed": seed + VALIDATION_SEED_OFFSET, "variant": variant,
-                     "device": io.device_info()},
+                     "device": io.device_info(), "stage_devices": {**devices, "held_out": here}},
     }
     io.write_json(out / "results.json", payload)
     t0 = time.perf_counter()
@@ -116,8 +132,6 @@ def _load_progress(path: Path, key: dict) -> dict:
     """progress.json's content if it was written for these settings; its grid alone if only
     GRADIENT_SETTINGS differ; else a fresh one. A corrupt file is a one-line error (it is written
     atomically, so only a hand edit breaks it)."""
-    import json
-
     fresh = {"key": key, "grid": None, "gradient": None}
     if not path.exists():
         return fresh
@@ -126,13 +140,15 @@ def _load_progress(path: Path, key: dict) -> dict:
     except (OSError, ValueError) as e:
         raise ValueError(f"tune: {path} is not readable JSON ({e}); delete it to start over") from None
     old_key, new_key = old.get("key") or {}, json.loads(json.dumps(key))
-    if old_key == new_key:
-        return {"key": key, "grid": old.get("grid"), "gradient": old.get("gradient")}
+    if old_key == new_key:  # every stage done so far is kept (with the device each ran on)
+        return {"key": key, "grid": old.get("grid"), "gradient": old.get("gradient"),
+                "selection": old.get("selection"), "devices": old.get("devices") or {}}
     grid_part = lambda k: {n: v for n, v in k.items() if n not in GRADIENT_SETTINGS}  # noqa: E731
     if old.get("grid") is not None and grid_part(old_key) == grid_part(new_key):
         print(f"tune: {path} was written for other gradient settings; the grid's scores are kept, "
               "the gradient starts over", flush=True)
-        return {"key": key, "grid": old["grid"], "gradient": None}
+        devices = {k: v for k, v in (old.get("devices") or {}).items() if k == "grid"}
+        return {"key": key, "grid": old["grid"], "gradient": None, "devices": devices}
     print(f"tune: {path} was written for other settings; starting over", flush=True)
     return fresh
 
