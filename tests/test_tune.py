@@ -458,3 +458,12 @@ def test_tune_selection_benchmark_rejects_what_is_not_a_tune_run(tmp_path):
     bad.write_text('{"benchmark": "walk", "results": {}}')
     with pytest.raises(SystemExit, match="not a tune run's results.json with a selection \\(no disturbance"):
         tune_selection.load_run(str(bad))
+
+
+def test_the_report_names_the_device_of_each_stage_when_they_differ():
+    from eval.tune.report import _devices
+
+    s = {"device": "CPU", "stage_devices": {"grid": "H200", "gradient": "H200", "selection": "H200", "held_out": "CPU"}}
+    assert _devices(s) == "Devices: grid, gradient, selection on H200; held-out on CPU"
+    assert _devices({"device": "CPU", "stage_devices": dict.fromkeys(s["stage_devices"], "CPU")}) == "Device: CPU"
+    assert _devices({"device": "CPU"}) == "Device: CPU"  # a results.json from before stages were recorded

@@ -8,6 +8,18 @@ from eval import io
 from eval.tune import loss as tune_loss
 
 
+def _devices(s: dict) -> str:
+    """'Device: X' or, for a run resumed on another machine, which stage ran where."""
+    here = io.device_label(s["device"]) if isinstance(s["device"], dict) else s["device"]
+    stages = s.get("stage_devices") or {}
+    if len(set(stages.values()) | {here}) <= 1:
+        return f"Device: {here}"
+    by = {}
+    for stage, label in stages.items():
+        by.setdefault(label, []).append(stage.replace("_", "-"))
+    return "Devices: " + "; ".join(f"{', '.join(names)} on {label}" for label, names in by.items())
+
+
 def report(payload: dict) -> list[str]:
     """table.md: the held-out comparison and what each way of tuning cost."""
     s = payload["settings"]
@@ -16,7 +28,7 @@ def report(payload: dict) -> list[str]:
              f"{s['num_robots']} robots x {s['steps']} steps of {s['seconds']:g} s "
              f"(gradient {_method(s)}, from the {s.get('start', 'paper')} settings, seed {s['seed']}, window "
              f"{s['window'] or 'none'}); held out: {s['num_robots']} robots, seed "
-             f"{s['held_out_seed']}. Device: {io.device_label(s['device']) if isinstance(s['device'], dict) else s['device']}."]
+             f"{s['held_out_seed']}. {_devices(s)}."]
     sel = payload.get("selection")
     if sel is not None:  # older results.json files have no selection
         which = "the start" if sel["step"] == 0 else ("Adam's last" if sel["step"] == sel["of"] - 1
