@@ -567,3 +567,43 @@ def test_a_resumed_run_calls_the_fresh_runs_programs(tmp_path, trainer):
 
     assert program(sharding.place(fresh.state)) == program(sharding.place(restored.state))
     assert program(fresh.state) != program(restored.state)  # what place is for
+
+
+def test_a_precompiled_iteration_compiles_nothing_at_the_first_call():
+    """loop.precompile compiles the iteration in the background from abstract arguments with the
+    shardings run gives it, so the first jitted call finds the executable: no compile there (and
+    one without it, what the count would miss); a fresh and a resumed run take the same path."""
+    from rl2ac_jax import sharding
+
+    count = {"on": False, "n": 0}
+
+    def listener(name, secs, **kwargs):
+        count["n"] += count["on"] and name == "/jax/core/compile/backend_compile_duration"
+
+    def first_call(precompiled: bool) -> int:
+        trainer = loop.make_trainer(small_config(), fake_env())
+        if precompiled:
+            trainer = loop.precompile(trainer)
+            trainer.compiled.result()
+        state = sharding.place(loop.fresh_start(trainer).state)  # as run places it
+        key, k_reset = jax.random.split(state.key)
+        env_state = trainer.reset(jax.random.split(k_reset, NUM_ENVS))
+        count["on"], before = True, count["n"]
+        try:
+            jax.block_until_ready(trainer.iteration(state.replace(key=key), env_state))
+        finally:
+            count["on"] = False
+        return count["n"] - before
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    cache = jax.config.jax_enable_compilation_cache
+    jax.config.update("jax_enable_compilation_cache", False)  # a disk hit would hide the second compile
+    try:
+        assert first_call(precompiled=True) == 0
+        assert first_call(precompiled=False) == 1
+        trainer = loop.precompile(loop.make_trainer(small_config(), fake_env()))
+        progress = next(loop.run(trainer, loop.fresh_start(trainer)))  # run waits for it and uses it
+        assert trainer.compiled.done() and np.isfinite(progress.metrics["ppo/approx_kl"])
+    finally:
+        jax.config.update("jax_enable_compilation_cache", cache)
+        jax.monitoring.unregister_event_duration_listener(listener)

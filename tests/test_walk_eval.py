@@ -70,6 +70,21 @@ def test_a_precompiled_walk_check_compiles_nothing_and_matches(walk_trainer, wal
     assert n == 1 and out == pytest.approx(walk_out[1])
 
 
+def test_the_iterations_background_compile_sees_the_a1_envs_state_as_the_loop_makes_it(walk_trainer):
+    """loop.precompile's abstract env state matches the real reset's leaf for leaf: shape, dtype,
+    sharding and weak type (the A1 env's per-robot gains are weak floats; a spec without them made
+    the first iteration compile a second time)."""
+    from rl2ac_jax import sharding
+
+    trainer, state = walk_trainer
+    placed = sharding.place(state)
+    real = trainer.reset(jax.random.split(jax.random.split(placed.key)[1], trainer.config.num_envs))
+    spec = loop.abstract_env_state(trainer)
+    got = [(x.shape, x.dtype, x.weak_type, x.sharding) for x in jax.tree.leaves(spec)]
+    want = [(x.shape, x.dtype, x.weak_type, x.sharding) for x in jax.tree.leaves(real)]
+    assert got == want and any(w for _, _, w, _ in want)
+
+
 def test_a_failed_background_compile_is_reported_once_and_the_check_still_runs(walk_out, walk_trainer, capsys, monkeypatch):
     import concurrent.futures
 

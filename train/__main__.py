@@ -74,12 +74,24 @@ def q_default_of(env: envs.Env) -> Optional[list[float]]:
     return None if q_default is None else np.asarray(q_default, dtype=float).ravel().tolist()
 
 
+def check_start(config: TrainConfig) -> None:
+    """The start's one-line errors, before anything is traced: --resume without a checkpoint, a
+    fresh run into a folder that holds one."""
+    root = checkpoint.checkpoint_root(config.output_dir)
+    if config.resume:
+        checkpoint.checkpoint_io.find_checkpoint(root)
+    elif checkpoint.checkpoint_io.step_folders(root):
+        raise UsageError(f"{root} already holds checkpoints: pass --resume or another --output-dir")
+    if config.init_from:
+        checkpoint.checkpoint_io.find_checkpoint(config.init_from)
+
+
 def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
     """(Start, wall seconds already spent) for a fresh run or for --resume."""
     config = trainer.config
     root = checkpoint.checkpoint_root(config.output_dir)
+    check_start(config)  # fail before building the target
     if config.resume:
-        checkpoint.checkpoint_io.find_checkpoint(root)  # fail before building the target
         start, meta = checkpoint.restore(root, loop.abstract_state(trainer))
         tiles, note = curriculum_state.restore_tiles(
             meta.get(curriculum_state.META_KEY), curriculum_state.grid_of(trainer.base_env),
@@ -87,8 +99,6 @@ def prepare_start(trainer: loop.Trainer) -> tuple[loop.Start, float]:
         if note:
             print(note, flush=True)
         return dataclasses.replace(start, env_tiles=tiles), float(meta.get("wall_time_s", 0.0))
-    if checkpoint.checkpoint_io.step_folders(root):
-        raise UsageError(f"{root} already holds checkpoints: pass --resume or another --output-dir")
     if config.init_from:  # warm start: the other run's state, this run's counters from 0
         start, _ = checkpoint.restore(config.init_from, loop.abstract_state(trainer))
         return loop.Start(state=start.state), 0.0
@@ -117,6 +127,8 @@ def setup(
 ) -> tuple[loop.Trainer, loop.Start, float]:
     """Trainer, Start and wall seconds spent so far; raises ConfigError/CheckpointError."""
     trainer = loop.make_trainer(config, env, wrap_fn)
+    check_start(config)  # a bad start fails here, before a compile it would have to wait for
+    trainer = loop.precompile(trainer)  # compiles while the state is built and the envs reset
     start, wall_time = prepare_start(trainer)
     return trainer, start, wall_time
 

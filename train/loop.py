@@ -6,8 +6,10 @@ checkpoints and progress bars to its caller (`python -m train`, benchmarks/train
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
+import sys
 import time
 from typing import Any, Callable, Iterator, Optional
 
@@ -44,6 +46,7 @@ class Trainer:
     iteration: Callable[..., Any]  # jitted (TrainingState, env State) -> (.., .., metrics)
     reset: Callable[..., envs.State]  # jitted [num_envs, 2] keys (, tile=[num_envs, 2]) -> env State
     init: Callable[[jax.Array], TrainingState]  # jitted PRNG key -> fresh TrainingState
+    compiled: Optional[concurrent.futures.Future] = None  # `precompile`'s background compile of `iteration`
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +146,55 @@ def abstract_state(trainer: Trainer) -> TrainingState:
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
 
 
+def abstract_env_state(trainer: Trainer) -> Any:
+    """Shapes, dtypes and shardings of the batched env state that `run` hands the iteration (its
+    reset from keys split off a placed state: committed to the device, or split over the devices
+    by sharding.shard_batch); nothing computed."""
+    n = trainer.config.num_envs
+    shapes = jax.eval_shape(trainer.reset, jax.ShapeDtypeStruct((n, 2), jax.numpy.uint32))
+    return _placed(shapes, batch=n)
+
+
+def _placed(shapes: Any, batch: Optional[int] = None) -> Any:
+    """ShapeDtypeStructs with the shardings the loop's arrays have (committed to the one device;
+    on several, leaves with the leading axis `batch` split, the rest replicated) and their weak
+    types (a jitted call keys its cache on both: the A1 env's per-robot gains are weak floats)."""
+    if jax.device_count() == 1:
+        one = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        where = lambda x: one  # noqa: E731
+    else:
+        split = jax.sharding.NamedSharding(sharding.mesh(), jax.sharding.PartitionSpec("batch"))
+        where = lambda x: split if batch is not None and x.ndim and x.shape[0] == batch else sharding.replicated()  # noqa: E731
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=where(x), weak_type=x.weak_type),
+                        shapes)
+
+
+def precompile(trainer: Trainer) -> Trainer:
+    """The trainer with its iteration traced here and compiled in a background thread.
+
+    `python -m train` calls it before the state is initialised or restored, so XLA compiles the
+    iteration while the init and the envs' reset compile and run (XLA's compile does not hold
+    the GIL). `run` waits for it before the first iteration, whose jitted call then finds the
+    executable in its cache: the abstract arguments carry the shardings `run` gives the state
+    (sharding.place) and the env state. If the background compile fails, `run` says so and the
+    first call compiles as without it.
+    """
+    state = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))  # as sharding.place puts it
+    lowered = trainer.iteration.lower(state, abstract_env_state(trainer))  # tracing holds the GIL: here
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="iteration-compile")
+    future = pool.submit(lowered.compile)
+    pool.shutdown(wait=False)
+    return dataclasses.replace(trainer, compiled=future)
+
+
+def _wait_for(compiled: Optional[concurrent.futures.Future]) -> None:
+    """Blocks until the background compile is done (rather than start a second one)."""
+    if compiled is not None and compiled.exception() is not None:
+        error = compiled.exception()
+        print(f"warning: the iteration's background compile failed ({type(error).__name__}: {error}); "
+              "compiling it at the first iteration", file=sys.stderr)
+
+
 def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
     """Iterates from `start` until config.num_timesteps env steps; yields after each iteration.
 
@@ -162,6 +214,7 @@ def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
     # iteration then runs SPMD and XLA averages the gradients across devices.
     env_state = sharding.shard_batch(env_state, config.num_envs)
     iteration, env_steps = start.iteration, start.env_steps
+    _wait_for(trainer.compiled)
     while env_steps < config.num_timesteps:
         tic = time.perf_counter()
         state, env_state, metrics = trainer.iteration(state, env_state)

@@ -73,6 +73,16 @@ before = len(compiles)
 evaluate.walk(walker, sharded, jax.random.PRNGKey(2))  # the key as train/__main__.py makes it
 out["walk_check_compiles"] = len(compiles) - before
 
+# ---- the iteration compiled in the background (train/loop.py precompile) on 2 devices ----
+pre = loop.precompile(loop.make_trainer(config, env=FakeA1Env(episode_length=8)))
+pre.compiled.result()
+placed = sharding.place(loop.fresh_start(pre).state)  # as loop.run places and splits it
+key, k_reset = jax.random.split(placed.key)
+env_state = sharding.shard_batch(pre.reset(jax.random.split(k_reset, config.num_envs)), config.num_envs)
+before = len(compiles)
+jax.block_until_ready(pre.iteration(placed.replace(key=key), env_state))
+out["iteration_compiles"] = len(compiles) - before
+
 orig = sharding.shard_batch, sharding.replicate
 sharding.shard_batch, sharding.replicate = (lambda t, b: t), (lambda t: t)  # one device
 loop.sharding = sharding
