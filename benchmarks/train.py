@@ -3,8 +3,9 @@
     python -m benchmarks.train --num-envs 4096 8192 16384 --out benchmarks/out/train.json
 
 For each batch size, at `python -m train`'s defaults (TrainConfig: the legged_gym physics of
-5 ms x 4 substeps with 5 Newton iterations, Table II randomization, unroll 24, 5 epochs x 4
-minibatches) unless overridden, in one process on one device, each program compiled once and
+5 ms x 4 substeps with Newton 4 / line search 3, Table II randomization, unroll 24, 5 epochs x 16
+minibatches, bfloat16 networks; the earlier defaults are the variant `5:5+mb4+f32`) unless
+overridden, in one process on one device, each program compiled once and
 then timed over `--iterations` calls (mean; the compile is reported apart):
 
 - `iteration`: the jitted iteration as `python -m train` runs it (collect, then update);
@@ -52,7 +53,7 @@ from train.config import TRAIN_ENV, EnvKwargValue, PPOConfig, TrainConfig
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    num_envs: tuple[int, ...] = (4096,)
+    num_envs: tuple[int, ...] = (16384,)  # the trainer's default (16 minibatches: 24,576 steps each)
     iterations: int = 5  # timed calls per program, after the compiling one
     unroll_length: int = 24
     num_minibatches: int = PPOConfig.num_minibatches  # the trainer's default

@@ -161,6 +161,10 @@ def test_curves_plot_and_resume_rows(tmp_path):
 
     (tmp_path / "kept.jsonl.gz").write_bytes(gzip.compress((tmp_path / "metrics.jsonl").read_bytes()))
     assert curves.read_rows(tmp_path / "kept.jsonl.gz") == got == curves.read_rows(tmp_path / "metrics.jsonl")
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (tmp_path / "kept.jsonl.gz").rename(kept / "run.jsonl.gz")
+    assert curves.main([str(kept / "run.jsonl.gz")]) == 0 and (kept / "learning_curve.png").stat().st_size > 1000
     assert curves.main([str(tmp_path)]) == 0
     assert (tmp_path / "learning_curve.png").stat().st_size > 1000
     assert curves.main([str(tmp_path / "nothing")]) == 2

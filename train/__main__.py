@@ -128,8 +128,13 @@ def setup(
     """Trainer, Start and wall seconds spent so far; raises ConfigError/CheckpointError."""
     trainer = loop.make_trainer(config, env, wrap_fn)
     check_start(config)  # a bad start fails here, before a compile it would have to wait for
-    trainer = loop.precompile(trainer)  # compiles while the state is built and the envs reset
-    start, wall_time = prepare_start(trainer)
+    if config.resume or config.init_from:  # restoring is quick and may fail: before the compile
+        start, wall_time = prepare_start(trainer)
+        if start.env_steps < config.num_timesteps:  # a finished run has nothing to compile for
+            trainer = loop.precompile(trainer)  # compiles while the envs reset
+    else:
+        trainer = loop.precompile(trainer)  # compiles while the state is initialised and the envs reset
+        start, wall_time = prepare_start(trainer)
     return trainer, start, wall_time
 
 

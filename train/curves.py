@@ -149,7 +149,9 @@ def main(argv=None) -> int:
         print(f"error: --at-steps takes env steps in millions, e.g. 50 576; got {options['--at-steps']}",
               file=sys.stderr)
         return 2
-    default_out = pathlib.Path(run_dirs[0]) / "learning_curve.png" if len(run_dirs) == 1 else "learning_curves.png"
+    first = pathlib.Path(run_dirs[0])
+    default_out = ((first / "learning_curve.png" if first.is_dir() else first.parent / "learning_curve.png")
+                   if len(run_dirs) == 1 else "learning_curves.png")
     out = options["--out"][0] if options["--out"] else str(default_out)
     try:
         runs = {label: read_rows(d) for label, d in zip(labels, run_dirs)}
