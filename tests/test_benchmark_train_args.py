@@ -48,3 +48,21 @@ def test_variants_at_a_size_not_run_is_refused_and_only_its_sizes_are_checked(tm
     assert set(got["results"]) == {"10", "14", "14@mb7"}
     with pytest.raises(SystemExit, match="10 envs"):
         bench_train.main(bench_train.Args(num_envs=(10, 14), variants=("mb7",), out=out))
+
+
+def test_train_compile_adds_each_variants_flags_to_the_inherited_ones():
+    from benchmarks import train_compile as tc
+
+    base = "--xla_gpu_triton_gemm_any=true --xla_gpu_autotune_level=4"
+    assert tc.compose_flags(base, "") == base
+    assert tc.compose_flags(base, "xla_gpu_autotune_level=0") == "--xla_gpu_triton_gemm_any=true --xla_gpu_autotune_level=0"
+    assert tc.compose_flags("", "a=1 --b=2") == "--a=1 --b=2"
+
+
+def test_train_compile_reports_a_flag_xla_does_not_know_in_one_line(tmp_path, monkeypatch):
+    from benchmarks import train_compile as tc
+
+    monkeypatch.setenv("XLA_FLAGS", "")
+    with pytest.raises(SystemExit, match="the probe failed under XLA_FLAGS='--xla_no_such_flag=1'") as e:
+        tc.main(tc.Args(num_envs=2, calls=1, variants=("xla_no_such_flag=1",), out=str(tmp_path / "t.json")))
+    assert "\n" not in str(e.value) and not (tmp_path / "t.json").exists()
