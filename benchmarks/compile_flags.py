@@ -13,14 +13,10 @@ substeps), the untrained policy. tests/conftest.py picks the level from this.
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
-import subprocess
-import sys
 
 import tyro
 
-from benchmarks._common import device_info, write_json
+from benchmarks._common import device_info, run_probe, write_json
 
 PROBE = r"""
 import json, time
@@ -53,12 +49,7 @@ def main(args: Args) -> dict:
     variants = tuple(" ".join("--" + f.lstrip("-") for f in v.split()) for v in args.variants) or tuple(
         f"--xla_backend_optimization_level={level}" for level in args.levels)
     for flags in variants:
-        env = {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags,
-               "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
-        proc = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=900)
-        if proc.returncode != 0:
-            raise SystemExit(f"error: the probe failed under XLA_FLAGS={flags!r}: {proc.stderr.strip().splitlines()[-1]}")
-        row = {"xla_flags": flags, **json.loads(proc.stdout.strip().splitlines()[-1])}
+        row = {"xla_flags": flags, **run_probe(PROBE, [], flags, timeout=900, JAX_PLATFORMS="cpu")}
         print(row, flush=True)
         rows.append(row)
     payload = {"benchmark": "compile_flags", "args": dataclasses.asdict(args), "device": device_info(), "rows": rows}

@@ -16,14 +16,11 @@ loop places it. Prints a row per variant and writes JSON. Not a test.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
-import subprocess
-import sys
 
 import tyro
 
-from benchmarks._common import device_info, write_json
+from benchmarks._common import device_info, run_probe, write_json
 
 PROBE = r"""
 import json, sys, time
@@ -73,14 +70,8 @@ def main(args: Args) -> dict:
     rows, inherited = [], os.environ.get("XLA_FLAGS", "")
     for variant in args.variants:
         flags = compose_flags(inherited, variant)
-        env = {**os.environ, "XLA_FLAGS": flags,
-               "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
-        proc = subprocess.run([sys.executable, "-c", PROBE, str(args.num_envs), str(args.calls)], env=env,
-                              capture_output=True, text=True, timeout=1800)
-        if proc.returncode != 0:
-            last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-            raise SystemExit(f"error: the probe failed under XLA_FLAGS={flags!r}: {last}")
-        row = {"variant": variant, "xla_flags": flags, **json.loads(proc.stdout.strip().splitlines()[-1])}
+        row = {"variant": variant, "xla_flags": flags,
+               **run_probe(PROBE, [str(args.num_envs), str(args.calls)], flags, timeout=1800)}
         print(row, flush=True)
         rows.append(row)
     payload = {"benchmark": "train_compile", "args": dataclasses.asdict(args), "device": device_info(), "rows": rows}
