@@ -157,10 +157,7 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     key = jax.random.PRNGKey(0)  # as the loop's keys: uncommitted, so no sharding in its spec
     args = (*jax.tree.map(_spec, (state.params, state.normalizer)), jax.ShapeDtypeStruct(key.shape, key.dtype))
     lowered = evaluator.run.lower(*args)  # tracing holds the GIL: here; XLA's compile does not
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="walk-compile")
-    future = pool.submit(lowered.compile)
-    pool.shutdown(wait=False)
-    return dataclasses.replace(evaluator, compiled=future)
+    return dataclasses.replace(evaluator, compiled=loop.compile_in_background(lowered, "walk-compile"))
 
 
 _warned: list = []  # the failed background compile is reported once per process

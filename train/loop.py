@@ -181,10 +181,15 @@ def precompile(trainer: Trainer) -> Trainer:
     """
     state = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))  # as sharding.place puts it
     lowered = trainer.iteration.lower(state, abstract_env_state(trainer))  # tracing holds the GIL: here
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="iteration-compile")
+    return dataclasses.replace(trainer, compiled=compile_in_background(lowered, "iteration-compile"))
+
+
+def compile_in_background(lowered: Any, name: str) -> concurrent.futures.Future:
+    """XLA's compile of a lowered program in a thread of its own (it does not hold the GIL)."""
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name)
     future = pool.submit(lowered.compile)
     pool.shutdown(wait=False)
-    return dataclasses.replace(trainer, compiled=future)
+    return future
 
 
 def _wait_for(compiled: Optional[concurrent.futures.Future]) -> None:
