@@ -120,6 +120,14 @@ def test_train_compiles_the_walk_check_while_it_trains(tmp_path, monkeypatch, co
         return out
 
     monkeypatch.setattr(evaluate, "walk", spy)
+    real_precompile = evaluate.precompile
+
+    def precompile_and_wait(walker, state):  # done before the first check falls due
+        walker = real_precompile(walker, state)
+        walker.compiled.result()
+        return walker
+
+    monkeypatch.setattr(evaluate, "precompile", precompile_and_wait)
     args = ["--num-envs", "4", "--ppo.unroll-length", "4", "--ppo.num-minibatches", "2",
             "--ppo.num-epochs", "1", "--episode-length", "6", "--num-timesteps", str(3 * 16),
             "--output-dir", str(tmp_path / "run"), "--eval-interval", "2", "--log-interval", "1"]
@@ -127,6 +135,43 @@ def test_train_compiles_the_walk_check_while_it_trains(tmp_path, monkeypatch, co
     assert checks == [(True, 0), (True, 0)]  # iterations 2 and 3 (the last), both precompiled
     rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     assert [("walk/vx05/vx" in r) for r in rows] == [False, True, True]
+
+
+def test_a_check_due_while_its_program_compiles_is_skipped_and_the_last_one_waits(tmp_path, monkeypatch, capsys):
+    """Training does not stop for the walking check's background compile: checks that fall due
+    before it is done are skipped (and say so); the last check of the run waits for it."""
+    import concurrent.futures
+
+    from fake_env import FakeA1Env
+    from train import __main__ as cli
+
+    names = [name for name, _ in evaluate.WALK_COMMANDS]
+
+    def run(params, normalizer, key):
+        s = sum(jnp.sum(x) for x in jax.tree.leaves(params)) * 0.0 + jax.random.uniform(key)
+        return {f"walk/{n}/{m}": s for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+
+    pending = concurrent.futures.Future()  # a compile that finishes only when the last check runs
+    monkeypatch.setattr(evaluate, "make_walk_evaluator", lambda trainer: evaluate.WalkEvaluator(jax.jit(run), 1, 1))
+    monkeypatch.setattr(evaluate, "precompile", lambda walker, state: dataclasses.replace(walker, compiled=pending))
+    real_walk, checked = evaluate.walk, []
+
+    def last_check(walker, state, key):
+        checked.append(evaluate.ready(walker))
+        pending.set_result(None)
+        return real_walk(walker, state, key)
+
+    monkeypatch.setattr(evaluate, "walk", last_check)
+    args = ["--num-envs", "4", "--ppo.unroll-length", "4", "--ppo.num-minibatches", "2",
+            "--ppo.num-epochs", "1", "--episode-length", "6", "--num-timesteps", str(3 * 16),
+            "--output-dir", str(tmp_path / "run"), "--eval-interval", "1", "--log-interval", "1"]
+    assert cli.main(args, env=FakeA1Env(episode_length=6)) == 0
+    assert checked == [False]  # one check, the last, called while the compile was pending
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [("walk/vx05/vx" in r) for r in rows] == [False, False, True]
+    out = capsys.readouterr().out
+    assert out.count("walking check skipped, its program is still compiling") == 2
+    assert "first iteration after" in out and "envs reset and iteration compile" in out
 
 
 def test_walk_check_reports_every_command(walk_out):

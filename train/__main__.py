@@ -138,8 +138,15 @@ def setup(
     return trainer, start, wall_time
 
 
-def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> loop.Progress | None:
-    """Runs training with progress bar, TensorBoard and checkpoints; returns the last Progress."""
+def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
+          setup_s: Optional[float] = None) -> loop.Progress | None:
+    """Runs training with progress bar, TensorBoard and checkpoints; returns the last Progress.
+
+    A walking check that falls due while its program is still compiling in the background is
+    skipped (the next one runs), so training does not stop for that compile; the last check
+    waits for it. `setup_s`, the seconds `setup` took, goes into the start-up line printed after
+    the first iteration.
+    """
     config = trainer.config
     output_dir = pathlib.Path(config.output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
@@ -168,6 +175,8 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
             checkpoint.Checkpointer(output_dir, config.keep_checkpoints) as checkpointer, bar:
         run_start = _clock()  # the limit counts compile, evals and checkpoints, not only iterations
         for progress in loop.run(trainer, start):
+            if last is None:
+                tqdm.tqdm.write(_startup_line(setup_s, _clock() - run_start, progress.seconds))
             last, metrics = progress, dict(progress.metrics)
             wall_time += progress.seconds
             steps_per_s = config.steps_per_iteration / max(progress.seconds, 1e-9)
@@ -181,7 +190,11 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                 walker = evaluate.precompile(walker, progress.state)
             out_of_time = 0 < config.time_limit_s <= _clock() - run_start
             done = progress.env_steps >= config.num_timesteps or out_of_time
-            if config.eval_interval and (progress.iteration % config.eval_interval == 0 or done):
+            due = config.eval_interval and (progress.iteration % config.eval_interval == 0 or done)
+            if due and walker is not None and not done and not evaluate.ready(walker):
+                tqdm.tqdm.write(f"it {progress.iteration}: walking check skipped, its program is still compiling")
+                due = False
+            if due:
                 if walker is not None:
                     walk = evaluate.walk(walker, progress.state, jax.random.PRNGKey(progress.iteration))
                     metrics.update(walk)
@@ -209,6 +222,14 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0) -> l
                                 f"{progress.iteration}; checkpoint written, continue with --resume")
                 break
     return last
+
+
+def _startup_line(setup_s: Optional[float], first_s: float, iteration_s: float) -> str:
+    """Where the time before training went: setup (env, trainer, state), then the envs' reset
+    and the wait for the iteration's background compile, then the first iteration itself."""
+    setup = "" if setup_s is None else f"setup {setup_s:.1f} s (env, trainer, state), "
+    return (f"first iteration after {(setup_s or 0.0) + first_s:.1f} s: {setup}envs reset and "
+            f"iteration compile {max(first_s - iteration_s, 0.0):.1f} s, the iteration {iteration_s:.2f} s")
 
 
 def snapshots_crossed(config: TrainConfig, env_steps: int) -> list[int]:
@@ -255,14 +276,16 @@ def main(
     compile_cache.enable()  # a --resume or rerun loads its programs (rl2ac_jax/compile_cache.py)
     try:
         config = parse_args(argv)
+        tic = _clock()
         trainer, start, wall_time = setup(config, env, wrap_fn)
+        setup_s = _clock() - tic
     except (UsageError, ConfigError, CheckpointError) as e:
         message = str(e).strip().splitlines()
         print(f"error: {message[0] if message else type(e).__name__}", file=sys.stderr)
         return 2
     _log_command(config.output_dir, argv)
     try:
-        train(trainer, start, wall_time)
+        train(trainer, start, wall_time, setup_s)
     except KeyboardInterrupt:
         print("interrupted; the newest checkpoint is the last one written", file=sys.stderr)
         return 130

@@ -145,11 +145,10 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     """The evaluator with its program traced here and compiled in a background thread.
 
     `python -m train` calls it after the first iteration, so the walk check compiles while
-    training runs (not while the iteration compiles: both would autotune on the GPU at once) and
-    the first check does not stop training for it (the compile: 23 s on one H100 at the default
-    128 robots per command, without a compilation cache; on a 2-core CPU it competes with training
-    for the cores: 20 s against 22 s from the first iteration to the end of a check at iteration
-    50, 8 envs).
+    training runs (not while the iteration compiles: both would autotune on the GPU at once); a
+    check that falls due before the compile is done is skipped (`ready`), so training does not
+    stop for it (the compile: 23 s on one H100 at the default 128 robots per command, without a
+    compilation cache, about 40 iterations at 16384 envs).
     The jitted `run` finds the executable in its cache: the abstract arguments carry the shardings
     of the arrays it is given (the loop's: committed to the one device, or replicated on several; the key
     uncommitted). If the background compile fails, `walk` says so once and compiles at the check.
@@ -158,6 +157,11 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     args = (*jax.tree.map(_spec, (state.params, state.normalizer)), jax.ShapeDtypeStruct(key.shape, key.dtype))
     lowered = evaluator.run.lower(*args)  # tracing holds the GIL: here; XLA's compile does not
     return dataclasses.replace(evaluator, compiled=loop.compile_in_background(lowered, "walk-compile"))
+
+
+def ready(evaluator: WalkEvaluator) -> bool:
+    """Whether a check now runs without waiting for its background compile (none pending)."""
+    return evaluator.compiled is None or evaluator.compiled.done()
 
 
 _warned: list = []  # the failed background compile is reported once per process
