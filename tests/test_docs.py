@@ -72,3 +72,16 @@ def test_the_three_docs_stay_short():
 def test_the_move_map_names_existing_files():
     rows = [line.split("\t") for line in (ROOT / RESULTS / "MOVES.tsv").read_text().splitlines()[1:] if line]
     assert rows and all((ROOT / new).is_file() and not (ROOT / old).exists() for old, new in rows)
+
+
+def test_the_results_index_names_the_docs_that_cite_each_file():
+    """benchmarks/results/README.md's "discussed in" column is what the docs cite today
+    (`python benchmarks/results/index.py` rewrites it)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("results_index", ROOT / "benchmarks/results/index.py")
+    index = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(index)
+    text = index.INDEX.read_text()
+    stale = [(a, b) for a, b in zip(text.splitlines(), index.rewrite(text, index.documents()).splitlines()) if a != b]
+    assert not stale, f"{len(stale)} rows of the results index are stale, e.g. {stale[0][0][:120]}: run python benchmarks/results/index.py"

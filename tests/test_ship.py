@@ -111,6 +111,12 @@ def test_describe_reads_the_physics_preset_and_env_kwargs():
                                                        "terrain": {"kind": "mixed_stairs"}}}
     text = ship.describe(nested)
     assert "100 Hz (2 x 10 ms" in text and "7 Newton iterations" in text and "terrain mixed_stairs" in text
+    # a checkpoint's meta holds the TrainConfig record: its env group has the --env.sim.* flags
+    record = {"physics": "legged_gym", "terrain": "mixed_stairs", "env_kwargs": {},
+              "env": {"sim": {"dt": 0.005, "n_substeps": 4, "solver_iterations": 10}, "terrain": {"kind": "flat"}}}
+    text = ship.describe(record)
+    assert "200 Hz (4 x 5 ms" in text and "10 Newton iterations" in text and "terrain mixed_stairs" in text
+    assert "1000 Hz (20 x 1 ms" in ship.describe(dict(record, physics="env"))
 
 
 def test_a_truncated_metrics_line_costs_the_curve_only(run_dir, tmp_path, capsys):

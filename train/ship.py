@@ -137,10 +137,18 @@ def measure_walk(policy_dir: pathlib.Path, shipped_as: pathlib.Path, num_robots:
 def describe(config: dict) -> str:
     """What was trained, from the run's TrainConfig record."""
     recorded = config.get("env_config") or {}
+    env_group = config.get("env") if isinstance(config.get("env"), dict) else {}
     if "sim" in recorded:  # the env's EnvConfig, with its groups
         sim = recorded["sim"]
         dt, n, iterations = float(sim["dt"]), int(sim["n_substeps"]), sim["solver_iterations"]
         terrain = recorded.get("terrain", {}).get("kind", "flat")
+    elif "sim" in env_group:  # a TrainConfig record (a checkpoint's meta): its env group (--env.sim.*)
+        flat = config.get("env_kwargs") or {}
+        sim = {} if config.get("physics") == "env" else env_group["sim"]  # "env": the env's own 1 ms x 20
+        dt, n = float(flat.get("sim_dt", sim.get("dt", 0.001))), int(flat.get("n_substeps", sim.get("n_substeps", 20)))
+        iterations = flat.get("solver_iterations", sim.get("solver_iterations", "default"))
+        terrain = config.get("terrain", "flat")
+        terrain = env_group.get("terrain", {}).get("kind", "flat") if terrain == "flat" else terrain
     else:  # runs from before the groups: the physics preset (before it: "env"), then env_kwargs
         env = {**TRAIN_PHYSICS.get(config.get("physics", "env"), {}), **(config.get("env_kwargs") or {})}
         dt, n, iterations = float(env.get("sim_dt", 0.001)), int(env.get("n_substeps", 20)), env.get(
