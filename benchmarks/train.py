@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 import time
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
@@ -59,7 +60,8 @@ class Args:
     num_minibatches: int = PPOConfig.num_minibatches  # the trainer's default
     env_kwargs: dict[str, EnvKwargValue] = dataclasses.field(default_factory=dict)  # as `python -m train --env-kwargs`
     # sizes that also get collect / env / update / shares / walk_eval / checkpoint (raw_mjx and
-    # fraction_of_raw are measured at every size); () : all of them
+    # fraction_of_raw are measured at every size); () : the largest (their compiles cost about
+    # 90 s a size on one H200, so three sizes with all phases do not fit a 10-minute run)
     phases_at: tuple[int, ...] = ()
     # "ITER:LS", "mbM", "bf16" or "f32", "unrollK", or several joined by "+": also time the sizes with these
     # Newton and line-search iterations, M minibatches, bfloat16 or float32 networks, the substep scan
@@ -68,6 +70,12 @@ class Args:
     variants_at: tuple[int, ...] = ()  # sizes that get the variants; () : all of them
     seed: int = 0
     out: str = "benchmarks/out/train.json"
+
+
+def times_phases(num_envs: int, args: Args, variant: Optional["Variant"] = None) -> bool:
+    """Whether this size (at the defaults, not a variant) also gets the phases: those in
+    --phases-at, or without it the largest of --num-envs."""
+    return (variant is None or variant == Variant()) and num_envs in (args.phases_at or (max(args.num_envs),))
 
 
 def _timed(fn, *args, repeats: int):
@@ -181,7 +189,7 @@ def bench(num_envs: int, args: Args, variant: Variant = Variant()) -> dict:
     run.close()
 
     state, env_state, ppo = carry[0], carry[1], config.ppo
-    phases = variant == Variant() and (not args.phases_at or num_envs in args.phases_at)
+    phases = times_phases(num_envs, args, variant)
     if phases:
         def collect(state, env_state):
             policy = rollout.make_behaviour_policy(trainer.networks, state.params, state.normalizer, ppo)

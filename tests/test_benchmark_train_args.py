@@ -66,3 +66,13 @@ def test_train_compile_reports_a_flag_xla_does_not_know_in_one_line(tmp_path, mo
     with pytest.raises(SystemExit, match="the probe failed under XLA_FLAGS='--xla_no_such_flag=1'") as e:
         tc.main(tc.Args(num_envs=2, calls=1, variants=("xla_no_such_flag=1",), out=str(tmp_path / "t.json")))
     assert "\n" not in str(e.value) and not (tmp_path / "t.json").exists()
+
+
+def test_the_phases_are_timed_at_the_largest_size_unless_named():
+    """Each size's phases cost their own compiles: by default only the largest gets them, so
+    three sizes fit one 10-minute run; --phases-at names others; a variant never gets them."""
+    args = bench_train.Args(num_envs=(4096, 16384, 8192))
+    assert [n for n in args.num_envs if bench_train.times_phases(n, args)] == [16384]
+    named = bench_train.Args(num_envs=(4096, 16384, 8192), phases_at=(4096, 8192))
+    assert [n for n in named.num_envs if bench_train.times_phases(n, named)] == [4096, 8192]
+    assert not bench_train.times_phases(16384, args, bench_train.parse_variant("mb4"))
