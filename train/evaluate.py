@@ -148,7 +148,8 @@ def precompile(evaluator: WalkEvaluator, state: TrainingState) -> WalkEvaluator:
     training runs (not while the iteration compiles: both would autotune on the GPU at once); a
     check that falls due before the compile is done is skipped (`ready`), so training does not
     stop for it (the compile: 23 s on one H100 at the default 128 robots per command, without a
-    compilation cache, about 40 iterations at 16384 envs).
+    compilation cache; on one H200 at 16384 envs, with training beside it, the checks at
+    iterations 10-50 were skipped).
     The jitted `run` finds the executable in its cache: the abstract arguments carry the shardings
     of the arrays it is given (the loop's: committed to the one device, or replicated on several; the key
     uncommitted). If the background compile fails, `walk` says so once and compiles at the check.
