@@ -8,21 +8,28 @@
 #
 # downloads warp-lang (WARP_VERSION, default 1.18.0: the version the GPU wheels' mujoco-mjx 3.17.0
 # pins; mujoco-mjx 4.2.0 pins 1.20.0), the Python 3.12 x86-64 wheel, unpacks it, and splits its
-# xz-compressed tar (1.18.0: 96 MiB) into parts of PART_MIB (default 21: a 41 MiB tree
-# plus one part stays under the 64 MiB a call carries). Carry one part per call, `.warp_parts/p0`
-# then `.warp_parts/p1` ..., back to back (a warm machine keeps the ignored parts already there).
-# Then, in the call that runs the benchmark (on the GPU machine, after the install line):
+# xz-compressed tar (1.18.0: 96 MiB) into parts of PART_MIB (default 33: a 30 MiB tree plus one
+# part stays under the 64 MiB a call carries). On the GPU machine, one call per part, back to back
+# so the machine stays warm: the first carries `.whl` (the install line's wheels stay there for the
+# calls after it) and runs nothing else; then each call carries `.warp_parts/pN` and
+# `.warp_parts/SHA256` (not `.whl`) and runs
+#
+#   bash benchmarks/warp_carry.sh stash      # copies .warp_parts/* to $WARP_STASH (/tmp/warp_parts)
+#
+# because a carried `.warp_parts/pN` replaces the folder there and the part before it is gone. In
+# the call of the last part, after the install line:
 #
 #   bash benchmarks/warp_carry.sh unpack [SITE]      # SITE default /tmp/site
 #
-# checks the parts against .warp_parts/SHA256 (written by pack, carried with the first part) and
-# extracts warp into SITE; then `python -m benchmarks.warp_step`.
+# stashes that part too, checks the stashed parts against SHA256 (written by pack) and extracts
+# warp into SITE; then `python -m benchmarks.warp_step`.
 set -euo pipefail
-mode=${1:?usage: warp_carry.sh pack [PART_MIB] | unpack [SITE]}
+mode=${1:?usage: warp_carry.sh pack [PART_MIB] | stash | unpack [SITE]}
 dir=.warp_parts
+stash=${WARP_STASH:-/tmp/warp_parts}
 case $mode in
   pack)
-    mib=${2:-21}
+    mib=${2:-33}
     grep -qx "/$dir/" .git/info/exclude 2>/dev/null || echo "/$dir/" >> .git/info/exclude
     tmp=$(mktemp -d)
     python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
@@ -34,13 +41,17 @@ case $mode in
     rm -rf "$tmp"
     ls -l "$dir"
     ;;
+  stash)
+    mkdir -p "$stash" && cp "$dir"/* "$stash"/ && ls "$stash"
+    ;;
   unpack)
     site=${2:-/tmp/site}
-    [ -f "$dir/SHA256" ] || { echo "error: $dir/SHA256 missing: carry .warp_parts/p0 and SHA256 first" >&2; exit 2; }
-    (cd "$dir" && sha256sum -c --quiet SHA256) || { echo "error: a part of $dir is missing or corrupt: carry it again" >&2; exit 2; }
+    mkdir -p "$stash" && { [ ! -d "$dir" ] || cp "$dir"/* "$stash"/ 2>/dev/null || true; }
+    [ -f "$stash/SHA256" ] || { echo "error: $stash/SHA256 missing: carry .warp_parts/SHA256 with a part and stash it" >&2; exit 2; }
+    (cd "$stash" && sha256sum -c --quiet SHA256) || { echo "error: a part in $stash is missing or corrupt: carry it again and stash it" >&2; exit 2; }
     mkdir -p "$site"
-    cat "$dir"/p? | xz -d | tar xf - -C "$site"
+    cat "$stash"/p? | xz -d | tar xf - -C "$site"
     python3 -c "import sys; sys.path.insert(0, '$site'); import warp; print('warp', warp.__version__)"
     ;;
-  *) echo "error: mode $mode: use pack or unpack" >&2; exit 2 ;;
+  *) echo "error: mode $mode: use pack, stash or unpack" >&2; exit 2 ;;
 esac

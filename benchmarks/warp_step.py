@@ -5,7 +5,8 @@
 MJX runs one model on two implementations (`mjx.put_model(m, impl="jax" | "warp")`); MuJoCo Warp is
 vendored in mujoco-mjx and needs only the warp-lang package beside it. For each batch size and
 each implementation: the A1 MJCF (envs/a1/a1.xml: knee spheres colliding) with the physics of
-`--physics` (legged_gym: 5 ms with 5 Newton iterations, the trainer's; sweeps: 1 ms with 3), every
+`--physics` (legged_gym: 5 ms with 5 Newton and 5 line-search iterations, the trainer's before its
+defaults became 4 and 3; sweeps: 1 ms with 3), every
 robot from the standing pose with its joints perturbed by up to 0.1 rad (robot i's own draw), a
 constant zero ctrl, `--steps` raw mjx.step calls in one jitted lax.scan, vmapped over robots; the
 best of `--repeats` timed calls after the compiling one. This is the physics ceiling of
