@@ -318,6 +318,13 @@ def test_cli_bad_arguments_exit_2_with_one_line(argv, expected, tmp_path, capsys
         (lambda: TrainConfig(num_envs=3, ppo=PPOConfig(unroll_length=1)), "num_minibatches"),
         (lambda: TrainConfig(physics="isaac"), "physics"),
         (lambda: PPOConfig(network_dtype="float16"), "network_dtype"),
+        (lambda: TrainConfig(warmup_envs=8192), "warmup_steps"),
+        (lambda: TrainConfig(warmup_steps=10**6), "need warmup_envs"),
+        (lambda: TrainConfig(warmup_envs=100, warmup_steps=10**6, warmup_minibatches=7), "warmup's 7 minibatches"),
+        (lambda: TrainConfig(warmup_envs=-1), "must be >= 0"),
+        (lambda: TrainConfig(terrain="rough", env=dataclasses.replace(
+            TrainConfig().env, terrain=dataclasses.replace(TrainConfig().env.terrain, curriculum=True)),
+            warmup_envs=8, warmup_steps=10**6), "curriculum"),
     ],
 )
 def test_bad_config_values_raise(make, field):
@@ -607,3 +614,46 @@ def test_a_precompiled_iteration_compiles_nothing_at_the_first_call():
     finally:
         jax.config.update("jax_enable_compilation_cache", cache)
         jax.monitoring.unregister_event_duration_listener(listener)
+
+
+WARMUP_ENVS = NUM_ENVS // 2
+WARMUP_STEPS = 2 * WARMUP_ENVS * UNROLL  # two warmup iterations
+
+
+def test_a_warmup_trains_the_smaller_batch_first_then_num_envs():
+    """--warmup-envs: the warmup's iterations (half the envs, the minibatch count that keeps the
+    minibatch size) up to warmup_steps, then num_envs from the warmup's state, whose iteration
+    was compiled in the background meanwhile."""
+    config = small_config(num_timesteps=WARMUP_STEPS + 2 * STEPS, warmup_envs=WARMUP_ENVS,
+                          warmup_steps=WARMUP_STEPS)
+    assert (config.warmup_config().num_envs, config.warmup_config().ppo.num_minibatches) == (WARMUP_ENVS, 1)
+    trainer = loop.precompile(loop.make_trainer(config, fake_env()))
+    seen = []
+    for progress in loop.run(trainer, loop.fresh_start(trainer)):
+        params = loop.host_copy(progress.state.params)
+        seen.append((progress.iteration, progress.env_steps, jax.tree.leaves(progress.env_state)[0].shape[0], params))
+    assert [s[:3] for s in seen] == [(1, WARMUP_ENVS * UNROLL, WARMUP_ENVS, ), (2, WARMUP_STEPS, WARMUP_ENVS),
+                                     (3, WARMUP_STEPS + STEPS, NUM_ENVS), (4, WARMUP_STEPS + 2 * STEPS, NUM_ENVS)]
+    assert trainer.compiled.done() and trainer.compiled.exception() is None
+    assert not leaves_equal(seen[1][3], seen[2][3])  # the num_envs phase learns on from the warmup's state
+
+
+def test_cli_warmup_resumes_inside_and_past_it(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    warmup = ["--warmup-envs", str(WARMUP_ENVS), "--warmup-steps", str(WARMUP_STEPS)]
+    root = out / checkpoint_io.CHECKPOINTS_SUBDIR
+    # Stopped by the time limit after the first warmup iteration, then resumed to the end.
+    args = cli_args(out, 2, *warmup)
+    args[args.index("--num-timesteps") + 1] = str(WARMUP_STEPS + 2 * STEPS)
+    assert cli.main([*args, "--time-limit-s", "1e-9"], env=fake_env()) == 0
+    assert checkpoint_io.restore(root)[1]["env_steps"] == WARMUP_ENVS * UNROLL
+    starts = _spy_on_starts(monkeypatch)
+    assert cli.main([*args, "--resume"], env=fake_env()) == 0
+    _, meta = checkpoint_io.restore(root)
+    assert (meta["iteration"], meta["env_steps"]) == (4, WARMUP_STEPS + 2 * STEPS)
+    assert sorted(checkpoint_io.step_folders(root))[-3:] == [2, 3, 4]
+    # Past the warmup a resume runs num_envs only: one more iteration of STEPS env steps.
+    args[args.index("--num-timesteps") + 1] = str(WARMUP_STEPS + 3 * STEPS)
+    assert cli.main([*args, "--resume"], env=fake_env()) == 0
+    assert checkpoint_io.restore(root)[1]["env_steps"] == WARMUP_STEPS + 3 * STEPS
+    assert [s[:2] for s in starts] == [(1, WARMUP_ENVS * UNROLL), (4, WARMUP_STEPS + 2 * STEPS)]

@@ -131,7 +131,7 @@ def setup(
     if config.resume or config.init_from:  # restoring is quick and may fail: before the compile
         start, wall_time = prepare_start(trainer)
         if start.env_steps < config.num_timesteps:  # a finished run has nothing to compile for
-            trainer = loop.precompile(trainer)  # compiles while the envs reset
+            trainer = loop.precompile(trainer, start.env_steps)  # compiles while the envs reset
     else:
         trainer = loop.precompile(trainer)  # compiles while the state is initialised and the envs reset
         start, wall_time = prepare_start(trainer)
@@ -163,7 +163,7 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
         if walker is None:  # an env without fixed commands: brax's Evaluator
             evaluator = evaluate.make_evaluator(trainer, start.state.key)
 
-    last, reward = None, float("nan")
+    last, reward, env_steps = None, float("nan"), start.env_steps
     bar = tqdm.tqdm(
         total=config.num_iterations * config.steps_per_iteration,
         initial=start.env_steps,
@@ -179,11 +179,12 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
                 tqdm.tqdm.write(_startup_line(setup_s, _clock() - run_start, progress.seconds))
             last, metrics = progress, dict(progress.metrics)
             wall_time += progress.seconds
-            steps_per_s = config.steps_per_iteration / max(progress.seconds, 1e-9)
+            steps, env_steps = progress.env_steps - env_steps, progress.env_steps  # a warmup's are fewer
+            steps_per_s = steps / max(progress.seconds, 1e-9)
             metrics["perf/steps_per_s"] = steps_per_s
             if metrics["episode/count"] > 0:
                 reward = metrics["episode/reward"]
-            bar.update(config.steps_per_iteration)
+            bar.update(steps)
             bar.set_postfix(reward=f"{reward:.3g}", sps=f"{steps_per_s:.3g}", refresh=False)
 
             if walker is not None and walker.compiled is None:  # compiles while training runs
@@ -205,7 +206,7 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
                 _log(writer, metrics, progress.env_steps, output_dir / METRICS_FILE,
                      iteration=progress.iteration, wall_time_s=round(wall_time, 2),
                      elapsed_s=round(_clock() - run_start, 2))
-            crossed = snapshots_crossed(config, progress.env_steps)
+            crossed = snapshots_crossed(config, progress.env_steps, steps)
             if progress.iteration % config.checkpoint_interval == 0 or done or crossed:
                 meta = checkpoint.make_meta(
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
@@ -232,9 +233,10 @@ def _startup_line(setup_s: Optional[float], first_s: float, iteration_s: float) 
             f"iteration compile {max(first_s - iteration_s, 0.0):.1f} s, the iteration {iteration_s:.2f} s")
 
 
-def snapshots_crossed(config: TrainConfig, env_steps: int) -> list[int]:
-    """The config's snapshot_steps that the iteration ending at `env_steps` reached first."""
-    before = env_steps - config.steps_per_iteration
+def snapshots_crossed(config: TrainConfig, env_steps: int, steps: Optional[int] = None) -> list[int]:
+    """The config's snapshot_steps that the iteration ending at `env_steps` (of `steps` env steps,
+    default config.steps_per_iteration) reached first."""
+    before = env_steps - (config.steps_per_iteration if steps is None else steps)
     return [s for s in config.snapshot_steps if before < s <= env_steps]
 
 

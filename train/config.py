@@ -7,7 +7,7 @@ legged_gym/rsl_rl PPO settings for the A1.
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal, Union
+from typing import Literal, Optional, Union
 
 from envs.a1 import config as env_config_lib
 from envs.a1.config import EnvConfig
@@ -146,6 +146,14 @@ class TrainConfig:
     # start of training: compile, evals and checkpoint writes included), writing a checkpoint
     # (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
     time_limit_s: float = 0.0
+    # A smaller batch first (0: none): warmup_envs envs until warmup_steps env steps, then num_envs.
+    # Early learning is bound by iterations, not env steps, so fewer envs walk sooner in wall time
+    # (8192 envs walked after 19.7M steps, 16384 after about 31M: docs/performance.md); the num_envs
+    # iteration compiles in the background meanwhile. warmup_minibatches 0: the count that keeps
+    # the num_envs phase's minibatch size. E.g. --warmup-envs 8192 --warmup-steps 40000000
+    warmup_envs: int = 0
+    warmup_steps: int = 0
+    warmup_minibatches: int = 0
     ppo: PPOConfig = PPOConfig()  # PPO's settings (paper Sec. VI, rsl_rl's for the A1)
     cenet: CENetConfig = CENetConfig()  # the CENet encoder (rl2ac_jax/cenet.py)
     networks: ActorCriticConfig = ActorCriticConfig()  # the actor and the critic (rl2ac_jax/networks.py)
@@ -184,12 +192,51 @@ class TrainConfig:
         if self.init_from and self.resume:
             raise ConfigError("config.init_from and config.resume exclude each other: --resume "
                               "continues output_dir's own run, --init-from starts a new one")
+        self._check_warmup()
         batch = self.num_envs * self.ppo.unroll_length
         if batch % self.ppo.num_minibatches:
             raise ConfigError(
                 f"config.num_envs * ppo.unroll_length ({batch}) must be divisible by "
                 f"ppo.num_minibatches ({self.ppo.num_minibatches})"
             )
+
+    def _check_warmup(self) -> None:
+        if min(self.warmup_envs, self.warmup_steps, self.warmup_minibatches) < 0:
+            raise ConfigError("config.warmup_envs, warmup_steps and warmup_minibatches must be >= 0, got "
+                              f"{self.warmup_envs!r}, {self.warmup_steps!r}, {self.warmup_minibatches!r}")
+        if not self.warmup_envs:
+            if self.warmup_steps or self.warmup_minibatches:
+                raise ConfigError("config.warmup_steps and warmup_minibatches need warmup_envs: "
+                                  "pass --warmup-envs N (e.g. 8192) or drop them")
+            return
+        if not self.warmup_steps:
+            raise ConfigError("config.warmup_envs needs warmup_steps, the env steps before num_envs "
+                              "takes over: e.g. --warmup-steps 40000000")
+        if self.env_name == A1_ENV_NAME and self.env_config().terrain.curriculum:
+            raise ConfigError("config.warmup_envs does not combine with a terrain curriculum (each robot's "
+                              "tile is kept per env): drop --warmup-envs or --env.terrain.curriculum")
+        batch = self.warmup_envs * self.ppo.unroll_length
+        if batch % self.warmup_minibatches_or_kept():
+            raise ConfigError(
+                f"config.warmup_envs * ppo.unroll_length ({batch}) must be divisible by the warmup's "
+                f"{self.warmup_minibatches_or_kept()} minibatches: pass --warmup-minibatches")
+
+    def warmup_minibatches_or_kept(self) -> int:
+        """The warmup's minibatch count: warmup_minibatches, or the one that keeps the minibatch
+        size of the num_envs phase (at least 1)."""
+        if self.warmup_minibatches:
+            return self.warmup_minibatches
+        return max(1, round(self.ppo.num_minibatches * self.warmup_envs / self.num_envs))
+
+    def warmup_config(self) -> Optional["TrainConfig"]:
+        """The warmup phase as a run of its own (None without one): warmup_envs envs and their
+        minibatches, ending at warmup_steps (or at num_timesteps, if that comes first)."""
+        if not self.warmup_envs:
+            return None
+        return dataclasses.replace(
+            self, num_envs=self.warmup_envs, num_timesteps=min(self.warmup_steps, self.num_timesteps),
+            ppo=dataclasses.replace(self.ppo, num_minibatches=self.warmup_minibatches_or_kept()),
+            warmup_envs=0, warmup_steps=0, warmup_minibatches=0)
 
     def env_config(self) -> EnvConfig:
         """The rl2ac_a1 env's settings: `env`, with the physics and terrain shorthands and the

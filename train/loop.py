@@ -47,6 +47,7 @@ class Trainer:
     reset: Callable[..., envs.State]  # jitted [num_envs, 2] keys (, tile=[num_envs, 2]) -> env State
     init: Callable[[jax.Array], TrainingState]  # jitted PRNG key -> fresh TrainingState
     compiled: Optional[concurrent.futures.Future] = None  # `precompile`'s background compile of `iteration`
+    warmup: Optional["Trainer"] = None  # config.warmup_envs: the smaller batch's trainer, run first
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +115,8 @@ def make_trainer(
     optimizer = make_optimizer(config.ppo)
     iteration = make_iteration(wrapped, networks, optimizer, config)
     init = functools.partial(init_training_state, networks, optimizer, sizes)
+    warmup_config = config.warmup_config()  # the same env, networks and state; other batch shapes
+    warmup = None if warmup_config is None else make_trainer(warmup_config, env, wrap_fn)
     return Trainer(
         config=config,
         env=wrapped,
@@ -126,6 +129,7 @@ def make_trainer(
         iteration=jax.jit(iteration, donate_argnums=(0, 1)),
         reset=jax.jit(wrapped.reset),
         init=jax.jit(init),
+        warmup=warmup,
     )
 
 
@@ -169,7 +173,7 @@ def _placed(shapes: Any, batch: Optional[int] = None) -> Any:
                         shapes)
 
 
-def precompile(trainer: Trainer) -> Trainer:
+def precompile(trainer: Trainer, env_steps: int = 0) -> Trainer:
     """The trainer with its iteration traced here and compiled in a background thread.
 
     `python -m train` calls it before the state is initialised or restored, so XLA compiles the
@@ -178,10 +182,35 @@ def precompile(trainer: Trainer) -> Trainer:
     executable in its cache: the abstract arguments carry the shardings `run` gives the state
     (sharding.place) and the env state. If the background compile fails, `run` says so and the
     first call compiles as without it.
+
+    With a warmup (config.warmup_envs) that a run starting at `env_steps` still has ahead, the
+    warmup's iteration is the one traced here; the num_envs iteration is traced and compiled in a
+    background thread once the warmup's has compiled, while the warmup trains.
     """
+    if trainer.warmup is not None and env_steps < trainer.warmup.config.num_timesteps:
+        warmup = precompile(trainer.warmup)
+        return dataclasses.replace(trainer, warmup=warmup,
+                                   compiled=_after(warmup.compiled, lambda: _lower(trainer).compile()))
+    return dataclasses.replace(trainer, compiled=compile_in_background(_lower(trainer), "iteration-compile"))
+
+
+def _lower(trainer: Trainer) -> Any:
+    """The iteration lowered for the arguments `run` gives it (tracing holds the GIL)."""
     state = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))  # as sharding.place puts it
-    lowered = trainer.iteration.lower(state, abstract_env_state(trainer))  # tracing holds the GIL: here
-    return dataclasses.replace(trainer, compiled=compile_in_background(lowered, "iteration-compile"))
+    return trainer.iteration.lower(state, abstract_env_state(trainer))
+
+
+def _after(first: Optional[concurrent.futures.Future], job: Callable[[], Any]) -> concurrent.futures.Future:
+    """`job` in a thread of its own once `first` is done (whether or not it failed)."""
+    def run_job():
+        if first is not None:
+            concurrent.futures.wait([first])
+        return job()
+
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="iteration-compile-after-warmup")
+    future = pool.submit(run_job)
+    pool.shutdown(wait=False)
+    return future
 
 
 def compile_in_background(lowered: Any, name: str) -> concurrent.futures.Future:
@@ -204,29 +233,35 @@ def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
     """Iterates from `start` until config.num_timesteps env steps; yields after each iteration.
 
     The envs are reset at the start (also when resuming: env states are not checkpointed, only
-    the curriculum's tiles, which `start.env_tiles` puts each robot back on).
+    the curriculum's tiles, which `start.env_tiles` puts each robot back on). With a warmup, its
+    trainer iterates first, up to its own num_timesteps (config.warmup_steps), then the envs are
+    reset at num_envs and this trainer carries on from the warmup's state; a resumed run past
+    the warmup starts at num_envs.
     """
-    config = trainer.config
     state = sharding.place(start.state)  # fresh or restored: the same arguments, the same programs
-    key, k_reset = jax.random.split(state.key)
-    state = state.replace(key=key)
-    keys = jax.random.split(k_reset, config.num_envs)
-    if start.env_tiles is None:
-        env_state = trainer.reset(keys)
-    else:
-        env_state = trainer.reset(keys, tile=np.asarray(start.env_tiles, np.int32))
-    # Several devices: the env batch is split over all of them, parameters replicated; the jitted
-    # iteration then runs SPMD and XLA averages the gradients across devices.
-    env_state = sharding.shard_batch(env_state, config.num_envs)
-    iteration, env_steps = start.iteration, start.env_steps
-    _wait_for(trainer.compiled)
-    while env_steps < config.num_timesteps:
-        tic = time.perf_counter()
-        state, env_state, metrics = trainer.iteration(state, env_state)
-        metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
-        iteration += 1
-        env_steps += config.steps_per_iteration
-        yield Progress(iteration, env_steps, state, metrics, time.perf_counter() - tic, env_state)
+    iteration, env_steps, tiles = start.iteration, start.env_steps, start.env_tiles
+    phases = [t for t in (trainer.warmup, trainer) if t is not None and env_steps < t.config.num_timesteps]
+    for phase in phases:
+        config = phase.config
+        key, k_reset = jax.random.split(state.key)
+        state = state.replace(key=key)
+        keys = jax.random.split(k_reset, config.num_envs)
+        if tiles is None:
+            env_state = phase.reset(keys)
+        else:
+            env_state = phase.reset(keys, tile=np.asarray(tiles, np.int32))
+        tiles = None  # a warmup excludes the terrain curriculum (TrainConfig)
+        # Several devices: the env batch is split over all of them, parameters replicated; the jitted
+        # iteration then runs SPMD and XLA averages the gradients across devices.
+        env_state = sharding.shard_batch(env_state, config.num_envs)
+        _wait_for(phase.compiled)
+        while env_steps < config.num_timesteps:
+            tic = time.perf_counter()
+            state, env_state, metrics = phase.iteration(state, env_state)
+            metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+            iteration += 1
+            env_steps += config.steps_per_iteration
+            yield Progress(iteration, env_steps, state, metrics, time.perf_counter() - tic, env_state)
 
 
 def host_copy(tree: Any) -> Any:
