@@ -215,11 +215,11 @@ class TrainConfig:
         if self.env_name == A1_ENV_NAME and self.env_config().terrain.curriculum:
             raise ConfigError("config.warmup_envs does not combine with a terrain curriculum (each robot's "
                               "tile is kept per env): drop --warmup-envs or --env.terrain.curriculum")
-        batch = self.warmup_envs * self.ppo.unroll_length
-        if batch % self.warmup_minibatches_or_kept():
+        batch, minibatches = self.warmup_envs * self.ppo.unroll_length, self.warmup_minibatches_or_kept()
+        if batch % minibatches:
             raise ConfigError(
                 f"config.warmup_envs * ppo.unroll_length ({batch}) must be divisible by the warmup's "
-                f"{self.warmup_minibatches_or_kept()} minibatches: pass --warmup-minibatches")
+                f"{minibatches} minibatches: pass --warmup-minibatches")
 
     def warmup_minibatches_or_kept(self) -> int:
         """The warmup's minibatch count: warmup_minibatches, or the one that keeps the minibatch

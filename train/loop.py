@@ -200,23 +200,24 @@ def _lower(trainer: Trainer) -> Any:
     return trainer.iteration.lower(state, abstract_env_state(trainer))
 
 
-def _after(first: Optional[concurrent.futures.Future], job: Callable[[], Any]) -> concurrent.futures.Future:
+def _after(first: concurrent.futures.Future, job: Callable[[], Any]) -> concurrent.futures.Future:
     """`job` in a thread of its own once `first` is done (whether or not it failed)."""
-    def run_job():
-        if first is not None:
-            concurrent.futures.wait([first])
+    def then():
+        concurrent.futures.wait([first])
         return job()
 
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="iteration-compile-after-warmup")
-    future = pool.submit(run_job)
-    pool.shutdown(wait=False)
-    return future
+    return in_background(then, "iteration-compile-after-warmup")
 
 
 def compile_in_background(lowered: Any, name: str) -> concurrent.futures.Future:
     """XLA's compile of a lowered program in a thread of its own (it does not hold the GIL)."""
+    return in_background(lowered.compile, name)
+
+
+def in_background(job: Callable[[], Any], name: str) -> concurrent.futures.Future:
+    """`job()` in a thread of its own; its Future."""
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name)
-    future = pool.submit(lowered.compile)
+    future = pool.submit(job)
     pool.shutdown(wait=False)
     return future
 
