@@ -2,6 +2,8 @@
 
 import dataclasses
 import json
+import threading
+import time
 
 import jax
 import jax.numpy as jnp
@@ -636,6 +638,23 @@ def test_a_warmup_trains_the_smaller_batch_first_then_num_envs():
                                      (3, WARMUP_STEPS + STEPS, NUM_ENVS), (4, WARMUP_STEPS + 2 * STEPS, NUM_ENVS)]
     assert trainer.compiled.done() and trainer.compiled.exception() is None
     assert not leaves_equal(seen[1][3], seen[2][3])  # the num_envs phase learns on from the warmup's state
+
+
+def test_after_a_warmup_the_num_envs_compile_waits_for_its_gate(monkeypatch):
+    """precompile(gate=...): the num_envs iteration is not traced until the gate is set (by
+    `python -m train` once the walk check compiled); `run` sets it at the switch to num_envs."""
+    lowered = []
+    real_lower = loop._lower
+    monkeypatch.setattr(loop, "_lower", lambda t: (lowered.append(t.config.num_envs), real_lower(t))[1])
+    config = small_config(num_timesteps=WARMUP_STEPS + STEPS, warmup_envs=WARMUP_ENVS, warmup_steps=WARMUP_STEPS)
+    gate = threading.Event()
+    trainer = loop.precompile(loop.make_trainer(config, fake_env()), gate=gate)
+    trainer.warmup.compiled.result()
+    time.sleep(0.5)  # the background thread would have traced num_envs by now without the gate
+    assert lowered == [WARMUP_ENVS] and not trainer.compiled.done() and trainer.gate is gate
+    envs_seen = [jax.tree.leaves(p.env_state)[0].shape[0] for p in loop.run(trainer, loop.fresh_start(trainer))]
+    assert envs_seen == [WARMUP_ENVS, WARMUP_ENVS, NUM_ENVS] and gate.is_set()
+    assert lowered == [WARMUP_ENVS, NUM_ENVS] and trainer.compiled.exception() is None
 
 
 def test_cli_warmup_resumes_inside_and_past_it(tmp_path, monkeypatch):

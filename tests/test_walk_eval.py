@@ -174,6 +174,40 @@ def test_a_check_due_while_its_program_compiles_is_skipped_and_the_last_one_wait
     assert "first iteration after" in out and "envs reset and iteration compile" in out
 
 
+def test_after_a_warmup_the_walk_check_compiles_before_the_num_envs_iteration(tmp_path, monkeypatch):
+    """--warmup-envs with checks: the num_envs iteration is traced only once the walk check's
+    background compile is done (the check falls due within eval_interval iterations, num_envs
+    only after warmup_steps), not beside it."""
+    import concurrent.futures
+
+    from fake_env import FakeA1Env
+    from train import __main__ as cli
+
+    names = [name for name, _ in evaluate.WALK_COMMANDS]
+
+    def run(params, normalizer, key):
+        s = sum(jnp.sum(x) for x in jax.tree.leaves(params)) * 0.0 + jax.random.uniform(key)
+        return {f"walk/{n}/{m}": s for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+
+    events, real_lower = [], loop._lower
+
+    def walk_precompile(walker, state):  # the check's compile, done at once
+        events.append("walk check compiled")
+        done = concurrent.futures.Future()
+        done.set_result(None)
+        return dataclasses.replace(walker, compiled=done)
+
+    monkeypatch.setattr(evaluate, "make_walk_evaluator", lambda trainer: evaluate.WalkEvaluator(jax.jit(run), 1, 1))
+    monkeypatch.setattr(evaluate, "precompile", walk_precompile)
+    monkeypatch.setattr(loop, "_lower", lambda t: (events.append(f"{t.config.num_envs} envs traced"), real_lower(t))[1])
+    args = ["--num-envs", "4", "--ppo.unroll-length", "4", "--ppo.num-minibatches", "2",
+            "--ppo.num-epochs", "1", "--episode-length", "6", "--num-timesteps", str(2 * 8 + 16),
+            "--warmup-envs", "2", "--warmup-steps", str(2 * 8), "--warmup-minibatches", "1",
+            "--output-dir", str(tmp_path / "run"), "--eval-interval", "1", "--log-interval", "1"]
+    assert cli.main(args, env=FakeA1Env(episode_length=6)) == 0
+    assert events == ["2 envs traced", "walk check compiled", "4 envs traced"]
+
+
 def test_walk_check_reports_every_command(walk_out):
     walker, out = walk_out
     assert walker.num_envs == 2 and walker.steps == 6

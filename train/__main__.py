@@ -18,6 +18,7 @@ import pathlib
 import re
 import shlex
 import sys
+import threading
 import time
 from typing import Optional, Sequence
 
@@ -128,12 +129,14 @@ def setup(
     """Trainer, Start and wall seconds spent so far; raises ConfigError/CheckpointError."""
     trainer = loop.make_trainer(config, env, wrap_fn)
     check_start(config)  # a bad start fails here, before a compile it would have to wait for
+    # After a warmup the walk check's program compiles before the num_envs iteration (`train`)
+    gate = threading.Event() if config.warmup_envs and config.eval_interval else None
     if config.resume or config.init_from:  # restoring is quick and may fail: before the compile
         start, wall_time = prepare_start(trainer)
         if start.env_steps < config.num_timesteps:  # a finished run has nothing to compile for
-            trainer = loop.precompile(trainer, start.env_steps)  # compiles while the envs reset
+            trainer = loop.precompile(trainer, start.env_steps, gate)  # compiles while the envs reset
     else:
-        trainer = loop.precompile(trainer)  # compiles while the state is initialised and the envs reset
+        trainer = loop.precompile(trainer, gate=gate)  # compiles while the state is initialised and the envs reset
         start, wall_time = prepare_start(trainer)
     return trainer, start, wall_time
 
@@ -189,6 +192,10 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
 
             if walker is not None and walker.compiled is None:  # compiles while training runs
                 walker = evaluate.precompile(walker, progress.state)
+                if trainer.gate is not None:  # then a warmup's num_envs iteration
+                    walker.compiled.add_done_callback(lambda _: trainer.gate.set())
+            elif walker is None and trainer.gate is not None:
+                trainer.gate.set()
             out_of_time = 0 < config.time_limit_s <= _clock() - run_start
             done = progress.env_steps >= config.num_timesteps or out_of_time
             due = config.eval_interval and (progress.iteration % config.eval_interval == 0 or done)

@@ -10,6 +10,7 @@ import concurrent.futures
 import dataclasses
 import functools
 import sys
+import threading
 import time
 from typing import Any, Callable, Iterator, Optional
 
@@ -48,6 +49,9 @@ class Trainer:
     init: Callable[[jax.Array], TrainingState]  # jitted PRNG key -> fresh TrainingState
     compiled: Optional[concurrent.futures.Future] = None  # `precompile`'s background compile of `iteration`
     warmup: Optional["Trainer"] = None  # config.warmup_envs: the smaller batch's trainer, run first
+    # After a warmup's compile the num_envs iteration's waits for this too (`precompile`'s gate);
+    # `run` sets it at the switch to num_envs, so it never waits past that.
+    gate: Optional[threading.Event] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,7 +177,7 @@ def _placed(shapes: Any, batch: Optional[int] = None) -> Any:
                         shapes)
 
 
-def precompile(trainer: Trainer, env_steps: int = 0) -> Trainer:
+def precompile(trainer: Trainer, env_steps: int = 0, gate: Optional[threading.Event] = None) -> Trainer:
     """The trainer with its iteration traced here and compiled in a background thread.
 
     `python -m train` calls it before the state is initialised or restored, so XLA compiles the
@@ -185,12 +189,14 @@ def precompile(trainer: Trainer, env_steps: int = 0) -> Trainer:
 
     With a warmup (config.warmup_envs) that a run starting at `env_steps` still has ahead, the
     warmup's iteration is the one traced here; the num_envs iteration is traced and compiled in a
-    background thread once the warmup's has compiled, while the warmup trains.
+    background thread once the warmup's has compiled and `gate` (if given) is set, while the
+    warmup trains: `python -m train` sets it once the walk check's program, needed sooner, has
+    compiled (two compiles at once autotune on the GPU at once and both take longer).
     """
     if trainer.warmup is not None and env_steps < trainer.warmup.config.num_timesteps:
         warmup = precompile(trainer.warmup)
-        return dataclasses.replace(trainer, warmup=warmup,
-                                   compiled=_after(warmup.compiled, lambda: _lower(trainer).compile()))
+        return dataclasses.replace(trainer, warmup=warmup, gate=gate,
+                                   compiled=_after(warmup.compiled, lambda: _lower(trainer).compile(), gate))
     return dataclasses.replace(trainer, compiled=compile_in_background(_lower(trainer), "iteration-compile"))
 
 
@@ -200,10 +206,14 @@ def _lower(trainer: Trainer) -> Any:
     return trainer.iteration.lower(state, abstract_env_state(trainer))
 
 
-def _after(first: concurrent.futures.Future, job: Callable[[], Any]) -> concurrent.futures.Future:
-    """`job` in a thread of its own once `first` is done (whether or not it failed)."""
+def _after(first: concurrent.futures.Future, job: Callable[[], Any],
+           gate: Optional[threading.Event] = None) -> concurrent.futures.Future:
+    """`job` in a thread of its own once `first` is done (whether or not it failed) and `gate`,
+    if given, is set."""
     def then():
         concurrent.futures.wait([first])
+        if gate is not None:
+            gate.wait()
         return job()
 
     return in_background(then, "iteration-compile-after-warmup")
@@ -255,6 +265,8 @@ def run(trainer: Trainer, start: Start) -> Iterator[Progress]:
         # Several devices: the env batch is split over all of them, parameters replicated; the jitted
         # iteration then runs SPMD and XLA averages the gradients across devices.
         env_state = sharding.shard_batch(env_state, config.num_envs)
+        if phase.gate is not None:  # num_envs after a warmup: its compile may start now at the latest
+            phase.gate.set()
         _wait_for(phase.compiled)
         while env_steps < config.num_timesteps:
             tic = time.perf_counter()
