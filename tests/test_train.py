@@ -657,6 +657,32 @@ def test_after_a_warmup_the_num_envs_compile_waits_for_its_gate(monkeypatch):
     assert lowered == [WARMUP_ENVS, NUM_ENVS] and trainer.compiled.exception() is None
 
 
+def test_after_a_warmup_the_switch_to_num_envs_compiles_neither_reset_nor_iteration():
+    """The background job after a warmup compiles the num_envs reset and iteration from abstract
+    arguments that match `run`'s, so neither compiles at the switch (the compile count would
+    miss a disk hit: the persistent cache is off)."""
+    compiled_names, on = [], {"on": False}
+
+    def listener(name, secs, **kwargs):
+        if on["on"] and name == "/jax/core/compile/backend_compile_duration":
+            compiled_names.append(str(kwargs.get("fun_name", "")))
+
+    config = small_config(num_timesteps=WARMUP_STEPS + STEPS, warmup_envs=WARMUP_ENVS, warmup_steps=WARMUP_STEPS)
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    cache = jax.config.jax_enable_compilation_cache
+    jax.config.update("jax_enable_compilation_cache", False)
+    try:
+        trainer = loop.precompile(loop.make_trainer(config, fake_env()))
+        trainer.compiled.result()
+        for progress in loop.run(trainer, loop.fresh_start(trainer)):
+            on["on"] = progress.env_steps == WARMUP_STEPS  # from the warmup's last iteration to num_envs' first
+    finally:
+        jax.config.update("jax_enable_compilation_cache", cache)
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert progress.env_steps == WARMUP_STEPS + STEPS
+    assert not [n for n in compiled_names if "reset" in n or "iteration" in n], compiled_names
+
+
 def test_cli_warmup_resumes_inside_and_past_it(tmp_path, monkeypatch):
     out = tmp_path / "run"
     warmup = ["--warmup-envs", str(WARMUP_ENVS), "--warmup-steps", str(WARMUP_STEPS)]

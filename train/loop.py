@@ -188,15 +188,15 @@ def precompile(trainer: Trainer, env_steps: int = 0, gate: Optional[threading.Ev
     first call compiles as without it.
 
     With a warmup (config.warmup_envs) that a run starting at `env_steps` still has ahead, the
-    warmup's iteration is the one traced here; the num_envs iteration is traced and compiled in a
-    background thread once the warmup's has compiled and `gate` (if given) is set, while the
+    warmup's iteration is the one traced here; the num_envs reset and iteration are traced and
+    compiled in a background thread once the warmup's has compiled and `gate` (if given) is set, while the
     warmup trains: `python -m train` sets it once the walk check's program, needed sooner, has
     compiled (two compiles at once autotune on the GPU at once and both take longer).
     """
     if trainer.warmup is not None and env_steps < trainer.warmup.config.num_timesteps:
         warmup = precompile(trainer.warmup)
         return dataclasses.replace(trainer, warmup=warmup, gate=gate,
-                                   compiled=_after(warmup.compiled, lambda: _lower(trainer).compile(), gate))
+                                   compiled=_after(warmup.compiled, lambda: _compile_after_warmup(trainer), gate))
     return dataclasses.replace(trainer, compiled=compile_in_background(_lower(trainer), "iteration-compile"))
 
 
@@ -204,6 +204,21 @@ def _lower(trainer: Trainer) -> Any:
     """The iteration lowered for the arguments `run` gives it (tracing holds the GIL)."""
     state = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))  # as sharding.place puts it
     return trainer.iteration.lower(state, abstract_env_state(trainer))
+
+
+def _lower_reset(trainer: Trainer) -> Any:
+    """The envs' reset lowered for the keys `run` gives it: [num_envs, 2], split from the placed
+    state's key (committed to the one device, or replicated on several)."""
+    key = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0))).key
+    return trainer.reset.lower(jax.ShapeDtypeStruct((trainer.config.num_envs, *key.shape), key.dtype,
+                                                    sharding=key.sharding))
+
+
+def _compile_after_warmup(trainer: Trainer) -> Any:
+    """The num_envs phase's programs: the envs' reset at num_envs (else compiled at the switch),
+    then the iteration, whose executable is the Future's result."""
+    _lower_reset(trainer).compile()
+    return _lower(trainer).compile()
 
 
 def _after(first: concurrent.futures.Future, job: Callable[[], Any],
