@@ -36,4 +36,4 @@ timeout $((limit + 90)) python -m train --output-dir "$run" "${start_from[@]}" \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log"
 kill $t
 tar czf "$out/paper.tgz" -C "$(dirname "$run")" "$(basename "$run")"
-grep "^\[" "$out/log" | grep -E " it |time limit|snapshot|error" | tail -n 14
+grep "^\[" "$out/log" | grep -E " it |time limit|snapshot|first walk|error" | tail -n 14

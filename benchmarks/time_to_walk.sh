@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Time to walk: `python -m train` from scratch with its default settings, alone on one
-# GPU, with the in-training walk check every EVAL iterations (default 10), then eval.walk on
-# the final checkpoint at the sweeps' 1 ms physics.
+# GPU, with the in-training walk check every EVAL iterations (default 10), then eval.walk at the
+# sweeps' 1 ms physics on the policy of the first check that met the nominal criteria
+# (--snapshot-first-walk: runs/s/first_walk; all five criteria there), else the final checkpoint.
 #
 #   bash benchmarks/time_to_walk.sh TIME_LIMIT_S [extra train args...]    # on the GPU machine
 #
@@ -22,13 +23,14 @@ rm -rf runs/s
 (while sleep 60; do tar czf /tmp/s.tgz runs/s 2>/dev/null && cp /tmp/s.tgz "$out/s.tgz"; done) & t=$!
 start=$(date +%s)
 timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$limit" \
-  --eval-interval "${EVAL:-10}" --keep-checkpoints 1 "$@" 2>&1 | grep --line-buffered -v -i warp \
+  --eval-interval "${EVAL:-10}" --keep-checkpoints 1 --snapshot-first-walk "$@" 2>&1 | grep --line-buffered -v -i warp \
   | while IFS= read -r line; do echo "[$(( $(date +%s) - start ))s] $line"; done > "$out/log_s"
 kill $t
 tar czf "$out/s.tgz" runs/s
 if [ "${WALK_S:-120}" != 0 ]; then
-  timeout "${WALK_S:-120}" python -m eval.walk --checkpoint runs/s --num-robots 256 --seconds 10 \
+  policy=runs/s; if [ -d runs/s/first_walk ]; then policy=runs/s/first_walk; fi
+  timeout "${WALK_S:-120}" python -m eval.walk --checkpoint "$policy" --num-robots 256 --seconds 10 \
     --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
 fi
-grep "^\[" "$out/log_s" | grep -E " it |time limit" | tail -n 12
+grep "^\[" "$out/log_s" | grep -E " it |time limit|first walk" | tail -n 12
 if [ -f "$out/log_walk_s" ]; then tail -n 5 "$out/log_walk_s"; fi

@@ -41,10 +41,9 @@ class Args:
 def passes(walk: dict) -> bool:
     """The nominal walking criteria (eval.walk.CRITERIA on the in-training conditions) on one
     in-training check {condition/quantity: value}; the check logs fall_rate as "fall"."""
-    from eval.walk import CRITERIA
+    from eval.walk import passes_in_training
 
-    return all(test(walk[f"{cond}/{'fall' if q == 'fall_rate' else q}"])
-               for _, cond, q, test in CRITERIA if cond in CONDITIONS)
+    return passes_in_training(walk)
 
 
 def _events(path: pathlib.Path) -> dict[int, dict]:

@@ -52,6 +52,19 @@ TERRAIN_CHECKS = (("stairs_up", "reached_top", "min", 0.80), ("rough", "fall_rat
                   ("flat", "mean_vx", "min", 0.45))
 
 
+IN_TRAINING = ("vx05", "vx02", "yaw05")  # the conditions of the in-training check (train/evaluate.py)
+
+
+def passes_in_training(check: dict) -> bool:
+    """Whether one in-training walk check ({"walk/<condition>/<quantity>": value} as train logs
+    it, the prefix optional; fall_rate logged as "fall") meets the CRITERIA of its conditions."""
+    def value(cond: str, key: str) -> float:
+        name = f"{cond}/{'fall' if key == 'fall_rate' else key}"
+        return float(check[f"walk/{name}"] if f"walk/{name}" in check else check[name])
+
+    return all(test(value(cond, key)) for _, cond, key, test in CRITERIA if cond in IN_TRAINING)
+
+
 def check_criteria(walk: dict) -> dict:
     """{criterion: {"value", "pass"}} for the conditions present in walk (eval.walk results);
     a criterion whose condition or quantity is absent is missing from the result."""

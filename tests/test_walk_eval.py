@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from train import curves, evaluate, loop
-from train.config import PPOConfig, TrainConfig
+from train.config import ConfigError, PPOConfig, TrainConfig
 
 
 @pytest.fixture(scope="module")
@@ -206,6 +206,74 @@ def test_after_a_warmup_the_walk_check_compiles_before_the_num_envs_iteration(tm
             "--output-dir", str(tmp_path / "run"), "--eval-interval", "1", "--log-interval", "1"]
     assert cli.main(args, env=FakeA1Env(episode_length=6)) == 0
     assert events == ["2 envs traced", "walk check compiled", "4 envs traced"]
+
+
+def _crafted_checks(monkeypatch, walking_from: int):
+    """The walk check stands in (the fake env has no fixed commands): iteration i's check walks
+    (meets the nominal criteria) from iteration `walking_from` on, and stands still before."""
+    import concurrent.futures
+
+    names = [name for name, _ in evaluate.WALK_COMMANDS]
+
+    def run(params, normalizer, key):
+        s = sum(jnp.sum(x) for x in jax.tree.leaves(params)) * 0.0
+        return {f"walk/{n}/{m}": s for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+
+    def walk(walker, state, key):
+        on = float(int(key[-1]) >= walking_from)  # key: PRNGKey(iteration)
+        out = {f"walk/{n}/{m}": 0.0 for n in names for m in ("vx", "vy", "yaw_rate", "fall")}
+        out.update({"walk/vx05/vx": 0.5 * on, "walk/vx02/vx": 0.2 * on, "walk/yaw05/yaw_rate": 0.5 * on})
+        return out
+
+    def precompiled(walker, state):  # ready at once: no check is skipped
+        done = concurrent.futures.Future()
+        done.set_result(None)
+        return dataclasses.replace(walker, compiled=done)
+
+    monkeypatch.setattr(evaluate, "make_walk_evaluator", lambda trainer: evaluate.WalkEvaluator(jax.jit(run), 1, 1))
+    monkeypatch.setattr(evaluate, "precompile", precompiled)
+    monkeypatch.setattr(evaluate, "walk", walk)
+
+
+def test_snapshot_first_walk_keeps_the_policy_of_the_first_passing_check_once(tmp_path, monkeypatch, capsys):
+    from eval.walk import passes_in_training
+    from fake_env import FakeA1Env
+    from rl2ac_jax import checkpoint_io
+    from train import __main__ as cli
+    from train import checkpoint
+
+    _crafted_checks(monkeypatch, walking_from=2)
+    out = tmp_path / "run"
+    args = ["--num-envs", "4", "--ppo.unroll-length", "4", "--ppo.num-minibatches", "2",
+            "--ppo.num-epochs", "1", "--episode-length", "6", "--num-timesteps", str(3 * 16),
+            "--output-dir", str(out), "--eval-interval", "1", "--log-interval", "1",
+            "--checkpoint-interval", "100", "--snapshot-first-walk"]
+    assert cli.main(args, env=FakeA1Env(episode_length=6)) == 0
+    kept = checkpoint_io.step_folders(checkpoint.first_walk_dir(out) / checkpoint_io.CHECKPOINTS_SUBDIR)
+    assert list(kept) == [2]  # iteration 2's check walked first; 3's walked too, but later
+    tree, meta = checkpoint_io.restore(checkpoint.first_walk_dir(out))
+    assert (meta["iteration"], meta["env_steps"]) == (2, 2 * 16) and set(tree["params"]) == {"cenet", "actor"}
+    assert "first walk at iteration 2 (32 env steps" in capsys.readouterr().out
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [passes_in_training(r) for r in rows] == [False, True, True]
+    # A resume whose checks walk from the start keeps the first one.
+    _crafted_checks(monkeypatch, walking_from=0)
+    args[args.index("--num-timesteps") + 1] = str(4 * 16)
+    assert cli.main([*args, "--resume"], env=FakeA1Env(episode_length=6)) == 0
+    assert list(checkpoint_io.step_folders(checkpoint.first_walk_dir(out) / checkpoint_io.CHECKPOINTS_SUBDIR)) == [2]
+    # Without the flag, or with checks that never walk, nothing is kept.
+    _crafted_checks(monkeypatch, walking_from=10**6)
+    assert cli.main([*args[:-1], "--output-dir", str(tmp_path / "never"), "--snapshot-first-walk"],
+                    env=FakeA1Env(episode_length=6)) == 0
+    _crafted_checks(monkeypatch, walking_from=0)
+    assert cli.main([*args[:-1], "--output-dir", str(tmp_path / "off")], env=FakeA1Env(episode_length=6)) == 0
+    assert not checkpoint.first_walk_dir(tmp_path / "never").exists()
+    assert not checkpoint.first_walk_dir(tmp_path / "off").exists()
+
+
+def test_snapshot_first_walk_needs_walk_checks():
+    with pytest.raises(ConfigError, match="needs walk checks: pass --eval-interval"):
+        TrainConfig(eval_interval=0, snapshot_first_walk=True)
 
 
 def test_walk_check_reports_every_command(walk_out):

@@ -29,6 +29,7 @@ import tyro
 from brax import envs
 from tensorboardX import SummaryWriter
 
+from eval import walk as walk_lib
 from rl2ac_jax import compile_cache
 from train import checkpoint, curriculum_state, environment, evaluate, loop
 from train.checkpoint import CheckpointError
@@ -167,6 +168,7 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
             evaluator = evaluate.make_evaluator(trainer, start.state.key)
 
     last, reward, env_steps = None, float("nan"), start.env_steps
+    first_walk_kept = not config.snapshot_first_walk or checkpoint.has_first_walk(output_dir)
     bar = tqdm.tqdm(
         total=config.num_iterations * config.steps_per_iteration,
         initial=start.env_steps,
@@ -202,11 +204,13 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
             if due and walker is not None and not done and not evaluate.ready(walker):
                 tqdm.tqdm.write(f"it {progress.iteration}: walking check skipped, its program is still compiling")
                 due = False
+            walked = False  # this check is the run's first to meet the nominal walking criteria
             if due:
                 if walker is not None:
                     walk = evaluate.walk(walker, progress.state, jax.random.PRNGKey(progress.iteration))
                     metrics.update(walk)
                     tqdm.tqdm.write(_walk_line(progress, walk, wall_time))
+                    walked = not first_walk_kept and walk_lib.passes_in_training(walk)
                 else:
                     metrics.update(evaluate.evaluate(evaluator, progress.state))
             if progress.iteration % config.log_interval == 0 or done:
@@ -214,7 +218,7 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
                      iteration=progress.iteration, wall_time_s=round(wall_time, 2),
                      elapsed_s=round(_clock() - run_start, 2))
             crossed = snapshots_crossed(config, progress.env_steps, steps)
-            if progress.iteration % config.checkpoint_interval == 0 or done or crossed:
+            if progress.iteration % config.checkpoint_interval == 0 or done or crossed or walked:
                 meta = checkpoint.make_meta(
                     trainer, progress.iteration, progress.env_steps, wall_time, q_default
                 )
@@ -225,6 +229,11 @@ def train(trainer: loop.Trainer, start: loop.Start, wall_time: float = 0.0,
                     snap = checkpoint.write_snapshot(step_dir, output_dir, progress.env_steps)
                     tqdm.tqdm.write(f"snapshot of iteration {progress.iteration} "
                                     f"({progress.env_steps} env steps): {snap}")
+                if walked:
+                    first_walk_kept = True
+                    snap = checkpoint.write_first_walk(step_dir, output_dir)
+                    tqdm.tqdm.write(f"first walk at iteration {progress.iteration} ({progress.env_steps} env "
+                                    f"steps, {_clock() - run_start:.0f} s of this run): its policy is {snap}")
             if out_of_time:
                 tqdm.tqdm.write(f"time limit {config.time_limit_s:g} s reached at iteration "
                                 f"{progress.iteration}; checkpoint written, continue with --resume")

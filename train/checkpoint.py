@@ -26,8 +26,9 @@ from train.loop import Start, Trainer
 from train.state import TrainingState
 
 __all__ = [
-    "CheckpointError", "Checkpointer", "SNAPSHOTS_SUBDIR", "checkpoint_root", "export_policy",
-    "make_meta", "restore", "save", "snapshot_dir", "write_snapshot",
+    "CheckpointError", "Checkpointer", "FIRST_WALK_SUBDIR", "SNAPSHOTS_SUBDIR", "checkpoint_root",
+    "export_policy", "first_walk_dir", "has_first_walk", "make_meta", "restore", "save", "snapshot_dir",
+    "write_first_walk", "write_snapshot",
 ]
 
 SNAPSHOTS_SUBDIR = "snapshots"  # <output_dir>/snapshots/<env steps>/: policy parts kept apart
@@ -165,6 +166,29 @@ def export_policy(src: str | pathlib.Path, dst: str | pathlib.Path) -> pathlib.P
 def snapshot_dir(output_dir: str | pathlib.Path, env_steps: int) -> pathlib.Path:
     """<output_dir>/snapshots/<env steps, zero-padded to 10 digits> (sorts by env steps)."""
     return pathlib.Path(output_dir).expanduser().absolute() / SNAPSHOTS_SUBDIR / f"{int(env_steps):010d}"
+
+
+FIRST_WALK_SUBDIR = "first_walk"  # <output_dir>/first_walk/: --snapshot-first-walk's policy
+
+
+def first_walk_dir(output_dir: str | pathlib.Path) -> pathlib.Path:
+    """<output_dir>/first_walk: the policy of the run's first walk check that met the criteria."""
+    return pathlib.Path(output_dir).expanduser().absolute() / FIRST_WALK_SUBDIR
+
+
+def has_first_walk(output_dir: str | pathlib.Path) -> bool:
+    """Whether the run folder already keeps its first walking policy (a --resume keeps it)."""
+    return bool(checkpoint_io.step_folders(first_walk_dir(output_dir) / checkpoint_io.CHECKPOINTS_SUBDIR))
+
+
+def write_first_walk(step_dir: str | pathlib.Path, output_dir: str | pathlib.Path) -> pathlib.Path:
+    """Keeps the policy part of checkpoint `step_dir` as first_walk_dir(output_dir), loadable by
+    every `--checkpoint` flag (complete or absent, as a snapshot)."""
+    step_dir = pathlib.Path(step_dir)
+    target = first_walk_dir(output_dir) / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name
+    target.parent.mkdir(parents=True, exist_ok=True)
+    export_policy(step_dir, target)
+    return first_walk_dir(output_dir)
 
 
 def write_snapshot(step_dir: str | pathlib.Path, output_dir: str | pathlib.Path,

@@ -136,6 +136,10 @@ class TrainConfig:
     snapshot_steps: tuple[int, ...] = ()
     log_interval: int = 10  # iterations between TensorBoard writes
     eval_interval: int = 50  # iterations between deterministic evaluations (walk/*); 0: none
+    # Keep the policy of the first walk check that meets the nominal walking criteria (eval.walk
+    # CRITERIA at 0.5 and 0.2 m/s and 0.5 rad/s) as <output_dir>/first_walk/, once per run folder:
+    # `python -m eval.walk --checkpoint <output_dir>/first_walk` then gives all five criteria.
+    snapshot_first_walk: bool = False
     num_eval_envs: int = 128
     resume: bool = False  # continue from the newest checkpoint in output_dir
     # Warm start: the newest checkpoint under this run folder (or checkpoint) gives the initial
@@ -147,10 +151,11 @@ class TrainConfig:
     # (0: no limit). For chained runs under a per-command limit: `--time-limit-s 540`.
     time_limit_s: float = 0.0
     # A smaller batch first (0: none): warmup_envs envs until warmup_steps env steps, then num_envs.
-    # Early learning is bound by iterations, not env steps, so fewer envs walk sooner in wall time
-    # (8192 envs walked after 19.7M steps, 16384 after about 31M: docs/performance.md); the num_envs
-    # iteration compiles in the background meanwhile. warmup_minibatches 0: the count that keeps
-    # the num_envs phase's minibatch size. E.g. --warmup-envs 8192 --warmup-steps 40000000
+    # Early learning is bound by iterations, not env steps (8192 envs walked after 19.7M steps,
+    # 16384 after about 31M), but one run with --warmup-envs 8192 --warmup-steps 40000000 walked
+    # at 31.5M, no sooner (docs/studies/throughput.md); the num_envs reset and iteration compile in
+    # the background meanwhile. warmup_minibatches 0: the count that keeps the num_envs phase's
+    # minibatch size.
     warmup_envs: int = 0
     warmup_steps: int = 0
     warmup_minibatches: int = 0
@@ -175,6 +180,8 @@ class TrainConfig:
             raise ConfigError(f"config.time_limit_s must be >= 0, got {self.time_limit_s!r}")
         if self.eval_interval < 0:
             raise ConfigError(f"config.eval_interval must be >= 0, got {self.eval_interval!r}")
+        if self.snapshot_first_walk and not self.eval_interval:
+            raise ConfigError("config.snapshot_first_walk needs walk checks: pass --eval-interval N (e.g. 10)")
         if self.wrapper not in ("auto", "brax", "env"):
             raise ConfigError(
                 f"config.wrapper must be 'auto', 'brax' or 'env', got {self.wrapper!r}"
