@@ -28,7 +28,7 @@ timeout $((limit + 60)) python -m train --output-dir runs/s --time-limit-s "$lim
 kill $t
 tar czf "$out/s.tgz" runs/s
 if [ "${WALK_S:-120}" != 0 ]; then
-  policy=runs/s; if [ -d runs/s/first_walk ]; then policy=runs/s/first_walk; fi
+  policy=runs/s; if ls runs/s/first_walk/checkpoints 2>/dev/null | grep -qx '[0-9]*'; then policy=runs/s/first_walk; fi
   timeout "${WALK_S:-120}" python -m eval.walk --checkpoint "$policy" --num-robots 256 --seconds 10 \
     --conditions vx05 vx02 yaw05 vx05_randomized --out "$out/walk_s.json" 2>&1 | grep -v -i warp > "$out/log_walk_s"
 fi

@@ -649,9 +649,14 @@ def test_after_a_warmup_the_num_envs_compile_waits_for_its_gate(monkeypatch):
     config = small_config(num_timesteps=WARMUP_STEPS + STEPS, warmup_envs=WARMUP_ENVS, warmup_steps=WARMUP_STEPS)
     gate = threading.Event()
     trainer = loop.precompile(loop.make_trainer(config, fake_env()), gate=gate)
-    trainer.warmup.compiled.result()
-    time.sleep(0.5)  # the background thread would have traced num_envs by now without the gate
-    assert lowered == [WARMUP_ENVS] and not trainer.compiled.done() and trainer.gate is gate
+    try:
+        trainer.warmup.compiled.result()
+        time.sleep(0.5)  # the background thread would have traced num_envs by now without the gate
+        assert lowered == [WARMUP_ENVS] and not trainer.compiled.done() and trainer.gate is gate
+        waiting = [t for t in threading.enumerate() if t.name == "iteration-compile-gate"]
+        assert waiting and all(t.daemon for t in waiting)  # a run that ends inside its warmup exits
+    finally:
+        gate.set()  # a failed assert above must not leave the compile waiting
     envs_seen = [jax.tree.leaves(p.env_state)[0].shape[0] for p in loop.run(trainer, loop.fresh_start(trainer))]
     assert envs_seen == [WARMUP_ENVS, WARMUP_ENVS, NUM_ENVS] and gate.is_set()
     assert lowered == [WARMUP_ENVS, NUM_ENVS] and trainer.compiled.exception() is None

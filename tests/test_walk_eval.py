@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -269,6 +270,11 @@ def test_snapshot_first_walk_keeps_the_policy_of_the_first_passing_check_once(tm
     assert cli.main([*args[:-1], "--output-dir", str(tmp_path / "off")], env=FakeA1Env(episode_length=6)) == 0
     assert not checkpoint.first_walk_dir(tmp_path / "never").exists()
     assert not checkpoint.first_walk_dir(tmp_path / "off").exists()
+    # A fresh run into a folder whose first_walk/ is another run's says so and starts nothing.
+    shutil.rmtree(out / checkpoint_io.CHECKPOINTS_SUBDIR)
+    capsys.readouterr()
+    assert cli.main(args, env=FakeA1Env(episode_length=6)) == 2
+    assert "first_walk is another run's: pass another --output-dir" in capsys.readouterr().err
 
 
 def test_snapshot_first_walk_needs_walk_checks():

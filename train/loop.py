@@ -217,21 +217,42 @@ def _lower_reset(trainer: Trainer) -> Any:
 def _compile_after_warmup(trainer: Trainer) -> Any:
     """The num_envs phase's programs: the envs' reset at num_envs (else compiled at the switch),
     then the iteration, whose executable is the Future's result."""
-    _lower_reset(trainer).compile()
+    try:
+        _lower_reset(trainer).compile()
+    except Exception:  # noqa: BLE001  (the reset then compiles at the switch; the iteration still here)
+        pass
     return _lower(trainer).compile()
 
 
 def _after(first: concurrent.futures.Future, job: Callable[[], Any],
            gate: Optional[threading.Event] = None) -> concurrent.futures.Future:
     """`job` in a thread of its own once `first` is done (whether or not it failed) and `gate`,
-    if given, is set."""
+    if given, is set. The wait is a daemon thread, so a run that ends before the gate opens (a
+    time limit inside the warmup, an error, Ctrl-C) exits without it; the job then starts in an
+    ordinary one (the exit waits for a compile in flight, and none starts once the exit began)."""
+    future: concurrent.futures.Future = concurrent.futures.Future()
+
     def then():
         concurrent.futures.wait([first])
         if gate is not None:
             gate.wait()
-        return job()
+        try:
+            started = in_background(job, "iteration-compile-after-warmup")
+        except RuntimeError as error:  # the interpreter is exiting: no new compile
+            future.set_exception(error)
+            return
+        started.add_done_callback(lambda done: _copy(done, future))
 
-    return in_background(then, "iteration-compile-after-warmup")
+    threading.Thread(target=then, name="iteration-compile-gate", daemon=True).start()
+    return future
+
+
+def _copy(done: concurrent.futures.Future, to: concurrent.futures.Future) -> None:
+    error = done.exception()
+    if error is None:
+        to.set_result(done.result())
+    else:
+        to.set_exception(error)
 
 
 def compile_in_background(lowered: Any, name: str) -> concurrent.futures.Future:
@@ -240,7 +261,8 @@ def compile_in_background(lowered: Any, name: str) -> concurrent.futures.Future:
 
 
 def in_background(job: Callable[[], Any], name: str) -> concurrent.futures.Future:
-    """`job()` in a thread of its own; its Future."""
+    """`job()` in a thread of its own; its Future (the interpreter's exit waits for the thread:
+    a compile in flight finishes)."""
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name)
     future = pool.submit(job)
     pool.shutdown(wait=False)
