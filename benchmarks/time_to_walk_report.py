@@ -27,8 +27,9 @@ import struct
 import tyro
 
 from benchmarks._common import write_json
+from eval.walk import IN_TRAINING, passes_in_training  # no jax at its top level
 
-CONDITIONS = ("vx05", "vx02", "yaw05")
+CONDITIONS = IN_TRAINING  # the in-training check's conditions
 QUANTITIES = ("vx", "vy", "yaw_rate", "fall")
 
 
@@ -41,8 +42,6 @@ class Args:
 def passes(walk: dict) -> bool:
     """The nominal walking criteria (eval.walk.CRITERIA on the in-training conditions) on one
     in-training check {condition/quantity: value}; the check logs fall_rate as "fall"."""
-    from eval.walk import passes_in_training
-
     return passes_in_training(walk)
 
 

@@ -84,9 +84,8 @@ def check_start(config: TrainConfig) -> None:
         checkpoint.checkpoint_io.find_checkpoint(root)
     elif checkpoint.checkpoint_io.step_folders(root):
         raise UsageError(f"{root} already holds checkpoints: pass --resume or another --output-dir")
-    elif config.snapshot_first_walk and checkpoint.first_walk_dir(config.output_dir).exists():
-        raise UsageError(f"{checkpoint.first_walk_dir(config.output_dir)} is another run's: pass another "
-                         "--output-dir or remove it")
+    elif config.snapshot_first_walk and (kept := checkpoint.first_walk_dir(config.output_dir)).exists():
+        raise UsageError(f"{kept} is another run's: pass another --output-dir or remove it")
     if config.init_from:
         checkpoint.checkpoint_io.find_checkpoint(config.init_from)
 

@@ -200,16 +200,20 @@ def precompile(trainer: Trainer, env_steps: int = 0, gate: Optional[threading.Ev
     return dataclasses.replace(trainer, compiled=compile_in_background(_lower(trainer), "iteration-compile"))
 
 
+def _placed_state(trainer: Trainer) -> Any:
+    """The TrainingState's shapes as sharding.place puts the state (nothing computed)."""
+    return _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))
+
+
 def _lower(trainer: Trainer) -> Any:
     """The iteration lowered for the arguments `run` gives it (tracing holds the GIL)."""
-    state = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))  # as sharding.place puts it
-    return trainer.iteration.lower(state, abstract_env_state(trainer))
+    return trainer.iteration.lower(_placed_state(trainer), abstract_env_state(trainer))
 
 
 def _lower_reset(trainer: Trainer) -> Any:
     """The envs' reset lowered for the keys `run` gives it: [num_envs, 2], split from the placed
     state's key (committed to the one device, or replicated on several)."""
-    key = _placed(jax.eval_shape(trainer.init, jax.random.PRNGKey(0))).key
+    key = _placed_state(trainer).key
     return trainer.reset.lower(jax.ShapeDtypeStruct((trainer.config.num_envs, *key.shape), key.dtype,
                                                     sharding=key.sharding))
 
