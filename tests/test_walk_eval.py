@@ -326,6 +326,28 @@ def test_curves_plot_and_resume_rows(tmp_path):
     assert curves.panels_of(got)[-1] == curves.TERRAIN_PANEL
 
 
+def test_curves_leave_out_the_episodes_cut_short_by_a_resume():
+    """A resume resets the envs: the episode figures dip until the robots run a full episode again
+    (elapsed_s, seconds since each run began, drops at a resume); the walk checks stay."""
+    def row(it, elapsed, length, reward):
+        return {"iteration": it, "env_steps": 100 * it, "elapsed_s": elapsed, "episode/length": length,
+                "episode/reward": reward, "walk/vx05/vx": 0.5}
+
+    rows = [row(1, 10.0, 990.0, 24.0), row(2, 20.0, 995.0, 25.0),  # the first run
+            row(3, 5.0, 80.0, 2.0), row(4, 8.0, 600.0, 15.0),  # resumed: cut-short episodes
+            row(5, 11.0, 990.0, 24.5), row(6, 14.0, 100.0, 3.0)]  # back to full; a real dip later stays
+    got = curves.after_resumes(rows)
+    assert [r.get("episode/reward") for r in got] == [24.0, 25.0, None, None, 24.5, 3.0]
+    assert all(r["walk/vx05/vx"] == 0.5 for r in got) and rows[2]["episode/reward"] == 2.0  # input kept
+    # a policy that got worse after the resume shows again after MAX_MASKED_ROWS rows
+    worse = rows[:2] + [row(3 + i, 5.0 + i, 100.0, 3.0) for i in range(curves.MAX_MASKED_ROWS + 2)]
+    shown = [r.get("episode/reward") for r in curves.after_resumes(worse)[2:]]
+    assert shown == [None] * curves.MAX_MASKED_ROWS + [3.0, 3.0]
+    # rows without elapsed_s (no resume to see) and the very start of a run are kept as logged
+    assert curves.after_resumes([{k: v for k, v in r.items() if k != "elapsed_s"} for r in rows])[2]["episode/reward"] == 2.0
+    assert curves.after_resumes([row(1, 10.0, 50.0, 1.0)])[0]["episode/reward"] == 1.0
+
+
 def test_walk_figures_of_a_batch_of_conditions_by_hand():
     """eval.walk runs its nominal conditions as one batch, n robots each: each condition's figures
     come from its own n robots, over the steps after the settle while a robot is up."""

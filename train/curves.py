@@ -1,7 +1,8 @@
 """Learning curves of training runs: `python -m train.curves RUN_DIR [RUN_DIR ...] [--out PNG]`.
 
 Reads each RUN_DIR/metrics.jsonl (or a metrics file named as RUN_DIR: .jsonl or .jsonl.gz) (written by `python -m train`; on a resumed run the later row of
-an iteration wins) and plots, against env steps: the episode reward, vx at the (0.5, 0, 0) command
+an iteration wins, and the episode figures of the first episodes after each resume are left out:
+`after_resumes`) and plots, against env steps: the episode reward, vx at the (0.5, 0, 0) command
 and the fall rate of the walking check (train/evaluate.py), and the CENet's KL per latent
 dimension and v̂'s explained variance. Several runs (e.g. two trainer settings) share the panels,
 one line each (`--labels`), and get a table beside the plot: each run's walking check, episode
@@ -49,7 +50,33 @@ def read_rows(run_dir: str | pathlib.Path) -> list[dict]:
         if line.strip():
             row = json.loads(line)
             rows[row.get("iteration", row["env_steps"])] = row
-    return [rows[k] for k in sorted(rows)]
+    return after_resumes([rows[k] for k in sorted(rows)])
+
+
+RECOVERED = 0.95  # of the episode length logged just before a resume
+MAX_MASKED_ROWS = 10  # rows after a resume whose episode figures may be left out, at most
+
+
+def after_resumes(rows: list[dict]) -> list[dict]:
+    """rows without the episode/* figures of the first episodes after each resume.
+
+    A resumed run resets its envs (their states are not checkpointed), so until the robots have
+    run a full episode again only episodes cut short end, and the episode reward and length dip
+    (2.0 against 25 four iterations after a resume at 574.5M env steps). A resume is a row whose
+    `elapsed_s` (seconds since its own run began) is below the row's before; from it on, rows
+    lose their episode/* keys until the episode length is back to RECOVERED of the length before
+    the resume (MAX_MASKED_ROWS rows at most, so a policy that got worse still shows).
+    """
+    out, before, left = [], None, 0
+    for prev, row in zip([None, *rows[:-1]], rows):
+        if prev is not None and "elapsed_s" in row and "elapsed_s" in prev and row["elapsed_s"] < prev["elapsed_s"]:
+            before, left = prev.get("episode/length"), MAX_MASKED_ROWS
+        if left and before is not None and row.get("episode/length", before) < RECOVERED * before:
+            row, left = {k: v for k, v in row.items() if not k.startswith("episode/")}, left - 1
+        else:
+            left = 0
+        out.append(row)
+    return out
 
 
 def panels_of(rows: list[dict]) -> tuple[tuple[str, str], ...]:
