@@ -165,15 +165,29 @@ class FakeA1Env(base.Env):
 
 
 class FakeVmap(brax_training.VmapWrapper):
-    """brax's VmapWrapper whose reset also takes the real VmapEnv's tile= [B, 2]."""
+    """brax's VmapWrapper whose reset also takes the real VmapEnv's tile= [B, 2], with a per-slot
+    field as the real one's randomized model: an action scale [B], all ones (the same dynamics)."""
+
+    def __init__(self, env, scale):
+        super().__init__(env)
+        self.scale = scale
+
+    def slot_fields(self) -> dict:
+        return {"scale": self.scale}
+
+    def with_slot_fields(self, fields: dict) -> "FakeVmap":
+        return FakeVmap(self.env, fields["scale"])
 
     def reset(self, rng: jax.Array, tile=None) -> base.State:
         if tile is None:
             return super().reset(rng)
         return jax.vmap(self.env.reset)(rng, jnp.asarray(tile, jnp.int32))
 
+    def step(self, state: base.State, action: jax.Array) -> base.State:
+        return super().step(state, action * self.scale[:, None])
+
 
 def training_env(env: FakeA1Env, num_envs: int, rng: jax.Array) -> base.Env:
-    """Batches the self-resetting env (the real one also randomizes a model per slot here)."""
-    del num_envs, rng
-    return FakeVmap(env)
+    """Batches the self-resetting env; the per-slot field stands for the real one's model."""
+    del rng
+    return FakeVmap(env, jnp.ones(num_envs))

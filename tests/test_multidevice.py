@@ -35,6 +35,7 @@ def test_two_devices_match_one_and_really_shard(sweep_policy):
     assert out["train_max_diff"] < 1e-4, out
     assert out["walk_check_compiles"] == 0, out  # the background executable fits the replicated state
     assert out["iteration_compiles"] == 0, out  # and the iteration's fits the replicated state and split envs
+    assert out["slot_field_devices"] == 2 and out["slot_field_split"], out  # per-slot fields split as the envs
 
 
 def test_batch_not_divisible_by_devices_is_a_one_line_error():

@@ -393,12 +393,13 @@ def test_unknown_env_name(monkeypatch):
 
 
 def test_episode_stats_of_a_self_resetting_env():
-    env = environment.env_wrap(fake_env(), small_config(), jax.random.PRNGKey(0))
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(1), 2))
+    config = small_config()
+    env = environment.env_wrap(fake_env(), config, jax.random.PRNGKey(0))
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(1), config.num_envs))
     step = jax.jit(env.step)
     lengths, done = [], []
     for _ in range(EPISODE + 2):
-        state = step(state, jnp.zeros((2, 12)))
+        state = step(state, jnp.zeros((config.num_envs, 12)))
         lengths.append(np.asarray(state.info["episode_metrics"]["length"]))
         done.append(np.asarray(state.info["episode_done"]))
     np.testing.assert_array_equal(np.stack(lengths)[:, 0], [1, 2, 3, 4, 5, 6, 1, 2])

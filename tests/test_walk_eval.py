@@ -86,6 +86,20 @@ def test_the_iterations_background_compile_sees_the_a1_envs_state_as_the_loop_ma
     assert got == want and any(w for _, _, w, _ in want)
 
 
+def test_the_a1_training_programs_are_the_same_for_every_seed(walk_trainer):
+    """The per-slot Table II model goes into the iteration and the reset as arguments, not as
+    constants: another seed randomizes other robots but lowers to the same programs, so a run with
+    it finds the first one's executables in the compilation cache."""
+    trainer, _ = walk_trainer
+    other = loop.make_trainer(dataclasses.replace(trainer.config, seed=1))
+    fields, others = trainer.iteration.fields, other.iteration.fields
+    assert {"body_mass", "geom_friction"} <= set(fields) and fields.keys() == trainer.reset.fields.keys()
+    assert all(v.shape[0] == trainer.config.num_envs for v in fields.values())
+    assert not np.allclose(fields["geom_friction"], others["geom_friction"])  # other robots
+    assert loop._lower_reset(trainer).as_text() == loop._lower_reset(other).as_text()
+    assert loop._lower(trainer).as_text() == loop._lower(other).as_text()
+
+
 def test_a_failed_background_compile_is_reported_once_and_the_check_still_runs(walk_out, walk_trainer, capsys, monkeypatch):
     import concurrent.futures
 

@@ -81,6 +81,19 @@ def choose_wrap(env: envs.Env, config: TrainConfig) -> WrapFn:
     return brax_wrap
 
 
+def slot_fields(env: envs.Env) -> dict:
+    """A batched env's per-slot model fields ({name: [num_envs, ...]}, the A1's Table II
+    randomization), {} for an env without them (brax's wrappers, an unrandomized batch)."""
+    get = getattr(env, "slot_fields", None)
+    return get() if callable(get) else {}
+
+
+def bind_slot_fields(env: envs.Env, fields: dict) -> envs.Env:
+    """`env` with its per-slot model fields set to `fields` (inside a jitted program, where they
+    are arguments rather than constants); `env` itself when there are none."""
+    return env.with_slot_fields(fields) if fields else env
+
+
 class EpisodeStatsWrapper:
     """Per-episode sums (reward, length, each metric) for a batched env that resets itself.
 
@@ -101,6 +114,9 @@ class EpisodeStatsWrapper:
     @property
     def unwrapped(self):
         return self.env.unwrapped
+
+    def with_slot_fields(self, fields: dict) -> "EpisodeStatsWrapper":
+        return EpisodeStatsWrapper(self.env.with_slot_fields(fields))
 
     def reset(self, rng: jax.Array, **kwargs) -> envs.State:
         """kwargs go to the inner reset (the A1 env's tile=, train/curriculum_state.py)."""

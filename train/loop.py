@@ -44,8 +44,8 @@ class Trainer:
     optimizer: optax.GradientTransformation
     sizes: dict[str, int]  # observation entry -> size
     action_size: int
-    iteration: Callable[..., Any]  # jitted (TrainingState, env State) -> (.., .., metrics)
-    reset: Callable[..., envs.State]  # jitted [num_envs, 2] keys (, tile=[num_envs, 2]) -> env State
+    iteration: "Bound"  # jitted (TrainingState, env State) -> (.., .., metrics)
+    reset: "Bound"  # jitted [num_envs, 2] keys (, tile=[num_envs, 2]) -> env State
     init: Callable[[jax.Array], TrainingState]  # jitted PRNG key -> fresh TrainingState
     compiled: Optional[concurrent.futures.Future] = None  # `precompile`'s background compile of `iteration`
     warmup: Optional["Trainer"] = None  # config.warmup_envs: the smaller batch's trainer, run first
@@ -117,7 +117,17 @@ def make_trainer(
     wrapped = wrap_fn(env, config, wrap_key(config))
     networks = make_networks(config, sizes, action_size)
     optimizer = make_optimizer(config.ppo)
-    iteration = make_iteration(wrapped, networks, optimizer, config)
+    # The per-slot model fields (Table II) go into the programs as arguments, not constants: the
+    # programs, and so their compilation-cache entries, are then the same for every seed.
+    fields = _placed_fields(environment.slot_fields(wrapped), config.num_envs)
+
+    def iteration(fields, state, env_state):
+        env = environment.bind_slot_fields(wrapped, fields)
+        return make_iteration(env, networks, optimizer, config)(state, env_state)
+
+    def reset(fields, keys, **kwargs):
+        return environment.bind_slot_fields(wrapped, fields).reset(keys, **kwargs)
+
     init = functools.partial(init_training_state, networks, optimizer, sizes)
     warmup_config = config.warmup_config()  # the same env, networks and state; other batch shapes
     warmup = None if warmup_config is None else make_trainer(warmup_config, env, wrap_fn)
@@ -130,11 +140,32 @@ def make_trainer(
         optimizer=optimizer,
         sizes=sizes,
         action_size=action_size,
-        iteration=jax.jit(iteration, donate_argnums=(0, 1)),
-        reset=jax.jit(wrapped.reset),
+        iteration=Bound(jax.jit(iteration, donate_argnums=(1, 2)), fields),
+        reset=Bound(jax.jit(reset), fields),
         init=jax.jit(init),
         warmup=warmup,
     )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Bound:
+    """A jitted program whose first argument, the env's per-slot model fields, is bound here:
+    called and lowered with the remaining arguments."""
+
+    jitted: Any
+    fields: dict  # {name: [num_envs, ...]}, placed as the loop's batched arrays are
+
+    def __call__(self, *args, **kwargs):
+        return self.jitted(self.fields, *args, **kwargs)
+
+    def lower(self, *args, **kwargs):
+        return self.jitted.lower(self.fields, *args, **kwargs)
+
+
+def _placed_fields(fields: dict, num_envs: int) -> dict:
+    """Per-slot fields where the env state's batched leaves are: committed to the one device,
+    or split over several along the batch (sharding.shard_batch)."""
+    return sharding.place(fields) if jax.device_count() == 1 else sharding.shard_batch(fields, num_envs)
 
 
 def wrap_key(config: TrainConfig) -> jax.Array:

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
@@ -64,6 +66,22 @@ class VmapEnv:
 
     def step(self, state: State, action: jax.Array) -> State:
         return self._step(self.model, state, action)
+
+    def slot_fields(self) -> dict:
+        """The model's per-robot fields {name: [B, ...]} (in_axes 0); {} for the nominal model.
+        A jitted program that takes them as an argument (`with_slot_fields` inside it) does not
+        hold them as constants, so its compiled form is the same for every seed's randomization."""
+        if self.in_axes is None:
+            return {}
+        def batched(name):  # in_axes 0 on an array field (static fields keep the model's values)
+            axis = getattr(self.in_axes, name)
+            return type(axis) is int and axis == 0 and hasattr(getattr(self.model, name), "shape")
+
+        return {f.name: getattr(self.model, f.name) for f in dataclasses.fields(self.in_axes) if batched(f.name)}
+
+    def with_slot_fields(self, fields: dict) -> "VmapEnv":
+        """This batch with its per-robot fields replaced by `fields` (as `slot_fields` gives them)."""
+        return VmapEnv(self.env, self.model.replace(**fields), self.in_axes) if fields else self
 
 
 def training_env(env, num_envs: int, rng: jax.Array) -> VmapEnv:

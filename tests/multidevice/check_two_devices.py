@@ -82,6 +82,9 @@ env_state = sharding.shard_batch(pre.reset(jax.random.split(k_reset, config.num_
 before = len(compiles)
 jax.block_until_ready(pre.iteration(placed.replace(key=key), env_state))
 out["iteration_compiles"] = len(compiles) - before
+scale = pre.iteration.fields["scale"]  # the per-slot field: split along the batch, as the env state
+out["slot_field_devices"] = len(scale.sharding.device_set)
+out["slot_field_split"] = scale.sharding.shard_shape(scale.shape) == (config.num_envs // 2,)
 
 orig = sharding.shard_batch, sharding.replicate
 sharding.shard_batch, sharding.replicate = (lambda t, b: t), (lambda t: t)  # one device
