@@ -39,12 +39,6 @@ class Args:
     out: str = "benchmarks/out/time_to_walk.json"
 
 
-def passes(walk: dict) -> bool:
-    """The nominal walking criteria (eval.walk.CRITERIA on the in-training conditions) on one
-    in-training check {condition/quantity: value}; the check logs fall_rate as "fall"."""
-    return passes_in_training(walk)
-
-
 def _events(path: pathlib.Path) -> dict[int, dict]:
     """{env_steps: {tag: value, "wall": unix seconds}} from one TensorBoard event file."""
     from tensorboardX.proto import event_pb2  # tensorboardX is a dependency; its proto parses events
@@ -89,7 +83,7 @@ def report(run_dir: pathlib.Path) -> dict:
     for r in checks:
         walk = {f"{c}/{q}": round(float(r[f"walk/{c}/{q}"]), 4) for c in CONDITIONS for q in QUANTITIES}
         table.append(dict(iteration=r.get("iteration"), env_steps=r["env_steps"], elapsed_s=r["elapsed_s"],
-                          walk=walk, passes=passes(walk)))
+                          walk=walk, passes=passes_in_training(walk)))
     first = next((t for t in table if t["passes"] and t["elapsed_s"] is not None), None)
     return {"benchmark": "time_to_walk_report", "run_dir": str(run_dir), "checks": table, "first_pass": first}
 

@@ -184,21 +184,22 @@ def has_first_walk(output_dir: str | pathlib.Path) -> bool:
 def write_first_walk(step_dir: str | pathlib.Path, output_dir: str | pathlib.Path) -> pathlib.Path:
     """Keeps the policy part of checkpoint `step_dir` as first_walk_dir(output_dir), loadable by
     every `--checkpoint` flag (complete or absent, as a snapshot)."""
-    step_dir = pathlib.Path(step_dir)
-    target = first_walk_dir(output_dir) / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name
-    target.parent.mkdir(parents=True, exist_ok=True)
-    export_policy(step_dir, target)
-    return first_walk_dir(output_dir)
+    return _keep_policy(step_dir, first_walk_dir(output_dir))
 
 
 def write_snapshot(step_dir: str | pathlib.Path, output_dir: str | pathlib.Path,
                    env_steps: int) -> pathlib.Path:
     """Keeps the policy part of checkpoint `step_dir` as snapshot_dir(output_dir, env_steps),
     loadable by every `--checkpoint` flag; an existing snapshot of these env steps stays."""
+    return _keep_policy(step_dir, snapshot_dir(output_dir, env_steps))
+
+
+def _keep_policy(step_dir: str | pathlib.Path, root: pathlib.Path) -> pathlib.Path:
+    """The policy part of checkpoint `step_dir` exported to root/checkpoints/<step> (one already
+    there stays); returns root, a folder every `--checkpoint` flag loads."""
     step_dir = pathlib.Path(step_dir)
-    snap = snapshot_dir(output_dir, env_steps)
-    target = snap / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name
+    target = root / checkpoint_io.CHECKPOINTS_SUBDIR / step_dir.name
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
         export_policy(step_dir, target)
-    return snap
+    return root
