@@ -73,6 +73,7 @@ class VmapEnv:
         hold them as constants, so its compiled form is the same for every seed's randomization."""
         if self.in_axes is None:
             return {}
+
         def batched(name):  # in_axes 0 on an array field (static fields keep the model's values)
             axis = getattr(self.in_axes, name)
             return type(axis) is int and axis == 0 and hasattr(getattr(self.model, name), "shape")
